@@ -1,0 +1,52 @@
+"""The DC-motor telemetry schema of the thesis's experiment (section 3.6, Figs. 3.11/3.14)."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from lnoc_codegen.errors import ModelError
+from lnoc_codegen.telemetry.schema import Field, Schema
+
+DEFAULT_ESTIMATES = ("W1_0_0", "W1_0_1", "W2_0_0")
+FLAG_BITS = ("saturated", "fault_nonfinite", "watchdog_reset", "motor_enabled", "encoder_fault")
+
+
+def dc_motor_schema(estimates: Sequence[str] = DEFAULT_ESTIMATES, name: str = "dc_motor",
+                    tick_period_s: float = 0.001, u_max: float = 7.0, model_hash: str = "") -> Schema:
+    """Schema of the firmware's 10 ms frame: time, angles, input, estimates, timing and status."""
+    if not estimates:
+        raise ModelError("telemetry.estimates", "no parameter-estimate fields", "pass e.g. ['W1_0_0', 'W2_0_0']")
+    fields = [
+        Field("tick", "u32", "ticks", doc="control-step counter (one tick = h)"),
+        Field("theta", "f32", "rad", doc="motor angle from the encoder"),
+        Field("theta_d", "f32", "rad", doc="desired angle y_d"),
+        Field("omega_e", "f32", "rad/s", doc="angular velocity from the tracking differentiator (3.16)"),
+        Field("u", "f32", "V", doc="applied (saturated) input"),
+    ]
+    fields += [Field(e, "f32", "1", doc="parameter estimate of the auxiliary system (3.8)") for e in estimates]
+    fields += [
+        Field("cycles_last", "u16", "cycles", doc="CPU cycles of the last control step"),
+        Field("cycles_max", "u16", "cycles", doc="largest step so far in CPU cycles"),
+        Field("overruns", "u16", "1", doc="steps still running at the next tick (cumulative)"),
+        Field("dropped_frames", "u16", "1", doc="telemetry frames that did not fit the TX ring (cumulative)"),
+        Field("flags", "u8", "bits", doc="status bits", bits=FLAG_BITS),
+    ]
+    meta = {"model": name, "tick_period_s": tick_period_s, "u_max": u_max}
+    if model_hash:
+        meta["model_hash"] = model_hash
+    return Schema(name=name, fields=tuple(fields), meta=meta)
+
+
+def schema_from_metadata(meta: dict) -> Schema:
+    """Build the DC-motor schema from a generated controller's metadata (`<name>.json`).
+
+    Reads `name`, the estimate names (`estimates`, or the state fields named W*), `h` and
+    `u_max` when present; anything missing falls back to the thesis's DC motor.
+    """
+    estimates = meta.get("estimates")
+    if estimates is None:
+        state = meta.get("state_fields") or meta.get("state") or []
+        names = [s if isinstance(s, str) else s.get("name", "") for s in state]
+        estimates = [n for n in names if n.startswith("W")] or list(DEFAULT_ESTIMATES)
+    return dc_motor_schema(estimates=list(estimates), name=meta.get("name", "dc_motor"),
+                           tick_period_s=float(meta.get("h", 0.001)), u_max=float(meta.get("u_max", 7.0)),
+                           model_hash=str(meta.get("model_hash", meta.get("hash", ""))))
