@@ -1,0 +1,80 @@
+# lnoc firmware for the Arduino UNO (ATmega328P, 16 MHz), avr-libc, no Arduino core.
+#
+#   make GEN_DIR=/path/to/generated MODEL=dc_motor        # BUILD/lnoc_fw.elf and .hex
+#   make GEN_DIR=... replay                               # BUILD/replay.elf (lnoc replay --target avr-sim)
+#   make GEN_DIR=... bench                                # BUILD/bench.elf (per-block cycles)
+#   make GEN_DIR=... size [SIZE_JSON=1]                   # flash, .data+.bss, worst-case stack
+#   make GEN_DIR=... flash PORT=/dev/ttyACM0              # avrdude -c arduino -b 115200
+#
+# GEN_DIR holds MODEL.h and MODEL.c from `lnoc generate MODEL --out GEN_DIR`.
+
+MODEL    ?= dc_motor
+GEN_DIR  ?= $(error GEN_DIR is not set: make GEN_DIR=<dir with $(MODEL).h/.c>)
+BUILD    ?= build/$(MODEL)
+PORT     ?= /dev/ttyACM0
+MCU       = atmega328p
+F_CPU     = 16000000UL
+PYTHON   ?= python3
+
+CC       = avr-gcc
+OBJCOPY  = avr-objcopy
+MODEL_UC = $(shell echo $(MODEL) | tr a-z A-Z)
+
+CFLAGS_COMMON = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=c99 -Wall -Wextra -Werror \
+                -ffunction-sections -fdata-sections -fstack-usage \
+                -DLNOC_MODEL=$(MODEL) -DLNOC_MODEL_UC=$(MODEL_UC) -DLNOC_MODEL_HEADER=$(MODEL).h \
+                -I. -I$(GEN_DIR) $(CFLAGS_EXTRA)
+# The firmware's own files also refuse silent float->double promotion.
+CFLAGS_FW = $(CFLAGS_COMMON) -Wdouble-promotion -Wshadow
+LDFLAGS   = -mmcu=$(MCU) -Wl,--gc-sections
+LDLIBS    = -lm
+
+FW_SRC     = main.c encoder.c drive.c uart.c telemetry.c timing.c
+REPLAY_SRC = replay.c uart.c timing.c
+BENCH_SRC  = replay.c uart.c timing.c bench.c
+
+.PHONY: all replay bench size flash clean
+all: $(BUILD)/lnoc_fw.elf $(BUILD)/lnoc_fw.hex
+replay: $(BUILD)/replay.elf
+bench: $(BUILD)/bench.elf
+
+# --- control firmware ------------------------------------------------------------
+$(BUILD)/fw/%.o: %.c $(wildcard *.h) $(GEN_DIR)/$(MODEL).h | $(BUILD)/fw
+	$(CC) $(CFLAGS_FW) -c $< -o $@
+$(BUILD)/fw/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD)/fw
+	$(CC) $(CFLAGS_COMMON) -c $< -o $@
+$(BUILD)/lnoc_fw.elf: $(addprefix $(BUILD)/fw/,$(FW_SRC:.c=.o)) $(BUILD)/fw/$(MODEL).o
+	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+# --- replay build: inputs in over the UART, outputs back (1 Mbaud) ----------------
+REPLAY_FLAGS = -DLNOC_UART_RX -DLNOC_BAUD=1000000UL
+$(BUILD)/replay/%.o: %.c $(wildcard *.h) $(GEN_DIR)/$(MODEL).h | $(BUILD)/replay
+	$(CC) $(CFLAGS_FW) $(REPLAY_FLAGS) -c $< -o $@
+$(BUILD)/replay/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD)/replay
+	$(CC) $(CFLAGS_COMMON) $(REPLAY_FLAGS) -c $< -o $@
+$(BUILD)/replay.elf: $(addprefix $(BUILD)/replay/,$(REPLAY_SRC:.c=.o)) $(BUILD)/replay/$(MODEL).o
+	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+# --- bench build: the replay build with LNOC_BLOCK_HOOK reading TCNT1 --------------
+BENCH_FLAGS = $(REPLAY_FLAGS) -DLNOC_BENCH -include bench_hook.h
+$(BUILD)/bench/%.o: %.c $(wildcard *.h) $(GEN_DIR)/$(MODEL).h | $(BUILD)/bench
+	$(CC) $(CFLAGS_FW) $(BENCH_FLAGS) -c $< -o $@
+$(BUILD)/bench/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD)/bench
+	$(CC) $(CFLAGS_COMMON) $(BENCH_FLAGS) -c $< -o $@
+$(BUILD)/bench.elf: $(addprefix $(BUILD)/bench/,$(BENCH_SRC:.c=.o)) $(BUILD)/bench/$(MODEL).o
+	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+%.hex: %.elf
+	$(OBJCOPY) -O ihex -R .eeprom $< $@
+
+$(BUILD)/fw $(BUILD)/replay $(BUILD)/bench:
+	mkdir -p $@
+
+size: all
+	$(PYTHON) tools/size_report.py $(BUILD)/lnoc_fw.elf $(BUILD)/fw $(if $(SIZE_JSON),--json)
+
+flash: all
+	avrdude -p $(MCU) -c arduino -P $(PORT) -b 115200 -U flash:w:$(BUILD)/lnoc_fw.hex:i
+
+clean:
+	rm -rf $(BUILD)

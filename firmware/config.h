@@ -1,0 +1,61 @@
+/* Board configuration of the lnoc firmware: Arduino UNO (ATmega328P, 16 MHz).
+ *
+ * Everything a user might change to match a rig is here; every value can be
+ * overridden from the command line (make CFLAGS_EXTRA=-DLNOC_TELEMETRY_PERIOD_MS=20).
+ * Arduino pin numbers are given in brackets for wiring.
+ */
+#ifndef LNOC_CONFIG_H
+#define LNOC_CONFIG_H
+
+/* Encoder: counts per revolution after 4x decoding (section 3.6: 1040). */
+#ifndef LNOC_ENCODER_CPR
+#define LNOC_ENCODER_CPR 1040L
+#endif
+/* Encoder channel A on PD2/INT0 [D2], channel B on PD3/INT1 [D3] (fixed by the INT pins). */
+#define LNOC_ENC_A_BIT PD2
+#define LNOC_ENC_B_BIT PD3
+
+/* Motor drive: PWM on OC0A = PD6 [D6]; H-bridge direction IN1 = PD7 [D7], IN2 = PB0 [D8].
+ * Forward (u > 0): IN1 = 1, IN2 = 0; reverse: IN1 = 0, IN2 = 1; off: both 0 and PWM pin low. */
+#define LNOC_PWM_BIT PD6
+#define LNOC_DIR1_PORT PORTD
+#define LNOC_DIR1_DDR DDRD
+#define LNOC_DIR1_BIT PD7
+#define LNOC_DIR2_PORT PORTB
+#define LNOC_DIR2_DDR DDRB
+#define LNOC_DIR2_BIT PB0
+
+/* Driver supply: PWM value = floor(255 * |u| / LNOC_V_SUPPLY) (section 3.6). */
+#ifndef LNOC_V_SUPPLY
+#define LNOC_V_SUPPLY 12.0f
+#endif
+
+/* Timer0 fast PWM prescaler: 64 gives 16 MHz / (64 * 256) = 976.6 Hz (as analogWrite on D6);
+ * 8 gives 7.8 kHz, 1 gives 62.5 kHz.  Allowed: 1, 8, 64, 256, 1024. */
+#ifndef LNOC_PWM_PRESCALER
+#define LNOC_PWM_PRESCALER 64
+#endif
+
+/* Telemetry: one frame every LNOC_TELEMETRY_PERIOD_MS control periods of 1 ms, 8N1 at LNOC_BAUD.
+ * The build (lnoc build) rejects a period/baud that cannot carry the frame. */
+#ifndef LNOC_TELEMETRY_PERIOD_MS
+#define LNOC_TELEMETRY_PERIOD_MS 10
+#endif
+#ifndef LNOC_BAUD
+#define LNOC_BAUD 115200UL
+#endif
+/* Transmit ring buffer, a power of two, holds at least two frames. */
+#ifndef LNOC_TX_RING_SIZE
+#define LNOC_TX_RING_SIZE 128
+#endif
+
+/* Safety: an encoder that shows no edge for LNOC_STALL_MS while |u| >= LNOC_STALL_VOLTS
+ * is a stuck shaft or a broken encoder: the motor is switched off and the fault latched. */
+#ifndef LNOC_STALL_MS
+#define LNOC_STALL_MS 250
+#endif
+#ifndef LNOC_STALL_VOLTS
+#define LNOC_STALL_VOLTS 4.0f
+#endif
+
+#endif

@@ -1,0 +1,69 @@
+/* Timer0 fast PWM (mode 3, TOP = 0xFF) on OC0A.  A value of 0 disconnects OC0A and
+ * holds the pin low: fast PWM with OCR0A = 0 would still emit a one-count pulse
+ * per period (the same reason analogWrite(pin, 0) does a digitalWrite). */
+#include <avr/io.h>
+
+#include "config.h"
+#include "drive.h"
+
+#if LNOC_PWM_PRESCALER == 1
+#define PWM_CS _BV(CS00)
+#elif LNOC_PWM_PRESCALER == 8
+#define PWM_CS _BV(CS01)
+#elif LNOC_PWM_PRESCALER == 64
+#define PWM_CS (_BV(CS01) | _BV(CS00))
+#elif LNOC_PWM_PRESCALER == 256
+#define PWM_CS _BV(CS02)
+#elif LNOC_PWM_PRESCALER == 1024
+#define PWM_CS (_BV(CS02) | _BV(CS00))
+#else
+#error "LNOC_PWM_PRESCALER must be 1, 8, 64, 256 or 1024"
+#endif
+
+static uint8_t pwm_value;
+
+void drive_off(void)
+{
+    TCCR0A &= (uint8_t)~(_BV(COM0A1) | _BV(COM0A0));
+    PORTD &= (uint8_t)~_BV(LNOC_PWM_BIT);
+    LNOC_DIR1_PORT &= (uint8_t)~_BV(LNOC_DIR1_BIT);
+    LNOC_DIR2_PORT &= (uint8_t)~_BV(LNOC_DIR2_BIT);
+    OCR0A = 0;
+    pwm_value = 0;
+}
+
+void drive_init(void)
+{
+    DDRD |= _BV(LNOC_PWM_BIT);
+    LNOC_DIR1_DDR |= _BV(LNOC_DIR1_BIT);
+    LNOC_DIR2_DDR |= _BV(LNOC_DIR2_BIT);
+    drive_off();
+    TCCR0A = _BV(WGM01) | _BV(WGM00);
+    TCCR0B = PWM_CS;
+}
+
+float drive_apply(float u, float limit)
+{
+    if (u > limit) u = limit;
+    if (u < -limit) u = -limit;
+    float mag = u < 0.0f ? -u : u;
+    float scaled = mag * (255.0f / LNOC_V_SUPPLY);
+    uint8_t value = scaled >= 255.0f ? 255u : (uint8_t)scaled;   /* truncation = floor for >= 0 */
+    pwm_value = value;
+    if (value == 0) {
+        drive_off();
+        return u;
+    }
+    if (u > 0.0f) {
+        LNOC_DIR2_PORT &= (uint8_t)~_BV(LNOC_DIR2_BIT);
+        LNOC_DIR1_PORT |= _BV(LNOC_DIR1_BIT);
+    } else {
+        LNOC_DIR1_PORT &= (uint8_t)~_BV(LNOC_DIR1_BIT);
+        LNOC_DIR2_PORT |= _BV(LNOC_DIR2_BIT);
+    }
+    OCR0A = value;
+    TCCR0A |= _BV(COM0A1);
+    return u;
+}
+
+uint8_t drive_pwm_value(void) { return pwm_value; }

@@ -1,0 +1,75 @@
+/* Quadrature decoding: both channels interrupt on any change (ISC = 01), and one
+ * 16-entry table maps (previous AB, current AB) to -1, 0 or +1.  Gray sequence for
+ * forward rotation: AB = 00 -> 10 -> 11 -> 01 -> 00 (A leads B). */
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <util/atomic.h>
+
+#include "config.h"
+#include "encoder.h"
+
+static volatile int32_t count;
+static volatile uint16_t errors;
+static volatile uint16_t edges;
+static uint8_t last_ab;
+
+/* index = prev_ab << 2 | ab, with ab = A << 1 | B; 2 = illegal (both changed). */
+static const int8_t step_table[16] = {
+    /* prev 00 */ 0, -1, +1, 2,
+    /* prev 01 */ +1, 0, 2, -1,
+    /* prev 10 */ -1, 2, 0, +1,
+    /* prev 11 */ 2, +1, -1, 0,
+};
+
+static inline uint8_t read_ab(void)
+{
+    uint8_t pins = PIND;
+    return (uint8_t)((((pins >> LNOC_ENC_A_BIT) & 1u) << 1) | ((pins >> LNOC_ENC_B_BIT) & 1u));
+}
+
+static inline void decode(void)
+{
+    uint8_t ab = read_ab();
+    int8_t d = step_table[(uint8_t)(last_ab << 2) | ab];
+    last_ab = ab;
+    if (d == 2) {
+        errors++;
+    } else if (d != 0) {
+        count += d;
+        edges++;
+    }
+}
+
+ISR(INT0_vect) { decode(); }
+ISR(INT1_vect) { decode(); }
+
+void encoder_init(void)
+{
+    DDRD &= (uint8_t)~(_BV(LNOC_ENC_A_BIT) | _BV(LNOC_ENC_B_BIT));
+    PORTD |= _BV(LNOC_ENC_A_BIT) | _BV(LNOC_ENC_B_BIT); /* pull-ups for open-collector encoders */
+    last_ab = read_ab();
+    EICRA = _BV(ISC00) | _BV(ISC10);                  /* any logical change */
+    EIFR = _BV(INTF0) | _BV(INTF1);
+    EIMSK = _BV(INT0) | _BV(INT1);
+}
+
+int32_t encoder_count(void)
+{
+    int32_t c;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { c = count; }
+    return c;
+}
+
+uint16_t encoder_errors(void)
+{
+    uint16_t e;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { e = errors; }
+    return e;
+}
+
+uint16_t encoder_edges(void)
+{
+    uint16_t e;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { e = edges; }
+    return e;
+}

@@ -1,0 +1,14 @@
+/* Quadrature encoder on INT0/INT1 with 4x decoding. */
+#ifndef LNOC_ENCODER_H
+#define LNOC_ENCODER_H
+#include <stdint.h>
+
+void encoder_init(void);
+/* Position in counts (atomic copy), and the number of illegal transitions seen
+ * (both channels changed between two interrupts: noise or a missed edge). */
+int32_t encoder_count(void);
+uint16_t encoder_errors(void);
+/* Number of valid edges since boot, wraps; used by the stall detector. */
+uint16_t encoder_edges(void);
+
+#endif

@@ -1,0 +1,1 @@
+"""Code-generation backends, one folder each (printer, config, templates)."""

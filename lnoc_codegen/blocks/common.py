@@ -1,0 +1,40 @@
+"""Small expression helpers shared by the blocks."""
+from __future__ import annotations
+
+import sympy as sp
+
+
+def real(name: str) -> sp.Symbol:
+    return sp.Symbol(name, real=True)
+
+
+def sign(x):
+    """sign(x) with sign(0) = 0, as an explicit piecewise so C and Python agree."""
+    return sp.Piecewise((1, x > 0), (-1, x < 0), (0, True))
+
+
+def positive_part(x):
+    return sp.Piecewise((x, x > 0), (0, True))
+
+
+def clamp(x, limit: float):
+    return sp.Piecewise((limit, x > limit), (-limit, x < -limit), (x, True))
+
+
+def num(value):
+    """A numeric constant: an exact Integer when integral (so 1*x is x), else a float."""
+    value = float(value)
+    return sp.Integer(int(value)) if value.is_integer() and abs(value) < 2**53 else sp.Float(value, 17)
+
+
+def nfloat(expr):
+    """Exact rationals become correctly rounded floats (one literal each in C,
+    and a multiplication instead of a division); integer exponents stay."""
+    expr = sp.sympify(expr)
+    expr = expr.xreplace({c: sp.Float(float(c), 17) for c in expr.atoms(sp.NumberSymbol)})
+    return expr.xreplace({r: sp.Float(float(r), 17) for r in expr.atoms(sp.Rational)
+                          if not isinstance(r, sp.Integer) and not _is_exponent(expr, r)})
+
+
+def _is_exponent(expr, r) -> bool:
+    return any(p.exp == r for p in expr.atoms(sp.Pow))

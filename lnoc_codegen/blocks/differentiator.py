@@ -1,0 +1,54 @@
+"""Levant's robust exact differentiator (3.16) on the measured output w = y.
+
+    z1' = z2 - sqrt(C) |z1 - w|^(1/2) sign(z1 - w)
+    z2' = -1.1 C sign(z1 - w)
+    z3  = z2 - sqrt(C) |z1 - w|^(1/2) sign(z1 - w)      (estimate of w')
+
+Two discretisations at step h:
+
+euler     explicit Euler, as in the thesis; output z3 at the current sample.
+          Its sliding mode chatters with amplitude ~1.1 C h in z2, and for
+          large C h it does not converge at all.
+implicit  backward Euler with the current sample w_k, solved in closed form.
+          With l1 = sqrt(C), l0 = 1.1 C, sigma = z1+ - w_k and the set-valued
+          sign, a = z1 + h z2 - w_k and
+              sigma + h l1 |sigma|^(1/2) sgn(sigma) + h^2 l0 Sgn(sigma) = a.
+          If |a| <= h^2 l0 the solution is sigma = 0 (Sgn(0) = a / (h^2 l0))
+          and z2+ = z2 - a / h; otherwise sgn(sigma) = sgn(a) and
+          r = |sigma|^(1/2) solves r^2 + h l1 r - b = 0, b = |a| - h^2 l0,
+          r = 2 b / (h l1 + sqrt(h^2 l1^2 + 4 b)) (no cancellation).
+          Output z2+ (the derivative at the current sample).  It does not
+          chatter: in the sliding mode z2+ is exact for a ramp.
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from lnoc_codegen import ir
+from lnoc_codegen.blocks.common import num, positive_part, real, sign
+
+SCHEMES = ("implicit", "euler")
+
+
+def states(prefix: str = "diff"):
+    return real(f"{prefix}_z1"), real(f"{prefix}_z2")
+
+
+def build(w: sp.Symbol, out: sp.Symbol, C: float, h: float, scheme: str, z1: sp.Symbol, z2: sp.Symbol) -> ir.Block:
+    l1, l0, hh = num(C**0.5), num(1.1 * C), num(h)
+    block = ir.Block("differentiator", f"Levant differentiator (3.16), C = {C:g}, {scheme} discretisation")
+    if scheme == "euler":
+        e = block.assign(real("diff_e"), z1 - w)
+        sg = sign(e)
+        z3 = block.assign(out, z2 - l1 * sp.sqrt(sp.Abs(e)) * sg)
+        block.rates += [(z1, z3), (z2, -l0 * sg)]
+    elif scheme == "implicit":
+        a = block.assign(real("diff_a"), z1 + hh * z2 - w)
+        b = block.assign(real("diff_b"), positive_part(sp.Abs(a) - num(h * h * 1.1 * C)))
+        r = block.assign(real("diff_r"), 2 * b / (num(h * C**0.5) + sp.sqrt(num(h * h * C) + 4 * b)))
+        sg = block.assign(real("diff_sg"), sign(a))
+        z2n = block.assign(out, sp.Piecewise((z2 - sg * num(h * 1.1 * C), b > 0), (z2 - a / hh, True)))
+        block.updates += [(z1, w + sg * r * r), (z2, z2n)]
+    else:  # validated earlier
+        raise ValueError(scheme)
+    return block

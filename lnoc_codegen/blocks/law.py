@@ -1,0 +1,45 @@
+"""The LNOC law (3.13) for m = 1.
+
+With w(tau) = [1, tau, ..., tau^rho/rho!], Y_d = [y_d, ..., y_d^(rho)] and
+Y^ = [y, ..., y^(rho-1), W1^ phi1], minimising the Taylor-expanded cost (3.11)
+over u gives
+
+    u = (W2^ phi2)^(-1) (Y_d - Y^) v^T / kappa,
+    v_j = T^(rho+1+j) / ((rho+1+j) rho! j!),  kappa = v_rho.
+
+The coefficients v_j / kappa are exact rationals in T, emitted as one literal
+each (for rho = 2: 10/(3T^2), 5/(2T), 1).  Regularisation (Remark 1):
+
+tikhonov  u = Q M n / (Q M^2 + nu), M = W2^ phi2, n = (Y_d - Y^) v^T / kappa:
+          the minimiser of Psi + nu u^2 (a control weight R = nu, as in
+          (2.17)); the denominator is >= nu > 0, so it never divides by zero.
+shift     u = n / (M + nu), Remark 1 literally; divides by zero at M = -nu.
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from lnoc_codegen import ir
+from lnoc_codegen.blocks.common import num, real
+from lnoc_codegen.symbolic import law_weights
+
+REGULARISATIONS = ("tikhonov", "shift")
+
+
+def build(ref, ys, W1phi1, W2phi2, rho: int, T: float, Q: float, nu: float, regularisation: str):
+    """ref: [y_d .. y_d^(rho)]; ys: [y .. y^(rho-1)] as the controller has them."""
+    v, kappa = law_weights(rho, T)
+    block = ir.Block("law", f"LNOC law (3.13), rho = {rho}, T = {T:g}, Q = {Q:g}, nu = {nu:g} ({regularisation})")
+    f1 = block.assign(real("W1phi1"), W1phi1)
+    M = block.assign(real("W2phi2"), W2phi2)
+    yhat = list(ys) + [f1]
+    # errors first, gains after: in float, 3.3e6 * (y_d - y) keeps the error's
+    # digits where 3.3e6 * y_d - 3.3e6 * y would cancel them away
+    e = [block.assign(real(f"law_e{j}"), ref[j] - yhat[j]) for j in range(rho + 1)]
+    n = sum(num(v[j] / kappa) * e[j] for j in range(rho + 1))
+    n = block.assign(real("law_n"), n)
+    if regularisation == "tikhonov":
+        u_raw = num(Q) * M * n / (num(Q) * M * M + num(nu))
+    else:
+        u_raw = n / (M + num(nu))
+    return block, block.assign(real("u_raw"), u_raw), f1, M

@@ -1,0 +1,60 @@
+"""`lnoc log`: record telemetry frames from a serial port (or replay a raw capture) to CSV."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from lnoc_codegen.errors import CheckFailed, ModelError
+
+
+def _positive(kind):
+    def parse(text: str):
+        value = kind(text)
+        if value <= 0:
+            raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+        return value
+    return parse
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "log", help="record telemetry from a serial port to CSV",
+        description="Record telemetry frames to CSV (header `name [unit]`, flushed every second). "
+                    "Stops after --seconds/--frames, when the device goes away, or on Ctrl-C.")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--port", help="device path or pyserial URL: /dev/ttyACM0, loop://, socket://HOST:PORT, "
+                                    "rfc2217://HOST:PORT")
+    src.add_argument("--replay", metavar="RUN.bin", help="re-decode a raw capture written by --raw instead")
+    p.add_argument("--baud", type=_positive(int), default=115200, help="baud rate (default 115200)")
+    p.add_argument("--out", required=True, metavar="RUN.csv", help="CSV file to write")
+    p.add_argument("--seconds", type=_positive(float), help="stop after this many wall-clock seconds "
+                                                           "(default: run until stopped)")
+    p.add_argument("--frames", type=_positive(int), help="stop after this many frames (default: no limit)")
+    p.add_argument("--raw", metavar="RUN.bin", help="also write every received byte to this file")
+    p.add_argument("--schema", metavar="SCHEMA.json",
+                   help="the <prefix>_telemetry.json generated with the firmware (default: built-in dc_motor)")
+    p.add_argument("--quiet", action="store_true", help="no status line and no summary on stderr")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from host_tools.logger import load_schema, log_run, replay
+
+    schema = load_schema(args.schema)
+    if args.replay:
+        if args.raw or args.seconds or args.frames:
+            raise ModelError("--replay", "--raw, --seconds and --frames only apply to a live --port run",
+                             "drop them")
+        summary = replay(args.replay, args.out, schema, quiet=args.quiet)
+    else:
+        summary = log_run(args.port, args.out, seconds=args.seconds, raw_path=args.raw, schema=schema,
+                          quiet=args.quiet, baud=args.baud, max_frames=args.frames)
+    if args.json:
+        json.dump(summary.as_dict(), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    if summary.frames == 0:
+        raise CheckFailed(f"no valid frame received ({summary.stats['bytes_in']} bytes); check the port, "
+                          f"the baud rate and --schema")
+    return 0

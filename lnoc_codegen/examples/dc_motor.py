@@ -1,0 +1,50 @@
+"""The DC-motor experiment of section 3.6 on the reference motor (docs/reference-motor.md).
+
+Model (3.18): theta' = omega, omega' = -c1 omega + c2 u + c3; phi1 = [omega, 1],
+phi2 = 1, so W1 = [-c1, c3], W2 = c2.  omega_e comes from the differentiator
+(C = 100) on the encoder angle, and the auxiliary system is built directly on
+omega_e (order 1, alpha_i = 0 in the thesis's words).  T = 0.001 s, Q = 1000,
+lambda = 0.1, K1 = diag(0.2, 0.4), K2 = 0.1, saturation +-7 V, h = 1 ms,
+theta_d = 2 sin(4 pi t) + 1 rad.
+
+The thesis does not give W^(0); lnoc uses W1^(0) = [0, 0], W2^(0) = 50 (half
+the reference motor's c2 = 100).  With T = h the unsaturated law's error
+dynamics are unstable under sampling (design check); the +-7 V saturation
+turns the law into a relay on e + (3T/4) e', which is what the experiment ran.
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, Plant, SlidingModeAux, Y, t
+
+theta, omega, u = sp.symbols("theta omega u", real=True)
+
+# the reference motor's nominal (3.18) terms, for the relative-degree check only
+C1, C2, C3 = 5.0, 100.0, -2.0
+
+
+def plant() -> Plant:
+    return Plant(states=[theta, omega], input=u, f=[omega, -C1 * omega + C3], g=[0, C2], output=theta,
+                 x0=[0.0, 0.0], doc="(3.18) with the reference motor's c1, c2, c3")
+
+
+def sil_plant():
+    from host_tools.sil.plants import ReferenceDCMotor
+
+    return ReferenceDCMotor()
+
+
+def build(seed: int = 0, scheme: str = "implicit", **overrides) -> LnocModel:
+    args = dict(
+        name="dc_motor", h=1e-3, plant=plant(), relative_degree=2,
+        reference=2 * sp.sin(4 * sp.pi * t) + 1, output_name="theta",
+        derivatives={1: Differentiator(C=100, scheme=scheme)}, state_map={theta: Y[0], omega: Y[1]},
+        aux=SlidingModeAux(phi1=[omega, 1], phi2=[1], lam=0.1, alpha=[1], K1=[0.2, 0.4], K2=[0.1],
+                           W1_0=[0.0, 0.0], W2_0=[50.0], order=1),
+        law=LnocLaw(T=0.001, Q=1000), saturation=7.0,
+        true_values={"W1_0_0": -C1, "W1_0_1": C3, "W2_0_0": C2},
+        sil_plant=sil_plant, sil_seconds=8.0, final_window=2.0, doc=__doc__,
+    )
+    args.update(overrides)
+    return LnocModel(**args)

@@ -1,0 +1,12 @@
+"""The PID baseline of section 3.6 on the same motor: Kp = 45, Ki = 0.01, Kd = 7,
+e' = theta_d' - omega_e with omega_e from the same differentiator, +-7 V."""
+from __future__ import annotations
+
+from lnoc_codegen.examples import dc_motor
+from lnoc_codegen.model import Pid
+
+
+def build(seed: int = 0, **overrides):
+    args = dict(name="dc_motor_pid", law=Pid(Kp=45, Ki=0.01, Kd=7), aux=None, true_values={}, doc=__doc__)
+    args.update(overrides)
+    return dc_motor.build(seed=seed, **args)

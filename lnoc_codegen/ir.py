@@ -1,0 +1,155 @@
+"""The intermediate form every stage hands to the next: a fixed-step program.
+
+A `StepProgram` is what one call of `<name>_step` does, as an ordered list of
+blocks.  Each block assigns signals (sympy expressions over the inputs, the
+current state and earlier signals) and gives the next value of the states it
+owns.  Semantics, identical in the Python reference and in the emitted C:
+
+1. blocks run in order; a signal may use any input, state or earlier signal;
+2. every next-state expression is evaluated on the *current* state and the
+   signals of this step;
+3. then all states advance at once.
+
+Two kinds of state are not real-valued: the sample counter `tick` and the
+reference phases.  A phase is an unsigned 32-bit integer in which 2**32 is one
+turn; it advances by a fixed integer increment per step and wraps for free, so
+periodic references stay accurate in float for as long as the chip runs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+TURN = 2**32
+PHASE_TO_RAD = 2.0 * math.pi / TURN
+
+
+@dataclass(frozen=True)
+class Signal:
+    """A named real value of one step: an input, an output or an intermediate."""
+
+    name: str
+    symbol: sp.Symbol
+    doc: str = ""
+    unit: str = ""
+
+
+@dataclass(frozen=True)
+class State:
+    name: str
+    symbol: sp.Symbol
+    init: float
+    doc: str = ""
+    estimate: bool = False  # a learnt parameter (telemetry and reports show these)
+
+
+@dataclass(frozen=True)
+class Phase:
+    """An integer phase accumulator: angle = int32(phase) * 2*pi / 2**32."""
+
+    name: str
+    symbol: sp.Symbol  # the angle in rad, in [-pi, pi), readable by every block
+    increment: int  # per step, in 2**-32 turns
+    omega: float  # the frequency it stands for, rad/s
+
+
+@dataclass
+class Block:
+    name: str  # reference, differentiator, law, saturation, aux, pid
+    doc: str
+    assigns: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    # continuous time: (state, x') pairs, turned into updates by discretise.py
+    rates: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    # discrete time: (state, next value); a block with its own scheme fills these directly
+    updates: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    scheme: str = "euler"  # how `rates` become `updates`
+
+    def assign(self, symbol: sp.Symbol, expr) -> sp.Symbol:
+        self.assigns.append((symbol, sp.sympify(expr)))
+        return symbol
+
+
+@dataclass
+class StepProgram:
+    name: str
+    h: float
+    inputs: list[Signal]
+    outputs: list[Signal]  # each output symbol is assigned by some block
+    states: list[State]
+    phases: list[Phase]
+    blocks: list[Block]
+    tick: sp.Symbol  # sample counter as a real (k), for non-periodic parts of t
+    u_max: float = 0.0  # saturation limit, 0 when none
+    meta: dict = field(default_factory=dict)  # model name, hash, version, notes
+
+    # -- queries ---------------------------------------------------------
+    def block(self, name: str) -> Block:
+        for b in self.blocks:
+            if b.name == name:
+                return b
+        raise KeyError(name)
+
+    def state_names(self) -> list[str]:
+        return [s.name for s in self.states]
+
+    def estimates(self) -> list[State]:
+        return [s for s in self.states if s.estimate]
+
+    def validate(self) -> None:
+        """Every expression only uses symbols that exist at that point."""
+        known = {s.symbol for s in self.inputs} | {s.symbol for s in self.states}
+        known |= {p.symbol for p in self.phases} | {self.tick}
+        for b in self.blocks:
+            for sym, expr in b.assigns:
+                missing = expr.free_symbols - known
+                if missing:
+                    raise ValueError(f"block {b.name}: {sym} uses undefined {sorted(map(str, missing))}")
+                known.add(sym)
+        for b in self.blocks:
+            for sym, expr in b.updates:
+                missing = expr.free_symbols - known
+                if missing:
+                    raise ValueError(f"block {b.name}: next {sym} uses undefined {sorted(map(str, missing))}")
+        assigned = {s for b in self.blocks for s, _ in b.assigns} | {i.symbol for i in self.inputs}
+        for o in self.outputs:
+            if o.symbol not in assigned:
+                raise ValueError(f"output {o.name} is never assigned")
+
+    # -- --dump ----------------------------------------------------------
+    def to_json(self) -> str:
+        def blk(b: Block):
+            return {
+                "name": b.name,
+                "doc": b.doc,
+                "assigns": [[str(s), sp.srepr(e) if False else str(e)] for s, e in b.assigns],
+                "updates": [[str(s), str(e)] for s, e in b.updates],
+            }
+
+        return json.dumps(
+            {
+                "name": self.name,
+                "h": self.h,
+                "u_max": self.u_max,
+                "inputs": [i.name for i in self.inputs],
+                "outputs": [o.name for o in self.outputs],
+                "states": [dataclasses.asdict(s) | {"symbol": str(s.symbol)} for s in self.states],
+                "phases": [dataclasses.asdict(p) | {"symbol": str(p.symbol)} for p in self.phases],
+                "blocks": [blk(b) for b in self.blocks],
+                "meta": self.meta,
+            },
+            indent=1,
+        )
+
+
+def phase_angle(phase: int) -> float:
+    """The angle a uint32 phase stands for, exactly as the C does it (in double)."""
+    signed = ((phase + 2**31) % TURN) - 2**31
+    return signed * PHASE_TO_RAD
+
+
+def phase_increment(omega: float, h: float) -> int:
+    return int(round(omega * h / (2.0 * math.pi) * TURN)) % TURN

@@ -1,0 +1,177 @@
+"""What a control engineer writes: a plant and an LNOC controller, in sympy.
+
+A model file (see `lnoc_codegen/examples/`) builds one `LnocModel`.  Nothing
+here derives anything; `validate.py` checks a model and `compose.py` turns it
+into a `StepProgram`.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field, fields
+from typing import Any, Callable, Optional, Sequence
+
+import sympy as sp
+
+t = sp.Symbol("t", real=True)
+"""Time, the only free symbol a reference may use."""
+
+# Symbols for the output y and its derivatives as the controller sees them
+# (measured or estimated).  Basis functions may be written in these.
+Y = sp.symbols("y dy1 dy2 dy3", real=True)
+
+
+def _check_kwargs(cls, kwargs: dict) -> None:
+    from lnoc_codegen.errors import ModelError
+
+    names = {f.name for f in fields(cls)}
+    for k in kwargs:
+        if k not in names:
+            raise ModelError(f"{cls.__name__}.{k}", "unknown option", f"use one of {sorted(names)}")
+
+
+def strict(cls):
+    """Wrap a dataclass so unknown keyword arguments name themselves."""
+    init = cls.__init__
+
+    def __init__(self, *args, **kwargs):
+        _check_kwargs(cls, kwargs)
+        init(self, *args, **kwargs)
+
+    cls.__init__ = __init__
+    return cls
+
+
+@strict
+@dataclass
+class Plant:
+    """x' = f(x) + g(x) u, y = h(x) (3.1), single input and output here."""
+
+    states: Sequence[sp.Symbol]
+    input: sp.Symbol
+    f: Sequence[Any]
+    g: Sequence[Any]
+    output: Any
+    x0: Sequence[float]
+    doc: str = ""
+
+
+@strict
+@dataclass
+class Measured:
+    """An output derivative that a sensor gives; `expr` is in the plant's states (for simulation)."""
+
+    expr: Any
+
+
+@strict
+@dataclass
+class Differentiator:
+    """Levant's robust exact differentiator (3.16) on y, parameter C.
+
+    scheme: "implicit" (default; backward Euler solved in closed form) or
+    "euler" (explicit, as in the thesis).
+    """
+
+    C: float
+    scheme: str = "implicit"
+
+
+@strict
+@dataclass
+class SlidingModeAux:
+    """The sliding-mode auxiliary system (3.6)/(3.8).
+
+    phi1: N1 basis functions; phi2: N2 basis functions (m = 1), written in the
+    plant states (mapped through `LnocModel.state_map`) and in `Y`.
+    alpha: [alpha_0, ..., alpha_{r-1}] with alpha_{r-1} = 1, r = order.
+    order: how many of the top output derivatives the auxiliary system
+    reconstructs (default rho).  The DC-motor experiment uses order 1: the
+    auxiliary system runs on the differentiator's omega_e and alpha = [1].
+    W1_0, W2_0: initial estimates; W1_adapt / W2_adapt: which elements are
+    learnt (the others are known and kept).
+    scheme: "euler" (as in the thesis) or "implicit".
+    """
+
+    phi1: Sequence[Any]
+    phi2: Sequence[Any]
+    lam: float
+    alpha: Sequence[float]
+    K1: Sequence[float]
+    K2: Sequence[float]
+    W1_0: Sequence[float]
+    W2_0: Sequence[float]
+    W1_adapt: Optional[Sequence[bool]] = None
+    W2_adapt: Optional[Sequence[bool]] = None
+    order: Optional[int] = None
+    yhat0: Optional[Sequence[float]] = None
+    scheme: str = "euler"
+
+
+@strict
+@dataclass
+class LnocLaw:
+    """The near-optimal law (3.13) with horizon T and weight Q.
+
+    regularisation: "tikhonov" (default) solves (M^T Q M + nu I) u = M^T Q E v^T / kappa,
+    which never divides by zero for nu > 0; "shift" is Remark 1 literally
+    (nu I + M in place of M), which still divides by zero at M = -nu I.
+    """
+
+    T: float
+    Q: float = 1.0
+    nu: float = 1e-6
+    regularisation: str = "tikhonov"
+
+
+@strict
+@dataclass
+class Pid:
+    """u = Kp e + Ki int(e) + Kd e', e = y_d - y (the baseline of section 3.6)."""
+
+    Kp: float
+    Ki: float
+    Kd: float
+
+
+@strict
+@dataclass
+class LnocModel:
+    name: str
+    h: float
+    plant: Plant
+    relative_degree: int
+    reference: Any  # y_d(t)
+    law: Any  # LnocLaw or Pid
+    aux: Optional[SlidingModeAux] = None
+    derivatives: dict = field(default_factory=dict)  # order j -> Measured | Differentiator
+    state_map: dict = field(default_factory=dict)  # plant state -> expression in Y
+    saturation: Optional[float] = None
+    output_name: str = "y"
+    true_values: dict = field(default_factory=dict)  # estimate name -> true value
+    sil_plant: Optional[Callable[[], Any]] = None  # factory of a richer SIL plant
+    sil_seconds: float = 20.0
+    final_window: float = 5.0
+    doc: str = ""
+
+    def fingerprint(self) -> str:
+        """A short hash of everything that shapes the generated code."""
+        text = repr(
+            (
+                self.name, self.h, self.relative_degree, sp.srepr(sp.sympify(self.reference)),
+                _plain(self.plant), _plain(self.law), _plain(self.aux),
+                sorted((k, _plain(v)) for k, v in self.derivatives.items()),
+                sorted((str(k), str(v)) for k, v in self.state_map.items()),
+                self.saturation, self.output_name,
+            )
+        )
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _plain(obj) -> str:
+    if obj is None:
+        return "None"
+    if hasattr(obj, "__dataclass_fields__"):
+        return repr({f.name: _plain(getattr(obj, f.name)) for f in fields(obj) if f.name != "doc"})
+    if isinstance(obj, (list, tuple)):
+        return repr([_plain(o) for o in obj])
+    return sp.srepr(obj) if isinstance(obj, sp.Basic) else repr(obj)

@@ -1,0 +1,108 @@
+"""Symbolic derivations: Lie derivatives, relative degree, the law's v and kappa,
+the reference and its derivatives on a wrapped phase.  Pure sympy, no numbers
+baked in beyond what the model gives."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import sympy as sp
+
+from lnoc_codegen.model import t
+
+
+def lie(expr, vector, states):
+    """L_v expr = (d expr / dx) v."""
+    return sp.expand(sum(sp.diff(expr, x) * v for x, v in zip(states, vector)))
+
+
+def relative_degree(f, g, h, states, max_degree: int = 6):
+    """The relative degree of (f, g, h) (Definitions 2-3): the smallest r with
+    L_g L_f^(r-1) h not identically zero.  Returns (r, L_f^r h, L_g L_f^(r-1) h)."""
+    lf = sp.sympify(h)
+    for r in range(1, max_degree + 1):
+        lglf = sp.simplify(lie(lf, g, states))
+        if lglf != 0:
+            return r, sp.simplify(lie(lf, f, states)), lglf
+        lf = lie(lf, f, states)
+    return None, None, None
+
+
+def law_weights(rho: int, T: float):
+    """v and kappa of (3.13): v_j = T^(rho+1+j) / ((rho+1+j) rho! j!), kappa = v_rho.
+
+    Returned as exact sympy Rationals times powers of T so that the C gets
+    one correctly rounded literal per coefficient."""
+    T = sp.nsimplify(T)
+    v = [T ** (rho + 1 + j) / ((rho + 1 + j) * sp.factorial(rho) * sp.factorial(j)) for j in range(rho + 1)]
+    return v, v[rho]
+
+
+def error_polynomial(rho: int, T: float):
+    """Coefficients (highest power first, monic) of the closed-loop error
+    polynomial of (3.14): sum_j v_j s^j / kappa."""
+    v, kappa = law_weights(rho, T)
+    return [float(v[j] / kappa) for j in range(rho, -1, -1)]
+
+
+@dataclass
+class Reference:
+    """y_d and its derivatives as expressions in phase angles (and the tick k)."""
+
+    derivatives: list  # [y_d, y_d', ..., y_d^(rho)] in phase symbols and k
+    phases: list  # [(symbol, omega)]
+    k: sp.Symbol
+
+
+class ReferenceError_(ValueError):
+    pass
+
+
+_NONSMOOTH = (sp.sign, sp.Heaviside, sp.DiracDelta, sp.Abs, sp.floor, sp.ceiling, sp.Min, sp.Max)
+
+
+def reference_derivatives(expr, order: int, h: float, k: sp.Symbol) -> Reference:
+    """Differentiate y_d(t) `order` times, then rewrite every sin/cos(w t + b)
+    on a phase symbol theta_i (theta_i = w t wrapped to [-pi, pi)), and any
+    remaining t as k*h.  Raises ReferenceError_ with the reason when the
+    derivatives cannot be taken."""
+    expr = sp.sympify(expr)
+    extra = expr.free_symbols - {t}
+    if extra:
+        raise ReferenceError_(f"uses symbols other than t: {sorted(map(str, extra))}")
+    ders = [expr]
+    for _ in range(order):
+        d = sp.diff(ders[-1], t)
+        if d.has(sp.Derivative, sp.Subs, *_NONSMOOTH) or d.has(sp.zoo, sp.nan, sp.oo):
+            raise ReferenceError_(f"its derivative {d} is not smooth")
+        ders.append(d)
+    for d in ders:
+        for probe in (0.0, 0.37, 1.9):
+            val = complex(d.subs(t, probe).evalf())
+            if not math.isfinite(val.real) or abs(val.imag) > 1e-12:
+                raise ReferenceError_(f"{d} is not finite and real at t = {probe}")
+
+    # collect the frequencies of the periodic parts
+    omegas = []
+    for d in ders:
+        for fn in d.atoms(sp.sin, sp.cos):
+            arg = sp.expand(fn.args[0])
+            w = arg.coeff(t, 1)
+            if w.free_symbols or sp.expand(arg - w * t).has(t):
+                raise ReferenceError_(f"{fn} is not of the form sin(w t + b)")
+            w = float(w)
+            if not any(abs(w - o) < 1e-15 for o in omegas):
+                omegas.append(w)
+    phases = [(sp.Symbol(f"theta{i}", real=True), w) for i, w in enumerate(omegas)]
+
+    def on_phase(e):
+        def rw(fn):
+            arg = sp.expand(fn.args[0])
+            w = float(arg.coeff(t, 1))
+            sym = next(s for s, o in phases if abs(o - w) < 1e-15)
+            return fn.func(sym + (arg - arg.coeff(t, 1) * t))
+
+        e = e.replace(lambda a: isinstance(a, (sp.sin, sp.cos)) and a.has(t), rw)
+        return e.subs(t, k * sp.Float(h, 17))
+
+    return Reference([on_phase(d) for d in ders], phases, k)
