@@ -14,6 +14,13 @@
 /* Encoder channel A on PD2/INT0 [D2], channel B on PD3/INT1 [D3] (fixed by the INT pins). */
 #define LNOC_ENC_A_BIT PD2
 #define LNOC_ENC_B_BIT PD3
+/* Internal pull-ups on A/B: off by default, for encoders with push-pull outputs or
+ * their own pull-ups (most Hall encoder boards).  simavr re-drives an input pin high on
+ * every PORTD write when its pull-up is on, which would corrupt the simulated encoder,
+ * so the PIL needs 0 here. */
+#ifndef LNOC_ENC_PULLUPS
+#define LNOC_ENC_PULLUPS 0
+#endif
 
 /* Motor drive: PWM on OC0A = PD6 [D6]; H-bridge direction IN1 = PD7 [D7], IN2 = PB0 [D8].
  * Forward (u > 0): IN1 = 1, IN2 = 0; reverse: IN1 = 0, IN2 = 1; off: both 0 and PWM pin low. */

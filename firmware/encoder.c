@@ -46,7 +46,11 @@ ISR(INT1_vect) { decode(); }
 void encoder_init(void)
 {
     DDRD &= (uint8_t)~(_BV(LNOC_ENC_A_BIT) | _BV(LNOC_ENC_B_BIT));
-    PORTD |= _BV(LNOC_ENC_A_BIT) | _BV(LNOC_ENC_B_BIT); /* pull-ups for open-collector encoders */
+#if LNOC_ENC_PULLUPS
+    PORTD |= _BV(LNOC_ENC_A_BIT) | _BV(LNOC_ENC_B_BIT);
+#else
+    PORTD &= (uint8_t)~(_BV(LNOC_ENC_A_BIT) | _BV(LNOC_ENC_B_BIT));
+#endif
     last_ab = read_ab();
     EICRA = _BV(ISC00) | _BV(ISC10);                  /* any logical change */
     EIFR = _BV(INTF0) | _BV(INTF1);

@@ -85,7 +85,6 @@ static float theta, u_applied;
 static void control_step(void)
 {
     uint16_t t0 = cycles_now();
-    cycles_clear_wrap();
 
     model_inputs_t in;
     theta = (float)encoder_count() * COUNTS_TO_RAD;

@@ -54,7 +54,6 @@ int main(void)
         bench_begin();
 #endif
         uint16_t t0 = cycles_now();
-        cycles_clear_wrap();
         uint8_t status = (uint8_t)M_(_step)(&lnoc_ctrl_state, &in, &out);
         uint16_t c = cycles_since(t0, overhead);
         const uint8_t sync = 0x5A;

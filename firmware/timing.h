@@ -10,13 +10,12 @@ uint8_t cycles_init(void);
 uint8_t tick_init(uint32_t period_cycles);
 
 static inline uint16_t cycles_now(void) { return TCNT1; }
-static inline void cycles_clear_wrap(void) { TIFR1 = _BV(TOV1); }
-/* Cycles since `start`, saturating at 0xFFFF when Timer1 wrapped past `start`. */
+/* Cycles since `start`, modulo 2^16: a step longer than 65,535 cycles (4.1 ms) aliases,
+ * but it spans four control periods and shows as overruns.  (Testing TOV1 to saturate
+ * gave false 0xFFFF readings in simavr.) */
 static inline uint16_t cycles_since(uint16_t start, uint8_t overhead)
 {
-    uint16_t now = TCNT1;
-    uint16_t d = (uint16_t)(now - start);
-    if ((TIFR1 & _BV(TOV1)) && now >= start) return 0xFFFF;
+    uint16_t d = (uint16_t)(TCNT1 - start);
     return d > overhead ? (uint16_t)(d - overhead) : 0;
 }
 

@@ -1,0 +1,318 @@
+/* lnoc PIL harness: the unmodified firmware ELF on a simulated ATmega328P (simavr)
+ * against the reference DC motor (motor.c).
+ *
+ * Every MOTOR_STEP_CYCLES (160 cycles = 10 us) a cycle timer reads the H-bridge
+ * outputs (OCR0A/COM0A1 of Timer0 and the direction pins), integrates the motor one
+ * RK4 step with that voltage held, and moves the encoder A/B pins by at most one
+ * quadrature transition toward floor(theta * CPR / 2 pi).  UART0 bytes go to a file.
+ * No wall-clock sleeping: the sleep callback is replaced and the UART's poll-sleep
+ * flag cleared, so a run is deterministic and faster than real time.
+ *
+ *   pil --elf FW.elf --seconds S [--uart OUT.bin] [--plant OUT.bin]
+ *       [--stuck T] [--noise T,DUR,SEED] [--nan T,ADDR] [--dump ADDR,LEN]...
+ *   pil --elf REPLAY.elf --replay REQUESTS.bin --resp-len N --uart OUT.bin
+ *   pil --openloop   (stdin: one voltage per 1 ms line; stdout: t theta omega count)
+ *
+ * Addresses are data-space addresses (avr-nm value minus 0x800000).
+ * The summary (simulated cycles, wall seconds, dumps) is one JSON object on stdout. */
+#include <errno.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include <avr_ioport.h>
+#include <avr_uart.h>
+#include <sim_avr.h>
+#include <sim_elf.h>
+#include <sim_irq.h>
+
+#include "motor.h"
+
+#define F_CPU 16000000UL
+#define MOTOR_STEP_CYCLES 160
+#define MOTOR_DT (MOTOR_STEP_CYCLES / (double)F_CPU)
+#define CYCLES_PER_MS (F_CPU / 1000)
+
+/* ATmega328P data-space addresses (I/O address + 0x20). */
+#define ADDR_PORTB 0x25
+#define ADDR_PORTD 0x2B
+#define ADDR_TCCR0A 0x44
+#define ADDR_OCR0A 0x47
+#define COM0A1_BIT 7
+#define PWM_BIT 6   /* PD6 = OC0A */
+#define DIR1_BIT 7  /* PD7 */
+#define DIR2_BIT 0  /* PB0 */
+#define ENC_A_PIN 2 /* PD2 */
+#define ENC_B_PIN 3 /* PD3 */
+
+#define MAX_DUMPS 8
+
+static struct {
+    avr_t *avr;
+    motor_state_t x;
+    const motor_params_t *p;
+    long driven_count;           /* count the A/B pins currently encode */
+    int pin_a, pin_b, in_burst;
+    avr_irq_t *irq_a, *irq_b, *irq_uart_in;
+    FILE *uart_out, *plant_out;
+    double stuck_t, noise_t, noise_dur, nan_t;
+    uint32_t noise_seed;
+    unsigned nan_addr;
+    int nan_done;
+    uint64_t uart_bytes;
+    /* replay */
+    uint8_t *req;
+    size_t req_len_total, req_pos, req_len, resp_len, resp_got, hello_got;
+    size_t requests_sent, responses;
+    int replay, replay_ready;
+} g;
+
+static void fail(const char *what)
+{
+    fprintf(stderr, "pil: %s\n", what);
+    exit(3);
+}
+
+static void no_sleep(avr_t *avr, avr_cycle_count_t how_long)
+{
+    (void)avr;
+    (void)how_long;
+}
+
+static void set_pins(int a, int b)
+{
+    if (a != g.pin_a) { g.pin_a = a; avr_raise_irq(g.irq_a, (uint32_t)a); }
+    if (b != g.pin_b) { g.pin_b = b; avr_raise_irq(g.irq_b, (uint32_t)b); }
+}
+
+/* Forward rotation: AB = 00, 10, 11, 01 for count mod 4 = 0, 1, 2, 3. */
+static void drive_count(long c)
+{
+    static const int gray_a[4] = {0, 1, 1, 0}, gray_b[4] = {0, 0, 1, 1};
+    int q = (int)(((c % 4) + 4) % 4);
+    set_pins(gray_a[q], gray_b[q]);
+}
+
+static uint32_t lcg(void)
+{
+    g.noise_seed = g.noise_seed * 1664525u + 1013904223u;
+    return g.noise_seed >> 8;
+}
+
+/* The H-bridge as the motor sees it: PWM value 0..255 and a sign. */
+static void read_bridge(int *value, int *sign)
+{
+    const uint8_t *d = g.avr->data;
+    int dir1 = (d[ADDR_PORTD] >> DIR1_BIT) & 1, dir2 = (d[ADDR_PORTB] >> DIR2_BIT) & 1;
+    if ((d[ADDR_TCCR0A] >> COM0A1_BIT) & 1) *value = d[ADDR_OCR0A];
+    else *value = ((d[ADDR_PORTD] >> PWM_BIT) & 1) ? 255 : 0;
+    *sign = dir1 == dir2 ? 0 : (dir1 ? 1 : -1);
+}
+
+static avr_cycle_count_t motor_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    double t = when / (double)F_CPU;
+    int value, sign;
+    read_bridge(&value, &sign);
+    double u_pwm = motor_pwm_voltage(g.p, value, sign);
+    double u_eff = motor_dead_zone(g.p, u_pwm);
+    if (g.plant_out && when % CYCLES_PER_MS == 0) {
+        double rec[5] = {t, g.x.theta, g.x.omega, u_pwm, (double)value};
+        fwrite(rec, sizeof rec, 1, g.plant_out);
+    }
+    motor_rk4(g.p, &g.x, u_eff, MOTOR_DT);
+
+    int in_noise = t >= g.noise_t && t < g.noise_t + g.noise_dur;
+    if (in_noise) {
+        uint32_t r = lcg();
+        if ((r & 3u) == 0) {            /* an edge on one or both channels, 1 in 4 steps */
+            int which = (int)((r >> 2) % 3u);
+            set_pins(which != 1 ? !g.pin_a : g.pin_a, which != 0 ? !g.pin_b : g.pin_b);
+        }
+        g.in_burst = 1;
+    } else if (t < g.stuck_t) {
+        long target = motor_count(g.p, &g.x);
+        if (g.in_burst) {                 /* burst over: the pins show the true position again */
+            g.in_burst = 0;
+            g.driven_count = target;
+            drive_count(target);
+        } else if (target != g.driven_count) {
+            g.driven_count += target > g.driven_count ? 1 : -1;   /* one transition per step */
+            drive_count(g.driven_count);
+        }
+    }
+    if (!g.nan_done && t >= g.nan_t) {
+        static const uint8_t nan_le[4] = {0x00, 0x00, 0xC0, 0x7F};
+        memcpy(avr->data + g.nan_addr, nan_le, 4);
+        g.nan_done = 1;
+    }
+    return when + MOTOR_STEP_CYCLES;
+}
+
+static void uart_byte(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)param;
+    uint8_t b = (uint8_t)value;
+    g.uart_bytes++;
+    if (g.uart_out) fputc(b, g.uart_out);
+    if (!g.replay) return;
+    if (g.hello_got < 4) {
+        if (++g.hello_got == 4) g.replay_ready = 1;
+        return;
+    }
+    if (++g.resp_got == g.resp_len) {
+        g.resp_got = 0;
+        g.responses++;
+        g.replay_ready = 1;
+    }
+}
+
+static void send_request(void)
+{
+    for (size_t i = 0; i < g.req_len; i++) avr_raise_irq(g.irq_uart_in, g.req[g.req_pos + i]);
+    g.req_pos += g.req_len;
+    g.requests_sent++;
+    g.replay_ready = 0;
+}
+
+static uint8_t *read_file(const char *path, size_t *len)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) fail(strerror(errno));
+    fseek(f, 0, SEEK_END);
+    long n = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    uint8_t *buf = malloc((size_t)n + 1);
+    if (!buf || fread(buf, 1, (size_t)n, f) != (size_t)n) fail("cannot read the replay requests");
+    fclose(f);
+    *len = (size_t)n;
+    return buf;
+}
+
+static int openloop(void)
+{
+    motor_state_t x = {0.0, 0.0};
+    double u;
+    long k = 0;
+    while (scanf("%lf", &u) == 1) {
+        double mag = fabs(u);
+        int value = (int)floor(255.0 * mag / motor_reference_params.v_supply);
+        if (value > 255) value = 255;
+        int sign = u > 0 ? 1 : (u < 0 ? -1 : 0);
+        double u_eff = motor_dead_zone(&motor_reference_params,
+                                       motor_pwm_voltage(&motor_reference_params, value, sign));
+        printf("%.6f %.17g %.17g %ld\n", k * 1e-3, x.theta, x.omega, motor_count(&motor_reference_params, &x));
+        for (int i = 0; i < (int)(CYCLES_PER_MS / MOTOR_STEP_CYCLES); i++)
+            motor_rk4(&motor_reference_params, &x, u_eff, MOTOR_DT);
+        k++;
+    }
+    printf("%.6f %.17g %.17g %ld\n", k * 1e-3, x.theta, x.omega, motor_count(&motor_reference_params, &x));
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    const char *elf = NULL, *uart_path = NULL, *plant_path = NULL, *replay_path = NULL;
+    double seconds = 1.0;
+    unsigned dump_addr[MAX_DUMPS], dump_len[MAX_DUMPS];
+    int n_dumps = 0;
+    g.stuck_t = g.noise_t = g.nan_t = INFINITY;
+    g.nan_done = 1;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "--openloop")) return openloop();
+        if (!v) fail("option without a value");
+        if (!strcmp(a, "--elf")) elf = v;
+        else if (!strcmp(a, "--seconds")) seconds = atof(v);
+        else if (!strcmp(a, "--uart")) uart_path = v;
+        else if (!strcmp(a, "--plant")) plant_path = v;
+        else if (!strcmp(a, "--stuck")) g.stuck_t = atof(v);
+        else if (!strcmp(a, "--noise")) {
+            if (sscanf(v, "%lf,%lf,%u", &g.noise_t, &g.noise_dur, &g.noise_seed) != 3) fail("--noise T,DUR,SEED");
+        } else if (!strcmp(a, "--nan")) {
+            if (sscanf(v, "%lf,%u", &g.nan_t, &g.nan_addr) != 2) fail("--nan T,ADDR");
+            g.nan_done = 0;
+        } else if (!strcmp(a, "--dump")) {
+            if (n_dumps == MAX_DUMPS || sscanf(v, "%u,%u", &dump_addr[n_dumps], &dump_len[n_dumps]) != 2)
+                fail("--dump ADDR,LEN (at most 8)");
+            n_dumps++;
+        } else if (!strcmp(a, "--replay")) replay_path = v;
+        else if (!strcmp(a, "--req-len")) g.req_len = (size_t)atol(v);
+        else if (!strcmp(a, "--resp-len")) g.resp_len = (size_t)atol(v);
+        else { fprintf(stderr, "pil: unknown option %s\n", a); return 2; }
+        i++;
+    }
+    if (!elf) fail("--elf is required");
+
+    elf_firmware_t fw;
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(elf, &fw) != 0) fail("cannot read the ELF");
+    strcpy(fw.mmcu, "atmega328p");
+    fw.frequency = F_CPU;
+    g.avr = avr_make_mcu_by_name(fw.mmcu);
+    if (!g.avr) fail("simavr does not know atmega328p");
+    avr_init(g.avr);
+    g.avr->frequency = F_CPU;
+    avr_load_firmware(g.avr, &fw);
+    g.avr->sleep = no_sleep;
+    g.avr->log = 0;
+
+    uint32_t flags = 0;
+    avr_ioctl(g.avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
+    flags &= ~(uint32_t)(AVR_UART_FLAG_POLL_SLEEP | AVR_UART_FLAG_STDIO);
+    avr_ioctl(g.avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    avr_irq_register_notify(avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), uart_byte, NULL);
+    g.irq_uart_in = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+    g.irq_a = avr_io_getirq(g.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), ENC_A_PIN);
+    g.irq_b = avr_io_getirq(g.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), ENC_B_PIN);
+
+    if (uart_path && !(g.uart_out = fopen(uart_path, "wb"))) fail("cannot open --uart file");
+    if (plant_path && !(g.plant_out = fopen(plant_path, "wb"))) fail("cannot open --plant file");
+
+    g.p = &motor_reference_params;
+    g.pin_a = g.pin_b = -1;
+    drive_count(0);
+    g.driven_count = 0;
+
+    if (replay_path) {
+        g.replay = 1;
+        g.req = read_file(replay_path, &g.req_len_total);
+        if (!g.req_len || !g.resp_len || g.req_len_total % g.req_len) fail("--replay needs --req-len and --resp-len");
+        if (g.req_len > 60) fail("a request longer than simavr's 64-byte UART FIFO");
+    } else {
+        avr_cycle_timer_register(g.avr, MOTOR_STEP_CYCLES, motor_tick, NULL);
+    }
+
+    avr_cycle_count_t end = (avr_cycle_count_t)(seconds * F_CPU);
+    clock_t wall0 = clock();
+    int state = cpu_Running;
+    while (g.avr->cycle < end) {
+        state = avr_run(g.avr);
+        if (state == cpu_Done || state == cpu_Crashed) break;
+        if (g.replay && g.replay_ready) {
+            if (g.req_pos >= g.req_len_total) break;
+            send_request();
+        }
+    }
+    double wall = (double)(clock() - wall0) / CLOCKS_PER_SEC;
+    if (g.uart_out) fclose(g.uart_out);
+    if (g.plant_out) fclose(g.plant_out);
+
+    printf("{\"cycles\": %llu, \"sim_seconds\": %.6f, \"wall_seconds\": %.3f, \"uart_bytes\": %llu, "
+           "\"state\": %d, \"theta\": %.9g, \"omega\": %.9g, \"responses\": %zu, \"dumps\": [",
+           (unsigned long long)g.avr->cycle, g.avr->cycle / (double)F_CPU, wall,
+           (unsigned long long)g.uart_bytes, state, g.x.theta, g.x.omega, g.responses);
+    for (int k = 0; k < n_dumps; k++) {
+        printf("%s\"", k ? ", " : "");
+        for (unsigned j = 0; j < dump_len[k]; j++) printf("%02x", g.avr->data[dump_addr[k] + j]);
+        printf("\"");
+    }
+    printf("]}\n");
+    if (state == cpu_Crashed) return 3;
+    return 0;
+}
