@@ -76,8 +76,7 @@ def compose(model: LnocModel) -> ir.StepProgram:
         for w, v, a in zip(W2, aux.W2_0, adapt2):
             states.append(ir.State(str(w), w, float(v), "estimate of W2 (3.8)" if a else "known element of W2", estimate=a))
         L = model.law
-        lblock, u_raw, f1, M = law.build(refs, ys, sum(w * p for w, p in zip(W1, phi1)), sum(w * p for w, p in zip(W2, phi2)),
-                                         rho, L.T, L.Q, L.nu, L.regularisation)
+        lblock, u_raw, f1, M, phi1, phi2 = law.build(refs, ys, W1, phi1, W2, phi2, rho, L.T, L.Q, L.nu, L.regularisation)
         blocks.append(lblock)
     else:
         lblock, u_raw, integ = pid.build(refs, ys, model.law.Kp, model.law.Ki, model.law.Kd, model.h)

@@ -26,12 +26,17 @@ from lnoc_codegen.symbolic import law_weights
 REGULARISATIONS = ("tikhonov", "shift")
 
 
-def build(ref, ys, W1phi1, W2phi2, rho: int, T: float, Q: float, nu: float, regularisation: str):
-    """ref: [y_d .. y_d^(rho)]; ys: [y .. y^(rho-1)] as the controller has them."""
+def build(ref, ys, W1, phi1, W2, phi2, rho: int, T: float, Q: float, nu: float, regularisation: str):
+    """ref: [y_d .. y_d^(rho)]; ys: [y .. y^(rho-1)] as the controller has them.
+
+    The basis functions become signals phi1_i, phi2_i here, computed once per
+    step and shared with the auxiliary system's learning laws."""
     v, kappa = law_weights(rho, T)
     block = ir.Block("law", f"LNOC law (3.13), rho = {rho}, T = {T:g}, Q = {Q:g}, nu = {nu:g} ({regularisation})")
-    f1 = block.assign(real("W1phi1"), W1phi1)
-    M = block.assign(real("W2phi2"), W2phi2)
+    phi1 = [e if e.is_Atom else block.assign(real(f"phi1_{i}"), e) for i, e in enumerate(map(sp.sympify, phi1))]
+    phi2 = [e if e.is_Atom else block.assign(real(f"phi2_{i}"), e) for i, e in enumerate(map(sp.sympify, phi2))]
+    f1 = block.assign(real("W1phi1"), sum(w * p for w, p in zip(W1, phi1)))
+    M = block.assign(real("W2phi2"), sum(w * p for w, p in zip(W2, phi2)))
     yhat = list(ys) + [f1]
     # errors first, gains after: in float, 3.3e6 * (y_d - y) keeps the error's
     # digits where 3.3e6 * y_d - 3.3e6 * y would cancel them away
@@ -42,4 +47,4 @@ def build(ref, ys, W1phi1, W2phi2, rho: int, T: float, Q: float, nu: float, regu
         u_raw = num(Q) * M * n / (num(Q) * M * M + num(nu))
     else:
         u_raw = n / (M + num(nu))
-    return block, block.assign(real("u_raw"), u_raw), f1, M
+    return block, block.assign(real("u_raw"), u_raw), f1, M, phi1, phi2

@@ -1,0 +1,1 @@
+"""Host-side tools: SIL harness, PIL harness, serial logger, reports."""

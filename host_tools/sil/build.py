@@ -1,0 +1,100 @@
+"""Generate a model's C and build it into host shared libraries (float, double)."""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+from lnoc_codegen import ir
+from lnoc_codegen.backends.c import CConfig, emit
+from lnoc_codegen.compose import compose
+from lnoc_codegen.errors import ToolError
+from lnoc_codegen.flops import count_program
+
+HOST_CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion", "-Wfloat-conversion",
+               "-fPIC", "-shared"]
+AVR_CFLAGS = ["-mmcu=atmega328p", "-Os", "-std=c99", "-Wall", "-Werror"]
+BUILD_ROOT = Path("build")
+
+
+@dataclass
+class Generated:
+    program: ir.StepProgram
+    flops: dict
+    c_file: Path
+    h_file: Path
+    out_dir: Path
+
+
+def generate(model, out_dir: Path | None = None, config: CConfig = CConfig()) -> Generated:
+    program = compose(model)
+    flops = count_program(program, cse=config.cse)
+    out_dir = Path(out_dir or BUILD_ROOT / model.name / "gen")
+    files = emit(program, flops, config).write(out_dir)
+    (out_dir / f"{model.name}.json").write_text(program.to_json())
+    return Generated(program, flops, files[1], files[0], out_dir)
+
+
+def run_tool(cmd: list[str]) -> None:
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+    except FileNotFoundError as exc:
+        raise ToolError(f"{cmd[0]} not found ({exc}); run `make setup` to install the toolchain") from None
+    if proc.returncode != 0:
+        raise ToolError(f"{' '.join(cmd)} failed:\n{proc.stderr.strip()}")
+
+
+def compile_host(gen: Generated, real: str) -> Path:
+    text = gen.c_file.read_text()
+    tag = hashlib.sha256((text + real).encode()).hexdigest()[:10]
+    so = gen.out_dir / f"lib{gen.program.name}_{real}_{tag}.so"
+    if not so.exists():
+        run_tool(["gcc", *HOST_CFLAGS, f"-DLNOC_REAL={real}", "-I", str(gen.out_dir), str(gen.c_file), "-o", str(so), "-lm"])
+    return so
+
+
+def compile_avr(gen: Generated) -> Path:
+    obj = gen.out_dir / f"{gen.program.name}.avr.o"
+    run_tool(["avr-gcc", *AVR_CFLAGS, "-I", str(gen.out_dir), "-c", str(gen.c_file), "-o", str(obj)])
+    return obj
+
+
+class CController:
+    """The generated step, loaded with ctypes, with the same interface as pyref.ReferenceStep."""
+
+    def __init__(self, gen: Generated, real: str):
+        self.program = p = gen.program
+        ct = ctypes.c_float if real == "float" else ctypes.c_double
+        self._lib = ctypes.CDLL(str(compile_host(gen, real)))
+
+        def struct(name, fields):
+            return type(name, (ctypes.Structure,), {"_fields_": fields})
+
+        self.Inputs = struct("Inputs", [(i.name, ct) for i in p.inputs])
+        self.Outputs = struct("Outputs", [(o.name, ct) for o in p.outputs])
+        self.State = struct("State", [("tick", ctypes.c_uint32)] + [(ph.name, ctypes.c_uint32) for ph in p.phases]
+                            + [(s.name, ct) for s in p.states])
+        self._step = getattr(self._lib, f"{p.name}_step")
+        self._step.restype = ctypes.c_uint
+        self._step.argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Inputs), ctypes.POINTER(self.Outputs)]
+        self._init = getattr(self._lib, f"{p.name}_init")
+        self._init.argtypes = [ctypes.POINTER(self.State), ctypes.c_void_p]
+        self._in, self._out, self.state_struct = self.Inputs(), self.Outputs(), self.State()
+        self.status = 0
+        self.reset()
+
+    def reset(self, init: dict | None = None) -> None:
+        self._init(ctypes.byref(self.state_struct), None)
+        for k, v in (init or {}).items():
+            setattr(self.state_struct, k, v)
+
+    def step(self, inputs: dict) -> dict:
+        for i in self.program.inputs:
+            setattr(self._in, i.name, inputs[i.name])
+        self.status = self._step(ctypes.byref(self.state_struct), ctypes.byref(self._in), ctypes.byref(self._out))
+        return {o.name: getattr(self._out, o.name) for o in self.program.outputs}
+
+    def state_by_name(self) -> dict:
+        return {s.name: getattr(self.state_struct, s.name) for s in self.program.states}

@@ -1,0 +1,98 @@
+"""Plants the SIL closes the loop around, integrated accurately between samples.
+
+The controller's Euler step is not used here: the plant takes `substeps`
+classical RK4 steps per sample period with the input held (zero-order hold).
+"""
+from __future__ import annotations
+
+import math
+
+import sympy as sp
+
+from lnoc_codegen.model import LnocModel, Measured
+
+
+def rk4(rhs, x, u, h, substeps):
+    dt = h / substeps
+    for _ in range(substeps):
+        k1 = rhs(x, u)
+        k2 = rhs([a + 0.5 * dt * b for a, b in zip(x, k1)], u)
+        k3 = rhs([a + 0.5 * dt * b for a, b in zip(x, k2)], u)
+        k4 = rhs([a + dt * b for a, b in zip(x, k3)], u)
+        x = [a + dt / 6.0 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+    return x
+
+
+class SymbolicPlant:
+    """x' = f(x) + g(x) u from the model, with exact sensors."""
+
+    substeps = 10
+
+    def __init__(self, model: LnocModel, program):
+        p = model.plant
+        xs = list(p.states)
+        usym = p.input
+        self.x0 = [float(v) for v in p.x0]
+        self._rhs = sp.lambdify([xs, usym], [sp.sympify(f) + sp.sympify(g) * usym for f, g in zip(p.f, p.g)], "math")
+        sensors = {model.output_name: p.output}
+        for j, src in model.derivatives.items():
+            if isinstance(src, Measured):
+                sensors[f"dy{j}"] = src.expr
+        for i in program.inputs:
+            if i.name not in sensors:
+                sensors[i.name] = i.symbol  # a measured plant state
+        self._names = list(sensors)
+        self._sense = sp.lambdify([xs], [sp.sympify(e) for e in sensors.values()], "math")
+        self._out = sp.lambdify([xs], sp.sympify(p.output), "math")
+
+    def rhs(self, x, u):
+        return self._rhs(x, u)
+
+    def apply(self, u: float) -> float:
+        return u
+
+    def measure(self, x) -> dict:
+        return dict(zip(self._names, self._sense(x)))
+
+    def output(self, x) -> float:
+        return float(self._out(x))
+
+
+class ReferenceDCMotor:
+    """The motor of docs/reference-motor.md: (3.18) plus dead-zone, Coulomb
+    friction, 8-bit PWM and a 1040-count encoder."""
+
+    substeps = 10
+    c1, c2, c3 = 5.0, 100.0, -2.0
+    tau_c, omega_s = 15.0, 0.05
+    u_dz, v_supply, cpr = 0.3, 12.0, 1040
+
+    def __init__(self, *_args):
+        self.x0 = [0.0, 0.0]
+
+    def pwm(self, u: float) -> float:
+        if not math.isfinite(u):
+            return 0.0
+        value = min(int(math.floor(255.0 * abs(u) / self.v_supply)), 255)
+        return math.copysign(self.v_supply * value / 255.0, u)
+
+    def rhs(self, x, u_pwm):
+        _, w = x
+        u_eff = math.copysign(max(abs(u_pwm) - self.u_dz, 0.0), u_pwm)
+        return [w, -self.c1 * w + self.c2 * u_eff + self.c3 - self.tau_c * math.tanh(w / self.omega_s)]
+
+    def apply(self, u: float) -> float:
+        return self.pwm(u)
+
+    def counts(self, theta: float) -> int:
+        return math.floor(theta * self.cpr / (2 * math.pi))
+
+    def measure(self, x) -> dict:
+        return {"theta": self.counts(x[0]) * 2 * math.pi / self.cpr}
+
+    def output(self, x) -> float:
+        return float(x[0])
+
+
+def plant_for(model: LnocModel, program):
+    return model.sil_plant() if model.sil_plant is not None else SymbolicPlant(model, program)

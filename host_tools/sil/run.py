@@ -1,0 +1,127 @@
+"""Closed-loop SIL runs, open-loop replay and the tracking measures."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from host_tools.sil.build import CController, generate
+from host_tools.sil.plants import plant_for, rk4
+from lnoc_codegen.pyref import ReferenceStep
+
+
+@dataclass
+class Trajectory:
+    h: float
+    t: np.ndarray
+    y: np.ndarray  # true plant output at each sample
+    inputs: list[dict]  # controller inputs per step
+    outputs: dict[str, np.ndarray]
+    states: dict[str, np.ndarray]  # after each step
+    status: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.outputs["ref0"] - self.y
+
+
+def make_controller(gen, kind: str):
+    if kind == "py":
+        return ReferenceStep(gen.program)
+    return CController(gen, kind)
+
+
+def run_closed_loop(model, seconds: float | None = None, controller: str = "double", gen=None,
+                    plant=None, init: dict | None = None) -> Trajectory:
+    """Close the loop: controller ('double', 'float' or 'py') every h, plant by RK4 in between."""
+    gen = gen or generate(model)
+    ctrl = make_controller(gen, controller)
+    ctrl.reset(init)
+    plant = plant or plant_for(model, gen.program)
+    h = float(model.h)
+    n = int(round((seconds if seconds is not None else model.sil_seconds) / h))
+    x = list(plant.x0)
+    t, y, ins, status = np.zeros(n), np.zeros(n), [], np.zeros(n, dtype=int)
+    outs = {o.name: np.zeros(n) for o in gen.program.outputs}
+    states = {s.name: np.zeros(n) for s in gen.program.states}
+    for k in range(n):
+        meas = plant.measure(x)
+        out = ctrl.step(meas)
+        t[k], y[k] = k * h, plant.output(x)
+        ins.append(meas)
+        for name, v in out.items():
+            outs[name][k] = v
+        for name, v in ctrl.state_by_name().items():
+            states[name][k] = v
+        status[k] = getattr(ctrl, "status", 0)
+        u = out["u"]
+        if not math.isfinite(u) or any(not math.isfinite(v) for v in x) or abs(x[0]) > 1e6:
+            for arr in list(outs.values()) + list(states.values()):
+                arr[k + 1:] = np.nan
+            y[k + 1:] = np.nan
+            t[k + 1:] = np.arange(k + 1, n) * h
+            break
+        x = rk4(plant.rhs, x, plant.apply(u), h, plant.substeps)
+    return Trajectory(h, t, y, ins, outs, states, status)
+
+
+def performance_index(e: np.ndarray, h: float, T: float, Q: float) -> np.ndarray:
+    """J(t) of (3.3) from a sampled error: the trapezoid of Q e^2 over [t, t + T].
+    Defined for the samples whose window fits in the run."""
+    w = max(int(round(T / h)), 1)
+    q = Q * e * e
+    c = np.concatenate([[0.0], np.cumsum((q[1:] + q[:-1]) * 0.5 * h)])
+    return c[w:] - c[:-w]
+
+
+def tracking_measures(traj: Trajectory, final_window: float, T: float, Q: float) -> dict:
+    e = traj.error
+    finite = np.isfinite(e)
+    if not finite.all():
+        return {"max_abs_error": math.inf, "min_abs_error": math.inf, "mean_abs_error": math.inf,
+                "mean_error": math.inf, "std_error": math.inf, "final_window_max_abs_error": math.inf,
+                "final_window_seconds": final_window, "J_final": math.inf, "diverged_at": float(traj.t[~finite][0])}
+    nw = int(round(final_window / traj.h))
+    J = performance_index(e, traj.h, T, Q)
+    return {
+        "max_abs_error": float(np.max(np.abs(e))),
+        "min_abs_error": float(np.min(np.abs(e))),
+        "mean_abs_error": float(np.mean(np.abs(e))),
+        "mean_error": float(np.mean(e)),
+        "std_error": float(np.std(e)),
+        "final_window_max_abs_error": float(np.max(np.abs(e[-nw:]))),
+        "final_window_seconds": final_window,
+        "J_final": float(J[-1]) if len(J) else math.nan,
+    }
+
+
+def replay(gen, inputs: list[dict], controller: str) -> tuple[dict, dict]:
+    """Run a recorded input sequence through one controller; returns (outputs, states) arrays."""
+    ctrl = make_controller(gen, controller)
+    ctrl.reset()
+    n = len(inputs)
+    outs = {o.name: np.zeros(n) for o in gen.program.outputs}
+    states = {s.name: np.zeros(n) for s in gen.program.states}
+    for k, meas in enumerate(inputs):
+        for name, v in ctrl.step(meas).items():
+            outs[name][k] = v
+        for name, v in ctrl.state_by_name().items():
+            states[name][k] = v
+    return outs, states
+
+
+def max_rel_error(a: dict, b: dict) -> tuple[float, str]:
+    """max over signals of max_k |a - b| / peak |b| (each signal by its own peak)."""
+    worst, which = 0.0, ""
+    for name in b:
+        peak = float(np.max(np.abs(b[name])))
+        if peak == 0.0:
+            err = float(np.max(np.abs(a[name])))
+        else:
+            err = float(np.max(np.abs(a[name] - b[name]))) / peak
+        if not math.isfinite(err):
+            err = math.inf
+        if err > worst or not which:
+            worst, which = err, name
+    return worst, which
