@@ -19,8 +19,8 @@
 #include "timing.h"
 #include "uart.h"
 
-#define PERIOD_CYCLES ((uint32_t)(F_CPU * MU_(_H) + 0.5))
-#define TELEMETRY_EVERY ((uint16_t)(LNOC_TELEMETRY_PERIOD_MS * 1e-3 / MU_(_H) + 0.5))
+#define PERIOD_CYCLES ((uint32_t)(F_CPU * MU_(_H_SECONDS) + 0.5))
+#define TELEMETRY_EVERY ((uint16_t)(LNOC_TELEMETRY_PERIOD_MS * 1e-3 / MU_(_H_SECONDS) + 0.5))
 #define COUNTS_TO_RAD (6.28318530718f / (float)LNOC_ENCODER_CPR)
 #define U_LIMIT ((MU_(_U_MAX)) > 0 ? (float)(MU_(_U_MAX)) : LNOC_V_SUPPLY)
 
@@ -76,7 +76,7 @@ static uint8_t stalled(float u_applied)
     if (mag < LNOC_STALL_VOLTS || edges != last_edges) quiet_steps = 0;
     else if (quiet_steps < 0xFFFF) quiet_steps++;
     last_edges = edges;
-    return quiet_steps >= (uint16_t)(LNOC_STALL_MS * 1e-3 / MU_(_H) + 0.5);
+    return quiet_steps >= (uint16_t)(LNOC_STALL_MS * 1e-3 / MU_(_H_SECONDS) + 0.5);
 }
 
 static model_outputs_t out;

@@ -1,0 +1,1 @@
+"""Processor-in-the-loop: the lnoc firmware on a simulated ATmega328P (simavr)."""

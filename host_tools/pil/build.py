@@ -1,0 +1,167 @@
+"""Generate the controller, build the firmware and the PIL harness, check budgets."""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import importlib.util
+import pathlib
+import subprocess
+import sys
+
+from lnoc_codegen.errors import CheckFailed, ModelError, ToolError
+
+from . import frames, header
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+FIRMWARE_DIR = REPO / "firmware"
+PIL_DIR = REPO / "host_tools" / "pil"
+DEFAULT_BUILD = REPO / "build"
+
+F_CPU = 16_000_000
+FLASH_BUDGET = 32_256      # 32 KiB minus the UNO's 512 B bootloader
+SRAM_BUDGET = 2_048
+BITS_PER_BYTE = 10          # 8N1: start + 8 data + stop
+BAUD_ERROR_MAX = 0.025      # beyond ~2.5 % UART framing becomes unreliable
+
+
+@dataclasses.dataclass
+class FirmwareBuild:
+    example: str
+    gen_dir: pathlib.Path
+    build_dir: pathlib.Path
+    header: header.ModelHeader
+    elf: pathlib.Path          # the control firmware
+    obj_dir: pathlib.Path
+    telemetry_period_ms: int
+    baud: int
+
+    @property
+    def replay_elf(self) -> pathlib.Path:
+        return self.build_dir / "replay.elf"
+
+    @property
+    def bench_elf(self) -> pathlib.Path:
+        return self.build_dir / "bench.elf"
+
+
+def _run(cmd: list[str], what: str, cwd: pathlib.Path | None = None) -> str:
+    try:
+        p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    except FileNotFoundError as exc:
+        raise ToolError(f"{what}: {cmd[0]} not found ({exc}); run scripts/setup.sh") from exc
+    if p.returncode != 0:
+        raise ToolError(f"{what} failed ({' '.join(cmd)}):\n{p.stdout[-3000:]}{p.stderr[-3000:]}")
+    return p.stdout
+
+
+def generate(example: str, out_dir: pathlib.Path) -> pathlib.Path:
+    """The generated C of a shipped example into out_dir (what `lnoc generate` writes)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        from host_tools.sil.build import generate as sil_generate
+        from lnoc_codegen.examples import load
+    except ImportError:
+        sil_generate = None
+    if sil_generate is not None:
+        with contextlib.redirect_stdout(sys.stderr):
+            sil_generate(load(example), out_dir)
+    else:  # fall back on the CLI
+        from lnoc_codegen.cli import main as lnoc_main
+        with contextlib.redirect_stdout(sys.stderr):
+            try:
+                code = lnoc_main(["generate", example, "--out", str(out_dir)])
+            except SystemExit as exc:   # argparse: no `generate` subcommand
+                code = exc.code
+        if code != 0:
+            raise ToolError(f"lnoc generate {example} failed (exit {code})")
+    if not (out_dir / f"{example}.h").exists():
+        raise ToolError(f"generating {example} wrote no {example}.h into {out_dir}")
+    return out_dir
+
+
+def check_uart(frame_bytes: int, period_ms: float, baud: int) -> dict:
+    """The telemetry must fit the line: frame_bytes per period at baud, 8N1."""
+    if period_ms <= 0:
+        raise ModelError("--telemetry-period-ms", f"{period_ms} is not positive", "give a period >= 1 ms")
+    ubrr = round(F_CPU / 8 / baud) - 1
+    if ubrr < 0 or ubrr > 4095:
+        raise ModelError("--baud", f"{baud} baud is outside what UBRR0 can make at 16 MHz",
+                         "use 2,400 .. 2,000,000 baud")
+    actual = F_CPU / 8 / (ubrr + 1)
+    error = actual / baud - 1
+    if abs(error) > BAUD_ERROR_MAX:
+        raise ModelError("--baud", f"{baud} baud is {error:+.1%} off at 16 MHz (UBRR0={ubrr} gives "
+                         f"{actual:.0f})", "use 115200, 250000, 500000 or 1000000")
+    budget = int(baud / BITS_PER_BYTE * period_ms / 1000)
+    info = {"frame_bytes": frame_bytes, "period_ms": period_ms, "baud": baud,
+            "byte_budget_per_period": budget, "line_load": frame_bytes / budget if budget else float("inf")}
+    if frame_bytes > budget:
+        need = frame_bytes * BITS_PER_BYTE * 1000 / period_ms
+        raise ModelError("--telemetry-period-ms/--baud",
+                         f"a {frame_bytes}-byte telemetry frame every {period_ms:g} ms needs {need:.0f} baud, "
+                         f"but {baud} baud carries only {budget} bytes per period",
+                         f"use a period >= {frame_bytes * BITS_PER_BYTE * 1000 / baud:.1f} ms or a faster baud rate")
+    return info
+
+
+def build_firmware(example: str, gen_dir: pathlib.Path | None = None, build_dir: pathlib.Path | None = None,
+                   targets: tuple[str, ...] = ("all",), telemetry_period_ms: int = 10,
+                   baud: int = 115200) -> FirmwareBuild:
+    build_dir = pathlib.Path(build_dir or DEFAULT_BUILD / "firmware" / example).resolve()
+    if gen_dir is None:
+        gen_dir = generate(example, build_dir / "gen")
+    gen_dir = pathlib.Path(gen_dir).resolve()
+    hdr = header.parse(gen_dir / f"{example}.h")
+    cflags = f"-DLNOC_TELEMETRY_PERIOD_MS={int(telemetry_period_ms)} -DLNOC_BAUD={int(baud)}UL"
+    _run(["make", "-s", "-C", str(FIRMWARE_DIR), f"GEN_DIR={gen_dir}", f"MODEL={example}",
+          f"BUILD={build_dir}", f"CFLAGS_EXTRA={cflags}", *targets], f"firmware build of {example}")
+    return FirmwareBuild(example, gen_dir, build_dir, hdr, build_dir / "lnoc_fw.elf", build_dir / "fw",
+                         telemetry_period_ms, baud)
+
+
+def _size_report_module():
+    spec = importlib.util.spec_from_file_location("lnoc_size_report", FIRMWARE_DIR / "tools" / "size_report.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def sizes(elf: pathlib.Path, obj_dir: pathlib.Path) -> dict:
+    try:
+        return _size_report_module().report(str(elf), str(obj_dir))
+    except (OSError, subprocess.CalledProcessError) as exc:
+        raise ToolError(f"size report of {elf} failed: {exc}") from exc
+
+
+def check_budgets(report: dict, flash_budget: int = FLASH_BUDGET, sram_budget: int = SRAM_BUDGET) -> list[str]:
+    """Messages for every exceeded budget (empty when it fits)."""
+    problems = []
+    if report["flash_bytes"] > flash_budget:
+        problems.append(f"flash {report['flash_bytes']} B > {flash_budget} B")
+    ram = report["static_ram_bytes"] + report["stack_bytes"]
+    if ram > sram_budget:
+        problems.append(f"static RAM {report['static_ram_bytes']} B + stack {report['stack_bytes']} B "
+                        f"= {ram} B > {sram_budget} B")
+    return problems
+
+
+def build_harness(build_dir: pathlib.Path | None = None) -> pathlib.Path:
+    build_dir = pathlib.Path(build_dir or DEFAULT_BUILD / "pil").resolve()
+    _run(["make", "-s", "-C", str(PIL_DIR), f"BUILD={build_dir}"], "PIL harness build (gcc + libsimavr)")
+    return build_dir / "pil"
+
+
+def symbol_address(elf: pathlib.Path, name: str) -> tuple[int, int]:
+    """(data-space address, size) of a RAM symbol."""
+    out = _run(["avr-nm", "-S", str(elf)], "avr-nm")
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[3] == name:
+            return int(parts[0], 16) - 0x800000, int(parts[1], 16)
+    raise ToolError(f"symbol {name} not found in {elf}")
+
+
+def uart_info(fw: FirmwareBuild) -> dict:
+    return check_uart(frames.frame_size(len(fw.header.estimates)), fw.telemetry_period_ms, fw.baud)
+
+

@@ -1,0 +1,147 @@
+"""Build and run the PIL: the firmware ELF in simavr against the reference motor.
+
+    python -m host_tools.pil.run dc_motor --seconds 8 [--gen-dir DIR] [--json]
+
+`run_pil` returns the decoded telemetry, the plant trajectory, the firmware's own
+cycle statistics (read from its RAM at the end) and the tracking measures.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import struct
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+from lnoc_codegen.errors import ToolError
+
+from . import build, frames
+
+FINAL_WINDOW_SECONDS = 1.0
+STATS_FMT = "<IIHHHHH"        # struct lnoc_stats in firmware/main.c
+
+
+@dataclasses.dataclass
+class Faults:
+    stuck_at: float | None = None                      # s: encoder pins frozen from then on
+    noise: tuple[float, float, int] | None = None      # (start s, duration s, seed)
+    nan: tuple[float, str] | None = None               # (time s, state field) gets a NaN
+
+
+@dataclasses.dataclass
+class PilRun:
+    fw: build.FirmwareBuild
+    seconds: float
+    frames: frames.Frames
+    plant_t: np.ndarray        # every 1 ms: time, true theta, omega, PWM voltage, PWM value
+    plant_theta: np.ndarray
+    plant_omega: np.ndarray
+    plant_u_pwm: np.ndarray
+    stats: dict                # firmware's own cycle statistics over the whole run
+    harness: dict              # the harness's summary (cycles, wall time)
+
+    def theta_true_at_ticks(self, ticks: np.ndarray) -> np.ndarray:
+        """True motor angle when step `tick` read the encoder.  The first tick comes one
+        period after start, so step k runs at (k + 1) h: plant row k (rows are logged
+        every 1 ms from t = 1 ms, before that instant's integration step)."""
+        idx = np.rint(ticks * self.fw.header.h_seconds * 1000).astype(int)
+        return self.plant_theta[np.minimum(idx, len(self.plant_theta) - 1)]
+
+
+def tracking_measures(t: np.ndarray, e: np.ndarray, final_window_seconds: float = FINAL_WINDOW_SECONDS) -> dict:
+    """The SIL's tracking keys, on e = theta_d - theta sampled at times t."""
+    a = np.abs(e)
+    final = a[t >= t[-1] - final_window_seconds + 1e-9] if len(t) else a
+    return {"max_abs_error": float(a.max()), "mean_abs_error": float(a.mean()), "std_error": float(np.std(e)),
+            "final_window_max_abs_error": float(final.max()), "final_window_seconds": final_window_seconds}
+
+
+def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareBuild | None = None,
+            gen_dir: pathlib.Path | None = None, faults: Faults | None = None,
+            workdir: pathlib.Path | None = None) -> PilRun:
+    fw = fw or build.build_firmware(example, gen_dir=gen_dir)
+    pil = build.build_harness()
+    faults = faults or Faults()
+    stats_addr, stats_size = build.symbol_address(fw.elf, "lnoc_stats")
+    tmp = tempfile.TemporaryDirectory(prefix="lnoc_pil_") if workdir is None else None
+    wd = pathlib.Path(workdir or tmp.name)
+    uart, plant = wd / "uart.bin", wd / "plant.bin"
+    cmd = [str(pil), "--elf", str(fw.elf), "--seconds", repr(seconds), "--uart", str(uart),
+           "--plant", str(plant), "--dump", f"{stats_addr},{stats_size}"]
+    if faults.stuck_at is not None:
+        cmd += ["--stuck", repr(faults.stuck_at)]
+    if faults.noise is not None:
+        cmd += ["--noise", f"{faults.noise[0]!r},{faults.noise[1]!r},{int(faults.noise[2])}"]
+    if faults.nan is not None:
+        state_addr, _ = build.symbol_address(fw.elf, "lnoc_ctrl_state")
+        field = fw.header.state_field(faults.nan[1])
+        cmd += ["--nan", f"{faults.nan[0]!r},{state_addr + field.offset}"]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise ToolError(f"PIL harness failed (exit {p.returncode}): {p.stderr[-2000:]}")
+    summary = json.loads(p.stdout.strip().splitlines()[-1])
+    raw = bytes.fromhex(summary["dumps"][0])
+    steps, cyc_sum, cmin, cmax, clast, overruns, period_lo = struct.unpack(STATS_FMT, raw[:struct.calcsize(STATS_FMT)])
+    stats = {"steps": steps, "cycles_min": cmin, "cycles_max": cmax, "cycles_last": clast,
+             "cycles_mean": cyc_sum / steps if steps else float("nan"), "overruns": overruns,
+             "period_cycles": round(build.F_CPU * fw.header.h_seconds)}
+    fr = frames.decode(uart.read_bytes(), len(fw.header.estimates))
+    pl = np.fromfile(plant, dtype="<f8").reshape(-1, 5)
+    if tmp is not None:
+        tmp.cleanup()
+    return PilRun(fw, seconds, fr, pl[:, 0], pl[:, 1], pl[:, 2], pl[:, 3], stats, summary)
+
+
+def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | None = None) -> dict:
+    h = r.fw.header.h_seconds
+    t = r.frames.tick * h
+    e = r.frames.theta_d - r.theta_true_at_ticks(r.frames.tick)
+    st = r.stats
+    period = st["period_cycles"]
+    out = {
+        "example": r.fw.example,
+        "seconds": r.seconds,
+        "steps": st["steps"],
+        "cycles_per_step": {"min": st["cycles_min"], "mean": round(st["cycles_mean"], 1), "max": st["cycles_max"]},
+        "cpu_load": round(st["cycles_mean"] / period, 4),
+        "cpu_load_worst": round(st["cycles_max"] / period, 4),
+        "overruns": st["overruns"],
+        "overrun_risk": st["cycles_max"] > period or st["overruns"] > 0,
+        "achievable_rate_hz": round(build.F_CPU / max(st["cycles_max"], 1), 1),
+        "frames": len(r.frames),
+        "frames_dropped": int(r.frames.dropped[-1]) if len(r.frames) else None,
+        "flags_final": [n for b, n in frames.FLAG_NAMES.items() if len(r.frames) and int(r.frames.flags[-1]) >> b & 1],
+        "max_abs_u": float(np.abs(r.frames.u).max()) if len(r.frames) else None,
+        "tracking": tracking_measures(t, e),
+        "sim_wall_seconds": r.harness["wall_seconds"],
+    }
+    if sizes:
+        out.update({"flash_bytes": sizes["flash_bytes"], "static_ram_bytes": sizes["static_ram_bytes"],
+                    "stack_bytes": sizes["stack_bytes"]})
+    if sil_mean_abs_error is not None:
+        out["pil_vs_sil"] = {"mean_abs_error_ratio": out["tracking"]["mean_abs_error"] / sil_mean_abs_error,
+                             "sil_mean_abs_error": sil_mean_abs_error}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("example", nargs="?", default="dc_motor")
+    ap.add_argument("--seconds", type=float, default=8.0)
+    ap.add_argument("--gen-dir", type=pathlib.Path)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    fw = build.build_firmware(args.example, gen_dir=args.gen_dir)
+    r = run_pil(args.example, args.seconds, fw=fw)
+    s = summarise(r, build.sizes(fw.elf, fw.obj_dir))
+    print(json.dumps(s, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
