@@ -149,6 +149,7 @@ class LnocModel:
     output_name: str = "y"
     true_values: dict = field(default_factory=dict)  # estimate name -> true value
     sil_plant: Optional[Callable[[], Any]] = None  # factory of a richer SIL plant
+    performance: tuple = (1.0, 1.0)  # (T, Q) of J(t) (3.3) when the law is not LNOC (baselines)
     sil_seconds: float = 20.0
     final_window: float = 5.0
     doc: str = ""

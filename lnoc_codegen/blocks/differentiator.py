@@ -43,7 +43,10 @@ def build(w: sp.Symbol, out: sp.Symbol, C: float, h: float, scheme: str, z1: sp.
         z3 = block.assign(out, z2 - l1 * sp.sqrt(sp.Abs(e)) * sg)
         block.rates += [(z1, z3), (z2, -l0 * sg)]
     elif scheme == "implicit":
-        a = block.assign(real("diff_a"), z1 + hh * z2 - w)
+        # (z1 - w) first: exact in float near the sliding mode (Sterbenz), so
+        # the derivative is not swamped by the rounding of z1 + h z2 ~ w
+        e = block.assign(real("diff_e"), z1 - w)
+        a = block.assign(real("diff_a"), e + hh * z2)
         b = block.assign(real("diff_b"), positive_part(sp.Abs(a) - num(h * h * 1.1 * C)))
         r = block.assign(real("diff_r"), 2 * b / (num(h * C**0.5) + sp.sqrt(num(h * h * C) + 4 * b)))
         sg = block.assign(real("diff_sg"), sign(a))

@@ -24,6 +24,15 @@ theta, omega, u = sp.symbols("theta omega u", real=True)
 C1, C2, C3 = 5.0, 100.0, -2.0
 
 
+# shown beside the thesis's setting in `lnoc sil dc_motor`
+VARIANTS = {
+    "PID": {"example": "dc_motor_pid"},
+    "LNOC T=10ms C=1000": {"overrides": {"law": LnocLaw(T=0.01, Q=1000),
+                                         "derivatives": {1: Differentiator(C=1000)}}},
+    "PID C=1000": {"example": "dc_motor_pid", "overrides": {"derivatives": {1: Differentiator(C=1000)}}},
+}
+
+
 def plant() -> Plant:
     return Plant(states=[theta, omega], input=u, f=[omega, -C1 * omega + C3], g=[0, C2], output=theta,
                  x0=[0.0, 0.0], doc="(3.18) with the reference motor's c1, c2, c3")

@@ -1,0 +1,83 @@
+"""Open-loop equivalence: the generated C against the Python reference.
+
+A closed-loop run (C double) records the controller inputs; the same input
+sequence is replayed, step by step, through the Python reference (double),
+the C double build and the C float build.  Inputs are rounded to float32
+first, so every build sees the same input values and the comparison measures
+arithmetic, not the representation of the sensor reading.  Each signal's
+error is normalised by that signal's peak magnitude over the run.
+
+Float tolerance.  The law (3.13) multiplies each error E_j by g_j = v_j/kappa
+and divides by M = W2^ phi2.  A float32 rounding of each operand (unit
+roundoff 2^-24) therefore moves u by up to eps * sum_j g_j (|Y_d,j| + |Y^_j|) / |M|;
+relative to the peak of u that is the tolerance the harness derives.  For
+T = 0.6 (example1) it is ~1e-6 and the fixed 1e-3 of the acceptance criterion
+applies; for T = 1 ms (dc_motor) g_0 = 10/(3T^2) = 3.3e6 and it is ~1e-3..1e-2:
+on the chip, in float, the law's output carries that much rounding noise.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from host_tools.sil.run import max_rel_error, replay
+from lnoc_codegen.model import LnocLaw
+from lnoc_codegen.symbolic import law_weights
+
+EPS32 = 2.0**-24
+FIXED_FLOAT_TOLERANCE = 1e-3
+
+
+def as_float32(inputs: list[dict]) -> list[dict]:
+    return [{k: float(np.float32(v)) for k, v in d.items()} for d in inputs]
+
+
+def derived_float_tolerance(model, ref_outputs: dict, ref_states: dict) -> float:
+    """eps32 * sum_j g_j (peak|y_d^(j)| + peak|y^_j|) / min|M| / peak|u|, as above."""
+    if not isinstance(model.law, LnocLaw):
+        return 0.0
+    rho = model.relative_degree
+    v, kappa = law_weights(rho, model.law.T)
+    g = [float(v[j] / kappa) for j in range(rho + 1)]
+    peaks = []
+    for j in range(rho + 1):
+        ref = float(np.max(np.abs(ref_outputs[f"ref{j}"])))
+        if j == 0:
+            own = ref  # y stays near y_d; its own peak is bounded by the recorded inputs
+        elif j < rho:
+            own = float(np.max(np.abs(ref_outputs[f"dy{j}"])))
+        else:
+            own = ref  # W1^ phi1 tracks y^(rho)
+        peaks.append(ref + own)
+    m_min = _min_abs_M(model, ref_states)
+    u_peak = max(float(np.max(np.abs(ref_outputs["u"]))), 1e-30)
+    return EPS32 * sum(gj * pj for gj, pj in zip(g, peaks)) / m_min / u_peak
+
+
+def _min_abs_M(model, states: dict) -> float:
+    names = [f"W2_0_{i}" for i in range(len(model.aux.phi2))]
+    # phi2 = 1 in the shipped examples with a large gain; use the estimates' range,
+    # floored by the regularisation so the bound stays finite
+    vals = np.abs(np.sum([states[n] for n in names if n in states], axis=0))
+    return max(float(np.min(vals)) if vals.size else 1.0, model.law.nu)
+
+
+def equivalence(model, gen, inputs: list[dict]) -> dict:
+    ins = as_float32(inputs)
+    ref_o, ref_s = replay(gen, ins, "py")
+    dbl_o, dbl_s = replay(gen, ins, "double")
+    flt_o, flt_s = replay(gen, ins, "float")
+    ref = {**ref_o, **ref_s}
+    d_err, d_sig = max_rel_error({**dbl_o, **dbl_s}, ref)
+    f_err, f_sig = max_rel_error({**flt_o, **flt_s}, ref)
+    derived = derived_float_tolerance(model, ref_o, ref_s)
+    per_signal = {name: max_rel_error({name: {**flt_o, **flt_s}[name]}, {name: ref[name]})[0] for name in ref}
+    return {
+        "steps": len(ins),
+        "c_double_vs_ref_double_max_rel": d_err,
+        "c_double_worst_signal": d_sig,
+        "c_float_vs_ref_double_max_rel": f_err,
+        "c_float_worst_signal": f_sig,
+        "float_tolerance_derived": derived,
+        "float_tolerance": max(FIXED_FLOAT_TOLERANCE, derived),
+        "c_float_per_signal": per_signal,
+    }

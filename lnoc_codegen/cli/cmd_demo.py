@@ -1,0 +1,76 @@
+"""lnoc demo: the main job, end to end, on the thesis's DC-motor experiment.
+
+generate -> compile (gcc float and double, avr-gcc) -> FLOPs -> design check
+-> SIL (LNOC beside PID), then the firmware, PIL and logged run when the
+AVR tools are installed.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from lnoc_codegen.cli.common import info
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="run the DC-motor pipeline end to end and print the reports")
+    p.add_argument("--example", default="dc_motor", help="example to run (default dc_motor)")
+    p.add_argument("--seconds", type=float, default=None, help="simulated seconds (default: the example's)")
+    p.add_argument("--out", type=Path, default=Path("build/demo"), help="where results go (default build/demo)")
+    p.set_defaults(func=run)
+
+
+def section(title: str) -> None:
+    print(f"\n=== {title} " + "=" * max(0, 70 - len(title)))
+    sys.stdout.flush()
+
+
+def run(args) -> int:
+    from host_tools.sil.build import compile_avr, compile_host, generate
+    from host_tools.sil.report import format_report, plot, sil_report
+    from lnoc_codegen.design import check
+    from lnoc_codegen.examples import load
+
+    model = load(args.example)
+    args.out.mkdir(parents=True, exist_ok=True)
+    section(f"codegen: {args.example}")
+    gen = generate(model)
+    print(f"model {model.name} (hash {gen.program.meta['hash']}): {len(gen.program.blocks)} blocks "
+          f"({' -> '.join(b.name for b in gen.program.blocks)}), {len(gen.program.states)} states, "
+          f"inputs {[i.name for i in gen.program.inputs]}")
+    print(f"wrote {gen.h_file}, {gen.c_file}")
+    for real in ("float", "double"):
+        print(f"gcc   LNOC_REAL={real:<6} -> {compile_host(gen, real)}")
+    print(f"avr-gcc -mmcu=atmega328p -Os  -> {compile_avr(gen)}")
+
+    section("FLOPs per step (section 2.4.4)")
+    for block, n in gen.flops["blocks"].items():
+        print(f"  {block:<16}{n:>6}")
+    print(f"  {'total':<16}{gen.flops['total']:>6}   math calls: "
+          + ", ".join(f"{k} x{v}" for k, v in gen.flops["functions"].items()))
+
+    section("design-time check")
+    print(check(model).text())
+
+    section("SIL")
+    report, traj = sil_report(args.example, args.seconds)
+    print(format_report(report))
+    png = args.out / f"sil_{args.example}.png"
+    plot(traj, report, str(png))
+    print(f"  plot: {png}")
+
+    for stage in _later_stages():
+        stage(args)
+    return 0
+
+
+def _later_stages():
+    """Stages owned by the firmware and logger modules, when they are present."""
+    stages = []
+    try:
+        from host_tools.pil.demo import demo_stage as pil_stage
+
+        stages.append(pil_stage)
+    except ImportError as exc:
+        info(f"(PIL stage not available: {exc})")
+    return stages

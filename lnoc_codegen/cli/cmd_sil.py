@@ -1,0 +1,32 @@
+"""lnoc sil: software-in-the-loop report (equivalence and closed loop)."""
+from __future__ import annotations
+
+from lnoc_codegen.cli.common import add_example, add_json, info, positive_float, print_json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sil", help="build the C with gcc, prove it matches the reference, close the loop")
+    add_example(p)
+    p.add_argument("--seconds", type=positive_float, default=None, help="simulated time (default: the example's)")
+    p.add_argument("--plot", default=None, help="write a PNG of the closed loop")
+    p.add_argument("--no-variants", action="store_true", help="skip the variants shown beside the example")
+    add_json(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from host_tools.sil.report import format_report, plot, sil_report
+
+    r, traj = sil_report(args.example, args.seconds, args.seed, variants=not args.no_variants)
+    if args.plot:
+        plot(traj, r, args.plot)
+        info(f"plot written to {args.plot}")
+    if args.json:
+        print_json(r)
+    else:
+        print(format_report(r))
+    eq = r["equivalence"]
+    ok = eq["c_double_vs_ref_double_max_rel"] <= 1e-9 and eq["c_float_vs_ref_double_max_rel"] <= eq["float_tolerance"]
+    if not ok:
+        info("equivalence FAILED: the generated C does not match the reference within tolerance")
+    return 0 if ok else 1
