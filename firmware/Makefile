@@ -47,7 +47,7 @@ $(BUILD)/lnoc_fw.elf: $(addprefix $(BUILD)/fw/,$(FW_SRC:.c=.o)) $(BUILD)/fw/$(MO
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
 # --- replay build: inputs in over the UART, outputs back (1 Mbaud) ----------------
-REPLAY_FLAGS = -DLNOC_UART_RX -DLNOC_BAUD=1000000UL
+REPLAY_FLAGS = -DLNOC_UART_RX
 $(BUILD)/replay/%.o: %.c $(wildcard *.h) $(GEN_DIR)/$(MODEL).h | $(BUILD)/replay
 	$(CC) $(CFLAGS_FW) $(REPLAY_FLAGS) -c $< -o $@
 $(BUILD)/replay/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD)/replay

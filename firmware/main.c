@@ -35,6 +35,8 @@ struct lnoc_stats {
 } lnoc_stats = {0, 0, 0xFFFF, 0, 0, 0, 0};
 
 static volatile uint8_t tick, busy;
+static volatile uint32_t ticks;      /* periods since start: the time base of telemetry */
+static uint32_t step_tick;           /* `ticks` when the current step began */
 static uint8_t flags, reset_flags;
 static uint8_t cycle_overhead;
 static uint16_t dropped;
@@ -43,6 +45,7 @@ ISR(TIMER2_COMPA_vect)
 {
     if ((busy || tick) && lnoc_stats.overruns != 0xFFFF) lnoc_stats.overruns++;
     tick = 1;
+    ticks++;
 }
 
 static void wait_tick(void)
@@ -57,6 +60,7 @@ static void wait_tick(void)
     }
     tick = 0;
     busy = 1;
+    step_tick = ticks - 1;   /* tick n (counted from 0) comes at (n + 1) h after start */
     sei();
 }
 
@@ -118,7 +122,7 @@ static void send_telemetry(void)
     static uint8_t frame[TELEMETRY_FRAME_MAX];
     telemetry_sample_t s;
     s.seq = seq++;
-    s.tick = lnoc_stats.steps - 1;
+    s.tick = step_tick;
     s.theta = theta;
     s.theta_d = out.ref0;
     s.omega_e = out.dy1;

@@ -17,6 +17,11 @@
 #include "bench_hook.h"
 #endif
 
+/* 1 Mbaud: 16 MHz divides it exactly (U2X, UBRR 1), and the replay is not the rig's link. */
+#ifndef LNOC_REPLAY_BAUD
+#define LNOC_REPLAY_BAUD 1000000UL
+#endif
+
 #define N_IN (sizeof(model_inputs_t) / sizeof(LNOC_REAL))
 #define N_OUT (sizeof(model_outputs_t) / sizeof(LNOC_REAL))
 typedef char inputs_are_reals[(sizeof(model_inputs_t) % sizeof(LNOC_REAL)) == 0 ? 1 : -1];
@@ -40,7 +45,7 @@ int main(void)
 {
     static model_inputs_t in;
     static model_outputs_t out;
-    uart_init(LNOC_BAUD);
+    uart_init(LNOC_REPLAY_BAUD);
     uint8_t overhead = cycles_init();
     M_(_init)(&lnoc_ctrl_state, &M_(_default_params));
     sei();

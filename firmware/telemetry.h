@@ -24,7 +24,8 @@ enum {
 
 typedef struct {
     uint16_t seq;          /* frame counter, wraps */
-    uint32_t tick;         /* control step counter at the sample */
+    uint32_t tick;         /* timer period of the sampled step, 0 = first (at h after start):
+                              with no overruns it equals the step counter */
     float theta;           /* measured angle, rad */
     float theta_d;         /* reference y_d, rad */
     float omega_e;         /* differentiator output, rad/s */

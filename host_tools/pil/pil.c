@@ -145,7 +145,9 @@ static avr_cycle_count_t motor_tick(avr_t *avr, avr_cycle_count_t when, void *pa
             drive_count(g.driven_count);
         }
     }
-    if (!g.nan_done && t >= g.nan_t) {
+    /* Between two steps (the core asleep), as RAM corruption would strike, so that the
+     * step in progress cannot overwrite the NaN with its own update. */
+    if (!g.nan_done && t >= g.nan_t && avr->state == cpu_Sleeping) {
         static const uint8_t nan_le[4] = {0x00, 0x00, 0xC0, 0x7F};
         memcpy(avr->data + g.nan_addr, nan_le, 4);
         g.nan_done = 1;

@@ -97,6 +97,15 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
     return PilRun(fw, seconds, fr, pl[:, 0], pl[:, 1], pl[:, 2], pl[:, 3], stats, summary)
 
 
+def _final_window(example: str) -> float:
+    """The example's own final window (the SIL's), FINAL_WINDOW_SECONDS if unknown."""
+    try:
+        from lnoc_codegen.examples import load
+        return float(load(example).final_window)
+    except Exception:  # noqa: BLE001 - an example the model zoo does not know
+        return FINAL_WINDOW_SECONDS
+
+
 def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | None = None) -> dict:
     h = r.fw.header.h_seconds
     t = r.frames.tick * h
@@ -117,7 +126,7 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
         "frames_dropped": int(r.frames.dropped[-1]) if len(r.frames) else None,
         "flags_final": [n for b, n in frames.FLAG_NAMES.items() if len(r.frames) and int(r.frames.flags[-1]) >> b & 1],
         "max_abs_u": float(np.abs(r.frames.u).max()) if len(r.frames) else None,
-        "tracking": tracking_measures(t, e),
+        "tracking": tracking_measures(t, e, _final_window(r.fw.example)),
         "sim_wall_seconds": r.harness["wall_seconds"],
     }
     if sizes:

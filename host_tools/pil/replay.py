@@ -1,0 +1,68 @@
+"""`lnoc replay --target avr-sim`: recorded controller inputs through the generated step
+on the simulated ATmega328P (the replay build of the firmware, firmware/replay.c)."""
+from __future__ import annotations
+
+import json
+import pathlib
+import struct
+import subprocess
+import tempfile
+
+from lnoc_codegen.errors import ModelError, ToolError
+
+from . import build
+
+HELLO = 4
+
+
+def _request(hdr, row: dict, k: int) -> bytes:
+    try:
+        values = [float(row[f.name]) for f in hdr.inputs]
+    except KeyError as exc:
+        raise ModelError(f"inputs[{k}]", f"missing controller input {exc.args[0]!r}",
+                         f"give every input of {hdr.name}: {', '.join(f.name for f in hdr.inputs)}") from None
+    return b"\xA5" + struct.pack(f"<{len(values)}f", *values)
+
+
+def replay_avr(example_name: str, inputs: list[dict], fw: build.FirmwareBuild | None = None,
+               bench: bool = False) -> list[dict]:
+    """One dict per step: every output field, `status` and `cycles` (of the step alone,
+    measured with Timer1 on the simulated chip); with bench=True also `block_cycles`."""
+    fw = fw or build.build_firmware(example_name, targets=("bench" if bench else "replay",))
+    hdr = fw.header
+    elf = fw.bench_elf if bench else fw.replay_elf
+    n_out = len(hdr.outputs)
+    n_blocks = 8 if bench else 0
+    resp_len = 1 + 4 * n_out + 1 + 2 + 2 * n_blocks
+    req = b"".join(_request(hdr, row, k) for k, row in enumerate(inputs))
+    pil = build.build_harness()
+    with tempfile.TemporaryDirectory(prefix="lnoc_replay_") as tmp:
+        reqf, outf = pathlib.Path(tmp) / "req.bin", pathlib.Path(tmp) / "uart.bin"
+        reqf.write_bytes(req)
+        seconds = 1.0 + len(inputs) * 0.004
+        p = subprocess.run([str(pil), "--elf", str(elf), "--seconds", repr(seconds), "--replay", str(reqf),
+                            "--req-len", str(1 + 4 * len(hdr.inputs)), "--resp-len", str(resp_len),
+                            "--uart", str(outf)], capture_output=True, text=True)
+        if p.returncode != 0:
+            raise ToolError(f"avr-sim replay failed (exit {p.returncode}): {p.stderr[-2000:]}")
+        data = outf.read_bytes()
+    summary = json.loads(p.stdout.strip().splitlines()[-1])
+    if data[:2] != b"\x5A\x52" or data[2] != len(hdr.inputs) or data[3] != n_out:
+        raise ToolError(f"avr-sim replay: bad hello {data[:4].hex()} (expected {len(hdr.inputs)} in, {n_out} out)")
+    body = data[HELLO:]
+    if summary["responses"] != len(inputs) or len(body) != resp_len * len(inputs):
+        raise ToolError(f"avr-sim replay: {summary['responses']} responses to {len(inputs)} requests")
+    rows = []
+    for k in range(len(inputs)):
+        r = body[k * resp_len:(k + 1) * resp_len]
+        if r[0] != 0x5A:
+            raise ToolError(f"avr-sim replay: response {k} starts with {r[0]:#04x}")
+        vals = struct.unpack(f"<{n_out}f", r[1:1 + 4 * n_out])
+        row = {f.name: v for f, v in zip(hdr.outputs, vals)}
+        row["status"] = r[1 + 4 * n_out]
+        row["cycles"] = int.from_bytes(r[2 + 4 * n_out:4 + 4 * n_out], "little")
+        if bench:
+            bc = struct.unpack(f"<{n_blocks}H", r[4 + 4 * n_out:])
+            row["block_cycles"] = {name: bc[i] for i, name in hdr.blocks.items() if i < n_blocks and name != "end"}
+        rows.append(row)
+    return rows

@@ -1,0 +1,53 @@
+"""`lnoc pil`: run the firmware in simavr against the reference motor."""
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+from lnoc_codegen.errors import ModelError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "pil", help="processor-in-the-loop: the firmware on a simulated ATmega328P",
+        description="Build EXAMPLE's firmware, run the unmodified ELF in simavr (16 MHz) against the "
+                    "reference DC motor, decode its telemetry and report cycles per step, CPU load, "
+                    "overruns, flash/RAM/stack, tracking, and the comparison with the SIL.")
+    p.add_argument("example", help="a shipped example with an encoder input (dc_motor, dc_motor_pid)")
+    p.add_argument("--seconds", type=float, default=8.0, help="simulated seconds (default 8)")
+    p.add_argument("--gen-dir", type=pathlib.Path, help="use already generated C from this directory")
+    p.add_argument("--no-sil", action="store_true", help="skip the SIL comparison")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON on stdout")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from host_tools.pil import build, compare, run as pil_run
+
+    if not 0 < args.seconds <= 600:
+        raise ModelError("--seconds", f"{args.seconds} is out of range", "give 0 < S <= 600")
+    fw = build.build_firmware(args.example, gen_dir=args.gen_dir)
+    sizes = build.sizes(fw.elf, fw.obj_dir)
+    r = pil_run.run_pil(args.example, args.seconds, fw=fw)
+    sil = None if args.no_sil else compare.sil_mean_abs_error(args.example, args.seconds)
+    s = pil_run.summarise(r, sizes, sil)
+    if args.json:
+        print(json.dumps(s, indent=2))
+        return 0
+    c = s["cycles_per_step"]
+    tr = s["tracking"]
+    print(f"{args.example}: {s['seconds']:g} s of PIL in simavr ({s['sim_wall_seconds']:.1f} s wall), {s['steps']} steps")
+    print(f"  cycles/step  min {c['min']}  mean {c['mean']:.0f}  max {c['max']}  of {r.stats['period_cycles']}"
+          f"  (CPU load {s['cpu_load']:.1%}, worst {s['cpu_load_worst']:.1%})")
+    print(f"  overruns     {s['overruns']}")
+    if s["overrun_risk"]:
+        print(f"  OVERRUN RISK: worst step {c['max']} cycles; achievable rate {s['achievable_rate_hz']:.0f} Hz")
+    print(f"  flash {s['flash_bytes']} B, static RAM {s['static_ram_bytes']} B, stack {s['stack_bytes']} B")
+    print(f"  tracking     max|e| {tr['max_abs_error']:.4f}  mean|e| {tr['mean_abs_error']:.4f}  "
+          f"final {tr['final_window_seconds']:g} s max|e| {tr['final_window_max_abs_error']:.4f} rad")
+    if "pil_vs_sil" in s:
+        v = s["pil_vs_sil"]
+        print(f"  PIL vs SIL   mean|e| ratio {v['mean_abs_error_ratio']:.3f} (SIL mean|e| {v['sil_mean_abs_error']:.4f})")
+    print(f"  flags        {', '.join(s['flags_final']) or '-'};  max|u| {s['max_abs_u']:.2f} V", file=sys.stdout)
+    return 0

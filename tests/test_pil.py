@@ -1,0 +1,116 @@
+"""PIL in simavr: the unmodified DC-motor firmware against the reference motor.
+
+Requirements of issue 3: over 8 s zero overruns, at most 8,000 cycles per step
+(half the 16,000-cycle budget of 1 ms at 16 MHz), |u| <= 7 V; under injected faults
+the loop keeps running, reports its flag and keeps |u| <= 7 V."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from host_tools.pil import build, frames, run
+
+pytestmark = pytest.mark.slow
+
+U_MAX = 7.0
+CYCLES_MAX = 8000
+FRAME_PERIOD_TICKS = 10
+
+
+@pytest.fixture(scope="module")
+def fw():
+    return build.build_firmware("dc_motor")
+
+
+@pytest.fixture(scope="module")
+def nominal(fw):
+    return run.run_pil("dc_motor", 8.0, fw=fw)
+
+
+def _flag(r, name):
+    return (r.frames.flags.astype(int) & frames.FLAG[name]) != 0
+
+
+def _assert_loop_alive(r, seconds):
+    """Every step ran (a tick lost to an overrun is counted), every 10th sent a frame."""
+    f = r.frames
+    assert f.bad_crc == 0 and f.skipped_bytes == 0
+    assert r.stats["steps"] + r.stats["overruns"] >= seconds * 1000 - 2
+    assert abs(len(f) - r.stats["steps"] / FRAME_PERIOD_TICKS) <= 1
+    assert np.all(np.diff(f.seq.astype(int)) == 1)           # no frame lost
+    assert np.all(np.diff(f.tick.astype(int)) >= FRAME_PERIOD_TICKS)
+    assert f.tick[-1] >= seconds * 1000 - 2 * FRAME_PERIOD_TICKS  # still running at the end
+
+
+def test_nominal_telemetry_is_complete(nominal):
+    _assert_loop_alive(nominal, 8.0)
+    assert nominal.frames.dropped[-1] == 0
+    assert not _flag(nominal, "encoder_error").any()
+    assert not _flag(nominal, "fault_nonfinite").any() and not _flag(nominal, "fault_stall").any()
+    assert _flag(nominal, "running")[1:].all()
+
+
+def test_nominal_output_is_bounded(nominal):
+    assert np.abs(nominal.frames.u).max() <= U_MAX
+    assert np.isfinite(nominal.frames.estimates).all()
+
+
+def test_measured_theta_is_the_encoder_of_the_true_theta(nominal):
+    """What the chip measured equals floor(theta * CPR / 2 pi) of the plant within a
+    count or two (edges are delivered one per 10 us, the read is a few us after the tick)."""
+    f = nominal.frames
+    on_time = np.concatenate([[True], np.diff(f.overruns.astype(int)) == 0])  # steps not delayed
+    assert on_time.sum() >= 20
+    true = nominal.theta_true_at_ticks(f.tick[on_time])
+    count = 2 * np.pi / 1040
+    assert np.abs(f.theta[on_time] - true).max() <= 2 * count
+
+
+def test_nominal_zero_overruns(nominal):
+    assert nominal.stats["overruns"] == 0
+    assert nominal.frames.overruns[-1] == 0
+
+
+def test_nominal_cycles_per_step_within_half_the_period(nominal):
+    st = nominal.stats
+    assert 1000 < st["cycles_min"] <= st["cycles_mean"] <= st["cycles_max"] <= CYCLES_MAX
+
+
+def test_stuck_encoder_latches_stall_and_stops_the_motor(fw):
+    r = run.run_pil("dc_motor", 4.0, fw=fw, faults=run.Faults(stuck_at=1.5))
+    _assert_loop_alive(r, 4.0)
+    t = r.frames.tick * 1e-3
+    stall = _flag(r, "fault_stall")
+    assert not stall[t < 1.5].any()
+    first = t[stall][0]
+    assert 1.5 < first <= 1.5 + 0.5                # LNOC_STALL_MS = 250 ms of drive without an edge
+    assert stall[t >= first].all()                 # latched
+    assert np.abs(r.frames.u).max() <= U_MAX
+    assert np.all(r.frames.u[t > first] == 0.0)
+    assert np.abs(r.plant_u_pwm[r.plant_t > first + 0.001]).max() == 0.0   # the bridge really is off
+
+
+def test_noise_burst_is_flagged_and_output_stays_bounded(fw):
+    r = run.run_pil("dc_motor", 4.0, fw=fw, faults=run.Faults(noise=(2.0, 0.02, 12345)))
+    _assert_loop_alive(r, 4.0)
+    t = r.frames.tick * 1e-3
+    err = _flag(r, "encoder_error")
+    assert not err[t < 2.0].any() and err[t >= 2.03].all()
+    assert not _flag(r, "fault_nonfinite").any()
+    assert np.abs(r.frames.u).max() <= U_MAX
+    assert np.isfinite(r.frames.u).all()
+
+
+def test_nan_in_state_latches_fault_and_zero_volts(fw):
+    r = run.run_pil("dc_motor", 4.0, fw=fw, faults=run.Faults(nan=(2.0, "W2_0_0")))
+    _assert_loop_alive(r, 4.0)
+    t = r.frames.tick * 1e-3
+    fault = _flag(r, "fault_nonfinite")
+    assert not fault[t < 2.0].any()
+    first = t[fault][0]
+    assert 2.0 <= first <= 2.011                  # the next step sees it, the next frame reports it
+    assert fault[t >= first].all()
+    assert np.all(r.frames.u[t >= first] == 0.0)
+    assert np.abs(r.frames.u).max() <= U_MAX
+    assert np.isnan(r.frames.estimates[-1, 2])    # the NaN really is in the controller state
+    assert np.abs(r.plant_u_pwm[r.plant_t > first + 0.001]).max() == 0.0
