@@ -1,8 +1,9 @@
 /* Replay build: the generated step driven by recorded inputs over the UART.
  *
- * On start it sends a hello  5A 52 n_in n_out  (counts of LNOC_REAL fields).  Then,
+ * On start it sends a hello  5A 52 n_in n_out state_bytes  (counts of LNOC_REAL fields).  Then,
  * per step, the host sends  A5 + n_in little-endian floats  and receives
- * 5A + n_out floats + status (1 byte) + cycles of the step (2 bytes, little-endian).
+ * 5A + n_out floats + status (1 byte) + cycles of the step (2 bytes, little-endian)
+ * + the raw state struct after the step (its layout is the generated header's).
  * Fields are in the order of the generated structs (all LNOC_REAL by the contract).
  * The bench build also appends, per block id 0..LNOC_BENCH_BLOCKS-1, the cycles
  * spent from that block's hook to the next one (2 bytes each). */
@@ -49,7 +50,7 @@ int main(void)
     uint8_t overhead = cycles_init();
     M_(_init)(&lnoc_ctrl_state, &M_(_default_params));
     sei();
-    const uint8_t hello[4] = {0x5A, 0x52, (uint8_t)N_IN, (uint8_t)N_OUT};
+    const uint8_t hello[5] = {0x5A, 0x52, (uint8_t)N_IN, (uint8_t)N_OUT, (uint8_t)sizeof(model_state_t)};
     send(hello, sizeof hello);
     for (;;) {
         while (getc_blocking() != 0xA5) { }
@@ -66,6 +67,7 @@ int main(void)
         send(&out, sizeof out);
         send(&status, 1);
         send(&c, 2);
+        send(&lnoc_ctrl_state, sizeof lnoc_ctrl_state);
 #ifdef LNOC_BENCH
         send(lnoc_bench_cycles, sizeof lnoc_bench_cycles);
 #endif

@@ -49,6 +49,7 @@
 #define ENC_B_PIN 3 /* PD3 */
 
 #define MAX_DUMPS 8
+#define HELLO_BYTES 5   /* replay build: 5A 52 n_in n_out state_bytes */
 
 static struct {
     avr_t *avr;
@@ -163,8 +164,8 @@ static void uart_byte(struct avr_irq_t *irq, uint32_t value, void *param)
     g.uart_bytes++;
     if (g.uart_out) fputc(b, g.uart_out);
     if (!g.replay) return;
-    if (g.hello_got < 4) {
-        if (++g.hello_got == 4) g.replay_ready = 1;
+    if (g.hello_got < HELLO_BYTES) {
+        if (++g.hello_got == HELLO_BYTES) g.replay_ready = 1;
         return;
     }
     if (++g.resp_got == g.resp_len) {

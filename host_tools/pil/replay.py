@@ -12,7 +12,7 @@ from lnoc_codegen.errors import ModelError, ToolError
 
 from . import build
 
-HELLO = 4
+HELLO = 5
 
 
 def _request(hdr, row: dict, k: int) -> bytes:
@@ -26,14 +26,16 @@ def _request(hdr, row: dict, k: int) -> bytes:
 
 def replay_avr(example_name: str, inputs: list[dict], fw: build.FirmwareBuild | None = None,
                bench: bool = False) -> list[dict]:
-    """One dict per step: every output field, `status` and `cycles` (of the step alone,
-    measured with Timer1 on the simulated chip); with bench=True also `block_cycles`."""
+    """One dict per step: every output field, every state field after the step, `status`
+    and `cycles` (of the step alone, Timer1 on the simulated chip); with bench=True also
+    `block_cycles` (cycles from each block's hook to the next)."""
     fw = fw or build.build_firmware(example_name, targets=("bench" if bench else "replay",))
     hdr = fw.header
     elf = fw.bench_elf if bench else fw.replay_elf
     n_out = len(hdr.outputs)
     n_blocks = 8 if bench else 0
-    resp_len = 1 + 4 * n_out + 1 + 2 + 2 * n_blocks
+    state_bytes = sum(f.size for f in hdr.state)
+    resp_len = 1 + 4 * n_out + 1 + 2 + state_bytes + 2 * n_blocks
     req = b"".join(_request(hdr, row, k) for k, row in enumerate(inputs))
     pil = build.build_harness()
     with tempfile.TemporaryDirectory(prefix="lnoc_replay_") as tmp:
@@ -47,8 +49,9 @@ def replay_avr(example_name: str, inputs: list[dict], fw: build.FirmwareBuild | 
             raise ToolError(f"avr-sim replay failed (exit {p.returncode}): {p.stderr[-2000:]}")
         data = outf.read_bytes()
     summary = json.loads(p.stdout.strip().splitlines()[-1])
-    if data[:2] != b"\x5A\x52" or data[2] != len(hdr.inputs) or data[3] != n_out:
-        raise ToolError(f"avr-sim replay: bad hello {data[:4].hex()} (expected {len(hdr.inputs)} in, {n_out} out)")
+    if data[:2] != b"\x5A\x52" or tuple(data[2:5]) != (len(hdr.inputs), n_out, state_bytes):
+        raise ToolError(f"avr-sim replay: hello {data[:5].hex()} does not match the header "
+                        f"({len(hdr.inputs)} inputs, {n_out} outputs, {state_bytes} state bytes)")
     body = data[HELLO:]
     if summary["responses"] != len(inputs) or len(body) != resp_len * len(inputs):
         raise ToolError(f"avr-sim replay: {summary['responses']} responses to {len(inputs)} requests")
@@ -61,8 +64,13 @@ def replay_avr(example_name: str, inputs: list[dict], fw: build.FirmwareBuild | 
         row = {f.name: v for f, v in zip(hdr.outputs, vals)}
         row["status"] = r[1 + 4 * n_out]
         row["cycles"] = int.from_bytes(r[2 + 4 * n_out:4 + 4 * n_out], "little")
+        st = r[4 + 4 * n_out:4 + 4 * n_out + state_bytes]
+        for f in hdr.state:
+            code = {"LNOC_REAL": "f", "float": "f", "double": "f", "uint32_t": "I", "int32_t": "i",
+                    "uint16_t": "H", "int16_t": "h", "uint8_t": "B", "int8_t": "b", "unsigned": "H", "int": "h"}[f.ctype]
+            row[f.name] = struct.unpack_from("<" + code, st, f.offset)[0]
         if bench:
-            bc = struct.unpack(f"<{n_blocks}H", r[4 + 4 * n_out:])
+            bc = struct.unpack(f"<{n_blocks}H", r[4 + 4 * n_out + state_bytes:])
             row["block_cycles"] = {name: bc[i] for i, name in hdr.blocks.items() if i < n_blocks and name != "end"}
         rows.append(row)
     return rows
