@@ -1,0 +1,88 @@
+"""`lnoc bench`: cycles per block on the simulated ATmega328P, flash and RAM, per example."""
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+BENCH_STEPS = 500
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "bench", help="cycles per block in simavr, flash and RAM, for every shipped example",
+        description="For each shipped example: generate, build the firmware's bench build (LNOC_BLOCK_HOOK "
+                    "reads Timer1), replay a recorded closed-loop input sequence on the simulated ATmega328P "
+                    "and report cycles per block (mean, max) and per step, CPU load at h, and flash/RAM of "
+                    "the replay build.  A benchmark, not a check: it fails only if a tool fails.")
+    p.add_argument("examples", nargs="*", help="examples to bench (default: all shipped)")
+    p.add_argument("--steps", type=int, default=BENCH_STEPS, help=f"steps replayed per example (default {BENCH_STEPS})")
+    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("build/bench.json"),
+                   help="JSON file to write (default build/bench.json)")
+    p.add_argument("--json", action="store_true", help="print the JSON on stdout instead of the table")
+    p.set_defaults(func=run)
+
+
+def bench_example(name: str, steps: int) -> dict:
+    import numpy as np
+
+    from host_tools.pil import build
+    from host_tools.pil.replay import replay_avr
+    from host_tools.sil.equivalence import as_float32
+    from host_tools.sil.run import run_closed_loop
+    from lnoc_codegen.examples import load
+
+    fw = build.build_firmware(name, targets=("replay", "bench"))
+    model = load(name)
+    traj = run_closed_loop(model, seconds=steps * float(model.h), controller="double")
+    rows = replay_avr(name, as_float32(traj.inputs[:steps]), fw=fw, bench=True)
+    sizes = build.sizes(fw.replay_elf, fw.build_dir / "replay")
+    period = round(build.F_CPU * fw.header.h_seconds)
+    blocks = {}
+    for b in rows[0]["block_cycles"]:
+        c = np.array([r["block_cycles"][b] for r in rows])
+        blocks[b] = {"mean": round(float(c.mean()), 1), "max": int(c.max())}
+    total = np.array([r["cycles"] for r in rows])
+    problems = build.check_budgets(sizes)
+    return {
+        "example": name, "steps": len(rows), "h_seconds": fw.header.h_seconds, "period_cycles": period,
+        "blocks": blocks,
+        "step": {"min": int(total.min()), "mean": round(float(total.mean()), 1), "max": int(total.max())},
+        "cpu_load": round(float(total.mean()) / period, 4),
+        "overrun_risk": bool(total.max() > period),
+        "achievable_rate_hz": round(build.F_CPU / int(total.max()), 1),
+        "flash_bytes": sizes["flash_bytes"], "static_ram_bytes": sizes["static_ram_bytes"],
+        "stack_bytes": sizes["stack_bytes"], "fits_uno": not problems,
+    }
+
+
+def run(args) -> int:
+    from lnoc_codegen.examples import NAMES
+
+    names = args.examples or list(NAMES)
+    results = []
+    for name in names:
+        print(f"lnoc bench: {name} ...", file=sys.stderr)
+        results.append(bench_example(name, args.steps))
+    doc = {"target": "atmega328p @ 16 MHz (simavr)", "cycles": "Timer1, prescaler 1, hook cost excluded",
+           "results": results}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(doc, indent=2))
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    block_names = []
+    for r in results:
+        block_names += [b for b in r["blocks"] if b not in block_names]
+    head = f"{'example':<14}" + "".join(f"{b[:14]:>15}" for b in block_names) + f"{'step mean/max':>16}{'load':>7}" \
+           f"{'flash':>7}{'RAM':>6}{'stack':>6}"
+    print(head)
+    for r in results:
+        cells = "".join(f"{r['blocks'][b]['mean']:>15.0f}" if b in r["blocks"] else f"{'-':>15}" for b in block_names)
+        step = f"{r['step']['mean']:.0f}/{r['step']['max']}"
+        print(f"{r['example']:<14}{cells}{step:>16}{r['cpu_load']:>7.1%}{r['flash_bytes']:>7}"
+              f"{r['static_ram_bytes']:>6}{r['stack_bytes']:>6}"
+              + ("" if r["fits_uno"] else "  DOES NOT FIT")
+              + (f"  OVERRUN RISK: {r['achievable_rate_hz']:.0f} Hz achievable" if r["overrun_risk"] else ""))
+    print(f"(cycles per block: mean over {args.steps} replayed steps; written to {args.out})")
+    return 0
