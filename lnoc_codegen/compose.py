@@ -38,7 +38,7 @@ def compose(model: LnocModel) -> ir.StepProgram:
     # reference on phases
     k = real("k")
     ref = reference_derivatives(model.reference, rho, model.h, k)
-    phases = [ir.Phase(f"phase{i}", sym, ir.phase_increment(w, model.h), w) for i, (sym, w) in enumerate(ref.phases)]
+    phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ref.phases)]
     rblock, refs = reference.build(ref)
     blocks.append(rblock)
     outputs += [ir.Signal(str(r), r, f"y_d^({j})") for j, r in enumerate(refs)]

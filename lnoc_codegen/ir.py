@@ -49,12 +49,26 @@ class State:
 
 @dataclass(frozen=True)
 class Phase:
-    """An integer phase accumulator: angle = int32(phase) * 2*pi / 2**32."""
+    """An integer phase accumulator counting 1/modulus turns.
+
+    When omega h / 2 pi is a rational p/q (q <= 2**16; e.g. 4 pi at 1 kHz is
+    1/500 turn a step) the phase counts modulo q in steps of p and is exact
+    forever.  Otherwise it counts 2**-32 turns, wrapping for free; the
+    frequency is then quantised to 2**-32 turn a step (for 0.5 rad/s at 1 kHz
+    a drift below 3e-3 rad an hour against the ideal y_d(t)).
+    """
 
     name: str
     symbol: sp.Symbol  # the angle in rad, in [-pi, pi), readable by every block
-    increment: int  # per step, in 2**-32 turns
+    increment: int  # per step, in 1/modulus turns
     omega: float  # the frequency it stands for, rad/s
+    modulus: int = TURN
+
+    def angle(self, count: int) -> float:
+        return phase_angle(count, self.modulus)
+
+    def advance(self, count: int) -> int:
+        return (count + self.increment) % self.modulus
 
 
 @dataclass
@@ -145,11 +159,23 @@ class StepProgram:
         )
 
 
-def phase_angle(phase: int) -> float:
-    """The angle a uint32 phase stands for, exactly as the C does it (in double)."""
-    signed = ((phase + 2**31) % TURN) - 2**31
-    return signed * PHASE_TO_RAD
+def phase_angle(phase: int, modulus: int = TURN) -> float:
+    """The angle a phase count stands for, exactly as the C does it (in double)."""
+    if modulus == TURN:
+        signed = ((phase + 2**31) % TURN) - 2**31
+        return signed * PHASE_TO_RAD
+    signed = phase - modulus if phase >= (modulus + 1) // 2 else phase
+    return signed * (2.0 * math.pi / modulus)
 
 
 def phase_increment(omega: float, h: float) -> int:
     return int(round(omega * h / (2.0 * math.pi) * TURN)) % TURN
+
+
+def make_phase(name: str, symbol, omega_exact, h: float) -> Phase:
+    """Exact rational turns per step when there are, 2**-32 turns otherwise."""
+    omega = float(omega_exact)
+    ratio = sp.nsimplify(sp.sympify(omega_exact) / (2 * sp.pi)) * sp.nsimplify(h)
+    if isinstance(ratio, sp.Rational) and 0 < ratio.q <= 2**16:
+        return Phase(name, symbol, int(ratio.p % ratio.q), omega, int(ratio.q))
+    return Phase(name, symbol, phase_increment(omega, h), omega)

@@ -45,7 +45,7 @@ class ReferenceStep:
         env = {i.symbol: float(inputs[i.name]) for i in p.inputs}
         env.update(self.state)
         for ph in p.phases:
-            env[ph.symbol] = ir.phase_angle(self.phase[ph.name])
+            env[ph.symbol] = ph.angle(self.phase[ph.name])
         env[p.tick] = float(self.tick)
         for target, args, fn in self._stages:
             env[target] = float(fn(*[env[a] for a in args]))
@@ -55,7 +55,7 @@ class ReferenceStep:
             for s, v in zip(self._upd_targets, nxt):
                 self.state[s] = float(v)
         for ph in p.phases:
-            self.phase[ph.name] = (self.phase[ph.name] + ph.increment) % ir.TURN
+            self.phase[ph.name] = ph.advance(self.phase[ph.name])
         self.tick += 1
         return out
 

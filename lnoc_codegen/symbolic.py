@@ -50,7 +50,7 @@ class Reference:
     """y_d and its derivatives as expressions in phase angles (and the tick k)."""
 
     derivatives: list  # [y_d, y_d', ..., y_d^(rho)] in phase symbols and k
-    phases: list  # [(symbol, omega)]
+    phases: list  # [(symbol, omega as an exact sympy number)]
     k: sp.Symbol
 
 
@@ -90,8 +90,7 @@ def reference_derivatives(expr, order: int, h: float, k: sp.Symbol) -> Reference
             w = arg.coeff(t, 1)
             if w.free_symbols or sp.expand(arg - w * t).has(t):
                 raise ReferenceError_(f"{fn} is not of the form sin(w t + b)")
-            w = float(w)
-            if not any(abs(w - o) < 1e-15 for o in omegas):
+            if not any(abs(float(w) - float(o)) < 1e-15 for o in omegas):
                 omegas.append(w)
     phases = [(sp.Symbol(f"theta{i}", real=True), w) for i, w in enumerate(omegas)]
 
@@ -99,7 +98,7 @@ def reference_derivatives(expr, order: int, h: float, k: sp.Symbol) -> Reference
         def rw(fn):
             arg = sp.expand(fn.args[0])
             w = float(arg.coeff(t, 1))
-            sym = next(s for s, o in phases if abs(o - w) < 1e-15)
+            sym = next(s for s, o in phases if abs(float(o) - w) < 1e-15)
             return fn.func(sym + (arg - arg.coeff(t, 1) * t))
 
         e = e.replace(lambda a: isinstance(a, (sp.sin, sp.cos)) and a.has(t), rw)

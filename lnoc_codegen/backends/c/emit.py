@@ -75,6 +75,8 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "functions": sorted(function_names(all_exprs)),
         "default_real": config.real,
         "phase_to_rad": literal(ir.PHASE_TO_RAD),
+        "turn": ir.TURN,
+        "literal": literal,
         "status_bits": STATUS_BITS,
         "has_saturation": program.u_max > 0,
         "block_ids": [b.name for b in program.blocks],

@@ -1,0 +1,81 @@
+"""The emitted C: golden files, strict compilation with gcc and avr-gcc, the header contract."""
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from host_tools.sil.build import AVR_CFLAGS, generate
+from lnoc_codegen.examples import NAMES, load
+
+GOLDEN = Path(__file__).parent / "golden"
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion", "-Wfloat-conversion", "-pedantic"]
+
+
+@pytest.fixture(scope="module", params=NAMES)
+def generated(request, tmp_path_factory):
+    model = load(request.param)
+    return model, generate(model, tmp_path_factory.mktemp(request.param))
+
+
+def test_golden_files(generated, update_golden):
+    model, gen = generated
+    for path in (gen.h_file, gen.c_file):
+        golden = GOLDEN / path.name
+        if update_golden:
+            GOLDEN.mkdir(exist_ok=True)
+            shutil.copy(path, golden)
+        assert golden.exists(), f"no golden file {golden}; run pytest --update-golden"
+        assert path.read_text() == golden.read_text(), f"{path.name} differs from {golden} (pytest --update-golden)"
+
+
+@pytest.mark.parametrize("real", ["float", "double"])
+def test_golden_compiles_with_strict_gcc(generated, real, tmp_path):
+    _, gen = generated
+    src = GOLDEN / gen.c_file.name
+    subprocess.run(["gcc", *STRICT, f"-DLNOC_REAL={real}", "-I", str(GOLDEN), "-c", str(src),
+                    "-o", str(tmp_path / "x.o")], check=True, capture_output=True)
+
+
+def test_golden_compiles_with_avr_gcc(generated, tmp_path):
+    _, gen = generated
+    src = GOLDEN / gen.c_file.name
+    proc = subprocess.run(["avr-gcc", *AVR_CFLAGS, "-I", str(GOLDEN), "-c", str(src), "-o", str(tmp_path / "x.o")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_header_contract(generated):
+    model, gen = generated
+    for path in (gen.h_file, gen.c_file):
+        head = path.read_text().splitlines()[:5]
+        text = "\n".join(head)
+        assert "DO NOT EDIT" in text and model.fingerprint() in text and f'"{model.name}"' in text
+        m = re.search(r"FLOPs per step: (\d+)", text)
+        assert m and int(m.group(1)) == gen.flops["total"]
+    c = gen.c_file.read_text()
+    assert "malloc" not in c
+    assert "#ifndef LNOC_REAL" in gen.h_file.read_text()
+    # every literal goes through LNOC_F, so the float build gets the f suffix
+    body = re.sub(r"/\*.*?\*/", "", c.split(f"unsigned {model.name}_step", 1)[1], flags=re.S)
+    bare = re.findall(r"(?<![\w(.])\d+\.\d+(?:e[-+]?\d+)?(?![\w)])", body)
+    assert bare == [], bare
+
+
+def test_only_needed_libm_functions(generated):
+    model, gen = generated
+    c = gen.c_file.read_text()
+    declared = set(re.findall(r"#define LNOC_(\w+) \w+f\n", c))
+    declared.discard("F")
+    wanted = {f.upper() for f in gen.flops["functions"]} | ({"FABS"} if "LNOC_FABS(" in c else set())
+    assert declared == wanted
+
+
+def test_float_build_calls_float_libm(tmp_path):
+    model = load("dc_motor")
+    gen = generate(model, tmp_path)
+    asm = subprocess.run(["gcc", "-std=c99", "-O2", "-S", "-o", "-", "-I", str(gen.out_dir), str(gen.c_file)],
+                         capture_output=True, text=True, check=True).stdout
+    assert re.search(r"call\s+(sinf|sincosf)\b", asm), "float build should call the float libm"
+    assert "cvtss2sd" not in asm  # no float -> double promotion anywhere
