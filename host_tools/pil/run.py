@@ -106,7 +106,8 @@ def _final_window(example: str) -> float:
         return FINAL_WINDOW_SECONDS
 
 
-def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | None = None) -> dict:
+def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | None = None,
+              sil_delayed_mean_abs_error: float | None = None) -> dict:
     h = r.fw.header.h_seconds
     t = r.frames.tick * h
     e = r.frames.theta_d - r.theta_true_at_ticks(r.frames.tick)
@@ -135,6 +136,11 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
     if sil_mean_abs_error is not None:
         out["pil_vs_sil"] = {"mean_abs_error_ratio": out["tracking"]["mean_abs_error"] / sil_mean_abs_error,
                              "sil_mean_abs_error": sil_mean_abs_error}
+    if sil_delayed_mean_abs_error is not None:
+        out.setdefault("pil_vs_sil", {}).update({
+            "sil_with_pil_delay_mean_abs_error": sil_delayed_mean_abs_error,
+            "sil_with_pil_delay_ratio": out["tracking"]["mean_abs_error"] / sil_delayed_mean_abs_error,
+            "pil_delay_seconds": st["cycles_mean"] / build.F_CPU})
     return out
 
 

@@ -71,9 +71,9 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(doc, indent=2))
         return 0
-    block_names = []
-    for r in results:
-        block_names += [b for b in r["blocks"] if b not in block_names]
+    order = ["reference", "differentiator", "law", "saturation", "aux"]
+    seen = {b for r in results for b in r["blocks"]}
+    block_names = [b for b in order if b in seen] + sorted(seen - set(order))
     head = f"{'example':<14}" + "".join(f"{b[:14]:>15}" for b in block_names) + f"{'step mean/max':>16}{'load':>7}" \
            f"{'flash':>7}{'RAM':>6}{'stack':>6}"
     print(head)

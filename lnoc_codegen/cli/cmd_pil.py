@@ -30,8 +30,11 @@ def run(args) -> int:
     fw = build.build_firmware(args.example, gen_dir=args.gen_dir)
     sizes = build.sizes(fw.elf, fw.obj_dir)
     r = pil_run.run_pil(args.example, args.seconds, fw=fw)
-    sil = None if args.no_sil else compare.sil_mean_abs_error(args.example, args.seconds)
-    s = pil_run.summarise(r, sizes, sil)
+    sil = delayed = None
+    if not args.no_sil:
+        sil = compare.sil_mean_abs_error(args.example, args.seconds)
+        delayed = compare.sil_mean_abs_error(args.example, args.seconds, r.stats["cycles_mean"] / build.F_CPU)
+    s = pil_run.summarise(r, sizes, sil, delayed)
     if args.json:
         print(json.dumps(s, indent=2))
         return 0
@@ -48,6 +51,8 @@ def run(args) -> int:
           f"final {tr['final_window_seconds']:g} s max|e| {tr['final_window_max_abs_error']:.4f} rad")
     if "pil_vs_sil" in s:
         v = s["pil_vs_sil"]
-        print(f"  PIL vs SIL   mean|e| ratio {v['mean_abs_error_ratio']:.3f} (SIL mean|e| {v['sil_mean_abs_error']:.4f})")
+        print(f"  PIL vs SIL   mean|e| ratio {v['mean_abs_error_ratio']:.3f} (SIL mean|e| {v['sil_mean_abs_error']:.4f}); "
+              f"vs SIL with the PIL's {v['pil_delay_seconds'] * 1e3:.2f} ms input delay "
+              f"{v['sil_with_pil_delay_ratio']:.3f} (mean|e| {v['sil_with_pil_delay_mean_abs_error']:.4f})")
     print(f"  flags        {', '.join(s['flags_final']) or '-'};  max|u| {s['max_abs_u']:.2f} V", file=sys.stdout)
     return 0
