@@ -12,6 +12,8 @@ from lnoc_codegen.telemetry import Schema, StreamDecoder, dc_motor_schema
 from host_tools.logger.csvlog import CsvSink
 
 STATUS_EVERY_S = 0.5
+_REASONS = {"seconds": "time limit reached", "frames": "frame limit reached", "device_gone": "device went away",
+            "interrupted": "interrupted (Ctrl-C)", "end_of_input": "end of input"}
 
 
 @dataclass
@@ -38,7 +40,7 @@ def load_schema(path: str | Path | None) -> Schema:
 
 
 def status_line(stats: dict, elapsed: float) -> str:
-    rate = stats["frames"] / elapsed if elapsed > 0 else 0.0
+    rate = stats["frames"] / elapsed if elapsed >= 0.05 else 0.0
     other = stats["cobs_errors"] + stats["bad_length"] + stats["bad_version"] + stats["unknown_schema"]
     return (f"{stats['frames']} frames  {rate:6.1f}/s  dropped {stats['dropped_frames']}  "
             f"crc errors {stats['crc_errors']}  other errors {other}  garbage {stats['garbage_bytes']} B  "
@@ -48,7 +50,7 @@ def status_line(stats: dict, elapsed: float) -> str:
 def summary_text(s: LogSummary) -> str:
     st = s.stats
     lines = [
-        f"lnoc log: {s.stop_reason.replace('_', ' ')} after {s.elapsed_s:.1f} s: {s.frames} frames "
+        f"lnoc log: {_REASONS.get(s.stop_reason, s.stop_reason)} after {s.elapsed_s:.1f} s: {s.frames} frames "
         f"({s.rate_hz:.1f}/s) -> {s.out_csv}" + (f", raw bytes -> {s.raw_path}" if s.raw_path else ""),
         f"  bytes {st['bytes_in']}, garbage {st['garbage_bytes']} B (of which {st['sync_bytes']} B before the "
         f"first delimiter)",
