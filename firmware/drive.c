@@ -44,17 +44,19 @@ void drive_init(void)
 
 float drive_apply(float u, float limit)
 {
+    /* Float work kept to two compares, one multiply and one conversion (~300 cycles):
+     * truncation toward zero of 255 u / V is sign(u) * floor(255 |u| / V). */
     if (u > limit) u = limit;
-    if (u < -limit) u = -limit;
-    float mag = u < 0.0f ? -u : u;
-    float scaled = mag * (255.0f / LNOC_V_SUPPLY);
-    uint8_t value = scaled >= 255.0f ? 255u : (uint8_t)scaled;   /* truncation = floor for >= 0 */
+    else if (u < -limit) u = -limit;
+    int16_t v = (int16_t)(u * (255.0f / LNOC_V_SUPPLY));
+    uint8_t value = (uint8_t)(v < 0 ? -v : v);
+    if (v > 255 || v < -255) value = 255;     /* only if limit > V_SUPPLY */
     pwm_value = value;
     if (value == 0) {
         drive_off();
         return u;
     }
-    if (u > 0.0f) {
+    if (v > 0) {
         LNOC_DIR2_PORT &= (uint8_t)~_BV(LNOC_DIR2_BIT);
         LNOC_DIR1_PORT |= _BV(LNOC_DIR1_BIT);
     } else {

@@ -71,16 +71,18 @@ static uint8_t is_finite(float x)
     return ((bits >> 23) & 0xFFu) != 0xFFu;
 }
 
-/* Stuck shaft or dead encoder: drive above LNOC_STALL_VOLTS, no edge for LNOC_STALL_MS. */
-static uint8_t stalled(float u_applied)
+/* Stuck shaft or dead encoder: drive above LNOC_STALL_VOLTS, no edge for LNOC_STALL_MS.
+ * Compared on the PWM value, an integer, to keep float work off the step. */
+#define STALL_PWM ((uint8_t)(255.0f * LNOC_STALL_VOLTS / LNOC_V_SUPPLY))
+#define STALL_STEPS ((uint16_t)(LNOC_STALL_MS * 1e-3 / MU_(_H_SECONDS) + 0.5))
+static uint8_t stalled(void)
 {
     static uint16_t last_edges, quiet_steps;
     uint16_t edges = encoder_edges();
-    float mag = u_applied < 0.0f ? -u_applied : u_applied;
-    if (mag < LNOC_STALL_VOLTS || edges != last_edges) quiet_steps = 0;
+    if (drive_pwm_value() < STALL_PWM || edges != last_edges) quiet_steps = 0;
     else if (quiet_steps < 0xFFFF) quiet_steps++;
     last_edges = edges;
-    return quiet_steps >= (uint16_t)(LNOC_STALL_MS * 1e-3 / MU_(_H_SECONDS) + 0.5);
+    return quiet_steps >= STALL_STEPS;
 }
 
 static model_outputs_t out;
@@ -105,7 +107,7 @@ static void control_step(void)
     } else {
         u_applied = drive_apply(out.u, U_LIMIT);
         flags |= TLM_FLAG_RUNNING;
-        if (stalled(u_applied)) flags |= TLM_FLAG_FAULT_STALL;
+        if (stalled()) flags |= TLM_FLAG_FAULT_STALL;
     }
 
     uint16_t c = cycles_since(t0, cycle_overhead);
