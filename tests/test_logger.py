@@ -130,7 +130,7 @@ def test_csv_header_and_values(tmp_path):
     log_stream(ser, out, SCHEMA, seconds=5, max_frames=3)
     rows = read_csv(out)
     assert rows[0][:7] == ["t [s]", "seq [1]", "tick [ticks]", "theta [rad]", "theta_d [rad]", "omega_e [rad/s]", "u [V]"]
-    assert rows[0][-1] == "flags [bits]"
+    assert rows[0][-1] == "flags [bits:saturated|fault_nonfinite|watchdog_reset|motor_enabled|encoder_fault]"
     assert rows[2][:7] == ["0.01", "1", "10", "0.00999999978", "1.5", "-2", "0.25"]
 
 

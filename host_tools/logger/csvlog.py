@@ -15,6 +15,13 @@ def _formatter(ctype: str, scale: float):
     return str
 
 
+def column_name(f) -> str:
+    """`name [unit]`; a flags field lists its bit names, bit 0 first: `flags [bits:saturated|...]`,
+    so a CSV can be reported on without its schema file."""
+    unit = f"bits:{'|'.join(f.bits)}" if f.bits else f.unit
+    return f"{f.name} [{unit}]"
+
+
 class CsvSink:
     """Writes one row per frame.  `t` is tick * tick_period_s when the schema has both."""
 
@@ -27,7 +34,7 @@ class CsvSink:
         self._clock, self._every = clock, flush_every_s
         self._last_flush = clock()
         self.rows = 0
-        header = ([] if self.period is None else ["t [s]"]) + ["seq [1]"] + [f"{f.name} [{f.unit}]" for f in schema.fields]
+        header = ([] if self.period is None else ["t [s]"]) + ["seq [1]"] + [column_name(f) for f in schema.fields]
         self._file.write(",".join(header) + "\n")
         self._file.flush()
 

@@ -11,7 +11,8 @@ FLAG_BITS = ("saturated", "fault_nonfinite", "watchdog_reset", "motor_enabled", 
 
 
 def dc_motor_schema(estimates: Sequence[str] = DEFAULT_ESTIMATES, name: str = "dc_motor",
-                    tick_period_s: float = 0.001, u_max: float = 7.0, model_hash: str = "") -> Schema:
+                    tick_period_s: float = 0.001, u_max: float = 7.0, model_hash: str = "",
+                    flag_bits: Sequence[str] = FLAG_BITS) -> Schema:
     """Schema of the firmware's 10 ms frame: time, angles, input, estimates, timing and status."""
     if not estimates:
         raise ModelError("telemetry.estimates", "no parameter-estimate fields", "pass e.g. ['W1_0_0', 'W2_0_0']")
@@ -28,7 +29,7 @@ def dc_motor_schema(estimates: Sequence[str] = DEFAULT_ESTIMATES, name: str = "d
         Field("cycles_max", "u16", "cycles", doc="largest step so far in CPU cycles"),
         Field("overruns", "u16", "1", doc="steps still running at the next tick (cumulative)"),
         Field("dropped_frames", "u16", "1", doc="telemetry frames that did not fit the TX ring (cumulative)"),
-        Field("flags", "u8", "bits", doc="status bits", bits=FLAG_BITS),
+        Field("flags", "u8", "bits", doc="status bits", bits=tuple(flag_bits)),
     ]
     meta = {"model": name, "tick_period_s": tick_period_s, "u_max": u_max}
     if model_hash:

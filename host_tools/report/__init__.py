@@ -1,0 +1,87 @@
+"""Run reports: `lnoc report RUN.csv [more.csv ...] [--plot RUN.png] [--json]`.
+
+    load_run(path) -> Run
+    measures(run, T=0.001, Q=1000, u_max=7) -> dict      (Table 3.1, J of (3.3), saturation, status)
+    performance_index(t, e, T, Q) -> array
+    report(paths, T=0.001, Q=1000, u_max=7, plot=None) -> dict
+    format_table(result) -> str
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from host_tools.report.load import Run, load_run  # noqa: F401
+from host_tools.report.measures import CONVENTIONS, measures, performance_index  # noqa: F401
+from host_tools.report.plot import plot_runs  # noqa: F401
+
+ROWS = [
+    ("samples", "samples", "{:d}"),
+    ("duration_s", "duration [s]", "{:.3f}"),
+    ("sample_period_s", "sample period [s]", "{:.4g}"),
+    ("max_abs_error", "max |e| [rad]", "{:.4f}"),
+    ("min_abs_error", "min |e| [rad]", "{:.4f}"),
+    ("mean_error", "average e, signed [rad]", "{:.4f}"),
+    ("mean_abs_error", "average |e| [rad]", "{:.4f}"),
+    ("std_error", "std of e [rad]", "{:.4f}"),
+    ("rms_error", "rms of e [rad]", "{:.4f}"),
+    ("J_mean", "J mean", "{:.4g}"),
+    ("J_max", "J max", "{:.4g}"),
+    ("J_final", "J final", "{:.4g}"),
+    ("saturation_fraction", "saturated samples [%]", "pct"),
+    ("saturation_time_s", "saturation time [s]", "{:.3f}"),
+    ("max_abs_u", "max |u| [V]", "{:.3f}"),
+    ("overruns", "overruns (since boot)", "{:d}"),
+    ("device_dropped_frames", "frames dropped on the device", "{:d}"),
+    ("log_dropped_frames", "frames missing in the log", "{:d}"),
+    ("cycles_max", "cycles per step, max", "{:d}"),
+    ("cycles_last_mean", "cycles per step, mean", "{:.0f}"),
+    ("nonfinite_samples", "non-finite samples", "{:d}"),
+]
+
+
+def report(paths: list[str | Path], T: float = 0.001, Q: float = 1000.0, u_max: float = 7.0,
+           plot: str | Path | None = None, tick_period_s: float = 0.001) -> dict:
+    runs = [load_run(p, tick_period_s) for p in paths]
+    names = [r.name for r in runs]
+    for k, r in enumerate(runs):                          # keep column names unique
+        if names.count(r.name) > 1:
+            r.name = f"{r.name}#{k + 1}"
+    out = {"conventions": CONVENTIONS, "T": T, "Q": Q, "u_max": u_max,
+           "runs": [{"file": r.path, "name": r.name, "measures": measures(r, T, Q, u_max)} for r in runs]}
+    if plot:
+        out["plot"] = str(plot_runs(runs, plot, T, Q))
+    return out
+
+
+def _cell(value, fmt: str) -> str:
+    if value is None:
+        return "-"
+    if fmt == "pct":
+        return f"{100 * value:.2f}"
+    try:
+        return fmt.format(value)
+    except (ValueError, TypeError):
+        return str(value)
+
+
+def format_table(result: dict) -> str:
+    runs = result["runs"]
+    width = max(12, *(len(r["name"]) for r in runs))
+    lines = [f"{'measure':<32}" + "".join(f"{r['name']:>{width + 2}}" for r in runs)]
+    for key, label, fmt in ROWS:
+        if not any(key in r["measures"] for r in runs):
+            continue
+        lines.append(f"{label:<32}" + "".join(f"{_cell(r['measures'].get(key), fmt):>{width + 2}}" for r in runs))
+    fault_names = sorted({n for r in runs for n in r["measures"]["faults"]})
+    for n in fault_names:
+        cells = []
+        for r in runs:
+            fault = r["measures"]["faults"].get(n)
+            cells.append("-" if fault is None else (f"{fault['samples']} from {fault['first_t']:.3f}s"
+                                                    if fault["samples"] else "0"))
+        lines.append(f"{'fault ' + n + ' [samples]':<32}" + "".join(f"{c:>{width + 2}}" for c in cells))
+    lines.append(f"e = θ_d − θ; average e is signed, average |e| absolute; std with ddof = 0; "
+                 f"J of (3.3) with T = {result['T']:g} s, Q = {result['Q']:g}; u_max = {result['u_max']:g} V")
+    if "plot" in result:
+        lines.append(f"plot: {result['plot']}")
+    return "\n".join(lines)
