@@ -56,14 +56,16 @@ def test_nominal_output_is_bounded(nominal):
 
 
 def test_measured_theta_is_the_encoder_of_the_true_theta(nominal):
-    """What the chip measured equals floor(theta * CPR / 2 pi) of the plant within a
-    count or two (edges are delivered one per 10 us, the read is a few us after the tick)."""
+    """What the chip measured equals floor(theta * CPR / 2 pi) of the plant at the tick
+    within a count, plus what the motor turns in 20 us (the plant log is on a 10 us grid)."""
     f = nominal.frames
     on_time = np.concatenate([[True], np.diff(f.overruns.astype(int)) == 0])  # steps not delayed
-    assert on_time.sum() >= 20
-    true = nominal.theta_true_at_ticks(f.tick[on_time])
+    assert on_time.sum() >= 20, "too few steps on time to compare: see the overrun tests"
+    idx = np.rint(f.tick[on_time]).astype(int)
+    true = nominal.plant_theta[idx]
+    speed = np.abs(nominal.plant_omega[idx])
     count = 2 * np.pi / 1040
-    assert np.abs(f.theta[on_time] - true).max() <= 2 * count
+    assert np.all(np.abs(f.theta[on_time] - true) <= count + speed * 20e-6)
 
 
 def test_nominal_zero_overruns(nominal):

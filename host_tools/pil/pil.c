@@ -8,11 +8,13 @@
  * No wall-clock sleeping: the sleep callback is replaced and the UART's poll-sleep
  * flag cleared, so a run is deterministic and faster than real time.
  *
- *   pil --elf FW.elf --seconds S [--uart OUT.bin] [--plant OUT.bin]
+ *   pil --elf FW.elf --seconds S [--uart OUT.bin] [--plant OUT.bin] [--period-cycles N]
  *       [--stuck T] [--noise T,DUR,SEED] [--nan T,ADDR] [--dump ADDR,LEN]...
  *   pil --elf REPLAY.elf --replay REQUESTS.bin --resp-len N --uart OUT.bin
  *   pil --openloop   (stdin: one voltage per 1 ms line; stdout: t theta omega count)
  *
+ * The plant log has one row per control period of the firmware (N cycles, default
+ * 16000), from its first tick: Timer2's start is seen when TCCR2B gets a clock.
  * Addresses are data-space addresses (avr-nm value minus 0x800000).
  * The summary (simulated cycles, wall seconds, dumps) is one JSON object on stdout. */
 #include <errno.h>
@@ -41,6 +43,7 @@
 #define ADDR_PORTD 0x2B
 #define ADDR_TCCR0A 0x44
 #define ADDR_OCR0A 0x47
+#define ADDR_TCCR2B 0xB1   /* Timer2 clock select: the firmware's control tick starts */
 #define COM0A1_BIT 7
 #define PWM_BIT 6   /* PD6 = OC0A */
 #define DIR1_BIT 7  /* PD7 */
@@ -57,6 +60,8 @@ static struct {
     const motor_params_t *p;
     long driven_count;           /* count the A/B pins currently encode */
     int pin_a, pin_b, in_burst;
+    avr_cycle_count_t tick0, next_log;   /* cycle Timer2 was started at, next plant row */
+    unsigned long logged, period_cycles;
     avr_irq_t *irq_a, *irq_b, *irq_uart_in;
     FILE *uart_out, *plant_out;
     double stuck_t, noise_t, noise_dur, nan_t;
@@ -121,9 +126,16 @@ static avr_cycle_count_t motor_tick(avr_t *avr, avr_cycle_count_t when, void *pa
     read_bridge(&value, &sign);
     double u_pwm = motor_pwm_voltage(g.p, value, sign);
     double u_eff = motor_dead_zone(g.p, u_pwm);
-    if (g.plant_out && when % CYCLES_PER_MS == 0) {
+    /* The plant log follows the firmware's clock: row j is the first 10 us grid point at
+     * or after tick j, i.e. (j + 1) periods after Timer2 started. */
+    if (!g.tick0 && (avr->data[ADDR_TCCR2B] & 7)) {
+        g.tick0 = when;
+        g.next_log = when + g.period_cycles;
+    }
+    if (g.plant_out && g.tick0 && when >= g.next_log) {
         double rec[5] = {t, g.x.theta, g.x.omega, u_pwm, (double)value};
         fwrite(rec, sizeof rec, 1, g.plant_out);
+        g.next_log = g.tick0 + (++g.logged + 1) * (avr_cycle_count_t)g.period_cycles;
     }
     motor_rk4(g.p, &g.x, u_eff, MOTOR_DT);
 
@@ -234,6 +246,7 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--seconds")) seconds = atof(v);
         else if (!strcmp(a, "--uart")) uart_path = v;
         else if (!strcmp(a, "--plant")) plant_path = v;
+        else if (!strcmp(a, "--period-cycles")) g.period_cycles = (unsigned long)atol(v);
         else if (!strcmp(a, "--stuck")) g.stuck_t = atof(v);
         else if (!strcmp(a, "--noise")) {
             if (sscanf(v, "%lf,%lf,%u", &g.noise_t, &g.noise_dur, &g.noise_seed) != 3) fail("--noise T,DUR,SEED");
@@ -277,6 +290,7 @@ int main(int argc, char **argv)
     if (uart_path && !(g.uart_out = fopen(uart_path, "wb"))) fail("cannot open --uart file");
     if (plant_path && !(g.plant_out = fopen(plant_path, "wb"))) fail("cannot open --plant file");
 
+    if (!g.period_cycles) g.period_cycles = CYCLES_PER_MS;
     g.p = &motor_reference_params;
     g.pin_a = g.pin_b = -1;
     drive_count(0);
@@ -307,9 +321,9 @@ int main(int argc, char **argv)
     if (g.plant_out) fclose(g.plant_out);
 
     printf("{\"cycles\": %llu, \"sim_seconds\": %.6f, \"wall_seconds\": %.3f, \"uart_bytes\": %llu, "
-           "\"state\": %d, \"theta\": %.9g, \"omega\": %.9g, \"responses\": %zu, \"dumps\": [",
+           "\"tick0_cycle\": %llu, \"state\": %d, \"theta\": %.9g, \"omega\": %.9g, \"responses\": %zu, \"dumps\": [",
            (unsigned long long)g.avr->cycle, g.avr->cycle / (double)F_CPU, wall,
-           (unsigned long long)g.uart_bytes, state, g.x.theta, g.x.omega, g.responses);
+           (unsigned long long)g.uart_bytes, (unsigned long long)g.tick0, state, g.x.theta, g.x.omega, g.responses);
     for (int k = 0; k < n_dumps; k++) {
         printf("%s\"", k ? ", " : "");
         for (unsigned j = 0; j < dump_len[k]; j++) printf("%02x", g.avr->data[dump_addr[k] + j]);

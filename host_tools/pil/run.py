@@ -38,7 +38,7 @@ class PilRun:
     fw: build.FirmwareBuild
     seconds: float
     frames: frames.Frames
-    plant_t: np.ndarray        # every 1 ms: time, true theta, omega, PWM voltage, PWM value
+    plant_t: np.ndarray        # at every tick of the firmware: time, true theta, omega, PWM voltage
     plant_theta: np.ndarray
     plant_omega: np.ndarray
     plant_u_pwm: np.ndarray
@@ -46,11 +46,9 @@ class PilRun:
     harness: dict              # the harness's summary (cycles, wall time)
 
     def theta_true_at_ticks(self, ticks: np.ndarray) -> np.ndarray:
-        """True motor angle when step `tick` read the encoder.  The first tick comes one
-        period after start, so step k runs at (k + 1) h: plant row k (rows are logged
-        every 1 ms from t = 1 ms, before that instant's integration step)."""
-        idx = np.rint(ticks * self.fw.header.h_seconds * 1000).astype(int)
-        return self.plant_theta[np.minimum(idx, len(self.plant_theta) - 1)]
+        """True motor angle when step `tick` read the encoder: the harness logs the
+        plant once per period, row j at tick j (from Timer2's start, within 10 us)."""
+        return self.plant_theta[np.minimum(ticks.astype(int), len(self.plant_theta) - 1)]
 
 
 def tracking_measures(t: np.ndarray, e: np.ndarray, final_window_seconds: float = FINAL_WINDOW_SECONDS) -> dict:
@@ -72,7 +70,8 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
     wd = pathlib.Path(workdir or tmp.name)
     uart, plant = wd / "uart.bin", wd / "plant.bin"
     cmd = [str(pil), "--elf", str(fw.elf), "--seconds", repr(seconds), "--uart", str(uart),
-           "--plant", str(plant), "--dump", f"{stats_addr},{stats_size}"]
+           "--plant", str(plant), "--dump", f"{stats_addr},{stats_size}",
+           "--period-cycles", str(round(build.F_CPU * fw.header.h_seconds))]
     if faults.stuck_at is not None:
         cmd += ["--stuck", repr(faults.stuck_at)]
     if faults.noise is not None:
