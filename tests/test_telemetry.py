@@ -34,8 +34,8 @@ def wide_schema() -> Schema:   # > 254 payload bytes: exercises the COBS 0xFF co
     return Schema("wide", tuple(Field(f"x{i}", "f32") for i in range(70)))
 
 
-SCHEMAS = [dc_motor_schema(), dc_motor_schema(["W1_0_0", "W2_0_0"], name="motor2"), all_types_schema(),
-           wide_schema()]
+SCHEMAS = [dc_motor_schema(), dc_motor_schema(["W1_0_0", "W2_0_0"], name="motor2"), dc_motor_schema([], name="pid"),
+           all_types_schema(), wide_schema()]
 
 
 def test_crc_check_value():
@@ -63,6 +63,20 @@ def test_dc_motor_layout_and_budget():
     assert s.payload_len == 48 and s.wire_len == 50
     assert check_budget(s, 0.01, 115200) == 115 - 50
     assert schema_from_metadata({"name": "dc_motor", "estimates": ["W1_0_0", "W1_0_1", "W2_0_0"]}) == s
+
+
+def test_schema_from_generated_metadata():
+    """The shape of `lnoc generate`'s <name>.json."""
+    meta = {"name": "dc_motor", "h": 0.001, "u_max": 7.0,
+            "states": [{"name": "diff_z1", "estimate": False}, {"name": "aux_yhat1", "estimate": False},
+                       {"name": "W1_0_0", "estimate": True}, {"name": "W1_0_1", "estimate": True},
+                       {"name": "W2_0_0", "estimate": True}],
+            "meta": {"model": "dc_motor", "hash": "717354cb3dc9"}}
+    s = schema_from_metadata(meta)
+    assert s == dc_motor_schema() and s.meta["model_hash"] == "717354cb3dc9"
+    assert "717354cb3dc9" in render_telemetry(s)["dc_motor_telemetry.h"].splitlines()[1]
+    pid = schema_from_metadata({"name": "dc_motor_pid", "states": [{"name": "integral", "estimate": False}]})
+    assert [f.name for f in pid.fields][:5] == ["tick", "theta", "theta_d", "omega_e", "u"] and pid.payload_len == 36
 
 
 def test_budget_rejection_names_the_field_and_the_excess():

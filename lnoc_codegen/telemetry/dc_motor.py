@@ -14,8 +14,9 @@ def dc_motor_schema(estimates: Sequence[str] = DEFAULT_ESTIMATES, name: str = "d
                     tick_period_s: float = 0.001, u_max: float = 7.0, model_hash: str = "",
                     flag_bits: Sequence[str] = FLAG_BITS) -> Schema:
     """Schema of the firmware's 10 ms frame: time, angles, input, estimates, timing and status."""
-    if not estimates:
-        raise ModelError("telemetry.estimates", "no parameter-estimate fields", "pass e.g. ['W1_0_0', 'W2_0_0']")
+    bad = [e for e in estimates if not str(e).isidentifier()]
+    if bad:
+        raise ModelError("telemetry.estimates", f"{bad[0]!r} is not a C identifier", "use the state field names")
     fields = [
         Field("tick", "u32", "ticks", doc="control-step counter (one tick = h)"),
         Field("theta", "f32", "rad", doc="motor angle from the encoder"),
@@ -38,16 +39,14 @@ def dc_motor_schema(estimates: Sequence[str] = DEFAULT_ESTIMATES, name: str = "d
 
 
 def schema_from_metadata(meta: dict) -> Schema:
-    """Build the DC-motor schema from a generated controller's metadata (`<name>.json`).
-
-    Reads `name`, the estimate names (`estimates`, or the state fields named W*), `h` and
-    `u_max` when present; anything missing falls back to the thesis's DC motor.
-    """
-    estimates = meta.get("estimates")
-    if estimates is None:
-        state = meta.get("state_fields") or meta.get("state") or []
-        names = [s if isinstance(s, str) else s.get("name", "") for s in state]
-        estimates = [n for n in names if n.startswith("W")] or list(DEFAULT_ESTIMATES)
-    return dc_motor_schema(estimates=list(estimates), name=meta.get("name", "dc_motor"),
+    """Build the DC-motor schema from a generated controller's metadata (`<name>.json` of
+    `lnoc generate`): `name`, `h`, `u_max`, the states flagged `estimate` (in order) and
+    `meta.hash`.  A controller without estimates (PID) gets a frame without them."""
+    if "estimates" in meta:
+        estimates = [e if isinstance(e, str) else e["name"] for e in meta["estimates"]]
+    else:
+        estimates = [s["name"] for s in meta.get("states", []) if isinstance(s, dict) and s.get("estimate")]
+    inner = meta.get("meta") or {}
+    return dc_motor_schema(estimates=estimates, name=meta.get("name", "dc_motor"),
                            tick_period_s=float(meta.get("h", 0.001)), u_max=float(meta.get("u_max", 7.0)),
-                           model_hash=str(meta.get("model_hash", meta.get("hash", ""))))
+                           model_hash=str(inner.get("hash", meta.get("model_hash", ""))))
