@@ -32,7 +32,8 @@ struct lnoc_stats {
     uint16_t cycles_min, cycles_max, cycles_last;
     uint16_t overruns;
     uint16_t period_cycles_lo;  /* low 16 bits of the period, a sanity check for the host */
-} lnoc_stats = {0, 0, 0xFFFF, 0, 0, 0, 0};
+    uint16_t busy_max;          /* cycles from tick to the end of the step's telemetry: must stay < period */
+} lnoc_stats = {0, 0, 0xFFFF, 0, 0, 0, 0, 0};
 
 static volatile uint8_t tick, busy;
 static volatile uint32_t ticks;      /* periods since start: the time base of telemetry */
@@ -171,12 +172,15 @@ int main(void)
     uint16_t until_telemetry = 1;
     for (;;) {
         wait_tick();
+        uint16_t t_busy = cycles_now();
         wdt_reset();
         control_step();
         if (--until_telemetry == 0) {
             until_telemetry = TELEMETRY_EVERY;
             send_telemetry();
         }
+        uint16_t b = cycles_since(t_busy, cycle_overhead);
+        if (b > lnoc_stats.busy_max) lnoc_stats.busy_max = b;
         busy = 0;
     }
 }

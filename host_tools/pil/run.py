@@ -23,7 +23,7 @@ from lnoc_codegen.errors import ToolError
 from . import build, frames
 
 FINAL_WINDOW_SECONDS = 1.0
-STATS_FMT = "<IIHHHHH"        # struct lnoc_stats in firmware/main.c
+STATS_FMT = "<IIHHHHHH"        # struct lnoc_stats in firmware/main.c
 
 
 @dataclasses.dataclass
@@ -85,9 +85,10 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
         raise ToolError(f"PIL harness failed (exit {p.returncode}): {p.stderr[-2000:]}")
     summary = json.loads(p.stdout.strip().splitlines()[-1])
     raw = bytes.fromhex(summary["dumps"][0])
-    steps, cyc_sum, cmin, cmax, clast, overruns, period_lo = struct.unpack(STATS_FMT, raw[:struct.calcsize(STATS_FMT)])
+    steps, cyc_sum, cmin, cmax, clast, overruns, period_lo, busy_max = struct.unpack(STATS_FMT, raw[:struct.calcsize(STATS_FMT)])
     stats = {"steps": steps, "cycles_min": cmin, "cycles_max": cmax, "cycles_last": clast,
              "cycles_mean": cyc_sum / steps if steps else float("nan"), "overruns": overruns,
+             "busy_max": busy_max,
              "period_cycles": round(build.F_CPU * fw.header.h_seconds)}
     fr = frames.decode(uart.read_bytes(), len(fw.header.estimates))
     pl = np.fromfile(plant, dtype="<f8").reshape(-1, 5)
@@ -120,8 +121,9 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
         "cpu_load": round(st["cycles_mean"] / period, 4),
         "cpu_load_worst": round(st["cycles_max"] / period, 4),
         "overruns": st["overruns"],
-        "overrun_risk": st["cycles_max"] > period or st["overruns"] > 0,
-        "achievable_rate_hz": round(build.F_CPU / max(st["cycles_max"], 1), 1),
+        "busy_cycles_max": st["busy_max"],
+        "overrun_risk": st["busy_max"] >= period or st["overruns"] > 0,
+        "achievable_rate_hz": round(build.F_CPU / max(st["busy_max"], 1), 1),
         "frames": len(r.frames),
         "frames_dropped": int(r.frames.dropped[-1]) if len(r.frames) else None,
         "flags_final": [n for b, n in frames.FLAG_NAMES.items() if len(r.frames) and int(r.frames.flags[-1]) >> b & 1],

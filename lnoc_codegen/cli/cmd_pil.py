@@ -45,7 +45,8 @@ def run(args) -> int:
           f"  (CPU load {s['cpu_load']:.1%}, worst {s['cpu_load_worst']:.1%})")
     print(f"  overruns     {s['overruns']}")
     if s["overrun_risk"]:
-        print(f"  OVERRUN RISK: worst step {c['max']} cycles; achievable rate {s['achievable_rate_hz']:.0f} Hz")
+        print(f"  OVERRUN RISK: worst step {c['max']} cycles, with telemetry {s['busy_cycles_max']}; "
+              f"achievable rate {s['achievable_rate_hz']:.0f} Hz")
     print(f"  flash {s['flash_bytes']} B, static RAM {s['static_ram_bytes']} B, stack {s['stack_bytes']} B")
     print(f"  tracking     max|e| {tr['max_abs_error']:.4f}  mean|e| {tr['mean_abs_error']:.4f}  "
           f"final {tr['final_window_seconds']:g} s max|e| {tr['final_window_max_abs_error']:.4f} rad")
