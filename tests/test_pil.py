@@ -116,3 +116,24 @@ def test_nan_in_state_latches_fault_and_zero_volts(fw):
     assert np.abs(r.frames.u).max() <= U_MAX
     assert np.isnan(r.frames.estimates[-1, 2])    # the NaN really is in the controller state
     assert np.abs(r.plant_u_pwm[r.plant_t > first + 0.001]).max() == 0.0
+
+
+def test_cli_pil_json_has_the_issue_keys(capsys):
+    import json
+
+    from lnoc_codegen.cli import main
+
+    assert main(["pil", "dc_motor", "--seconds", "2", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    c = s["cycles_per_step"]
+    assert 1000 < c["min"] <= c["mean"] <= c["max"] < 65535
+    assert s["cpu_load"] == pytest.approx(c["mean"] / 16000, abs=1e-4)
+    assert s["overruns"] >= 0 and s["steps"] + s["overruns"] >= 1998
+    assert 2000 < s["flash_bytes"] <= 16384 and 100 < s["static_ram_bytes"] <= 1024 and s["stack_bytes"] > 60
+    tr = s["tracking"]
+    assert set(tr) >= {"max_abs_error", "mean_abs_error", "std_error", "final_window_max_abs_error",
+                       "final_window_seconds"}
+    assert 0 < tr["mean_abs_error"] <= tr["max_abs_error"] and tr["final_window_seconds"] > 0
+    v = s["pil_vs_sil"]
+    assert v["mean_abs_error_ratio"] == pytest.approx(tr["mean_abs_error"] / v["sil_mean_abs_error"])
+    assert v["sil_mean_abs_error"] > 0

@@ -52,11 +52,14 @@ class PilRun:
 
 
 def tracking_measures(t: np.ndarray, e: np.ndarray, final_window_seconds: float = FINAL_WINDOW_SECONDS) -> dict:
-    """The SIL's tracking keys, on e = theta_d - theta sampled at times t."""
+    """The SIL's tracking keys (but J_final, which needs every sample), on
+    e = theta_d - theta at the telemetry's sample times t."""
     a = np.abs(e)
     final = a[t >= t[-1] - final_window_seconds + 1e-9] if len(t) else a
-    return {"max_abs_error": float(a.max()), "mean_abs_error": float(a.mean()), "std_error": float(np.std(e)),
-            "final_window_max_abs_error": float(final.max()), "final_window_seconds": final_window_seconds}
+    return {"max_abs_error": float(a.max()), "min_abs_error": float(a.min()), "mean_abs_error": float(a.mean()),
+            "mean_error": float(np.mean(e)), "std_error": float(np.std(e)),
+            "final_window_max_abs_error": float(final.max()), "final_window_seconds": final_window_seconds,
+            "sample_period_seconds": float(t[1] - t[0]) if len(t) > 1 else None}
 
 
 def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareBuild | None = None,
