@@ -48,6 +48,9 @@ def bench_example(name: str, steps: int) -> dict:
         "example": name, "steps": len(rows), "h_seconds": fw.header.h_seconds, "period_cycles": period,
         "blocks": blocks,
         "step": {"min": int(total.min()), "mean": round(float(total.mean()), 1), "max": int(total.max())},
+        # outside every block: call and prologue, code before the first hook, the copy-out
+        # and status checks after the END hook, and the hooks themselves
+        "outside_blocks_mean": round(float(total.mean()) - sum(b["mean"] for b in blocks.values()), 1),
         "cpu_load": round(float(total.mean()) / period, 4),
         "overrun_risk": bool(total.max() > period),
         "achievable_rate_hz": round(build.F_CPU / int(total.max()), 1),
@@ -74,13 +77,13 @@ def run(args) -> int:
     order = ["reference", "differentiator", "law", "saturation", "aux"]
     seen = {b for r in results for b in r["blocks"]}
     block_names = [b for b in order if b in seen] + sorted(seen - set(order))
-    head = f"{'example':<14}" + "".join(f"{b[:14]:>15}" for b in block_names) + f"{'step mean/max':>16}{'load':>7}" \
+    head = f"{'example':<14}" + "".join(f"{b[:14]:>15}" for b in block_names) + f"{'outside':>9}{'step mean/max':>16}{'load':>7}" \
            f"{'flash':>7}{'RAM':>6}{'stack':>6}"
     print(head)
     for r in results:
         cells = "".join(f"{r['blocks'][b]['mean']:>15.0f}" if b in r["blocks"] else f"{'-':>15}" for b in block_names)
         step = f"{r['step']['mean']:.0f}/{r['step']['max']}"
-        print(f"{r['example']:<14}{cells}{step:>16}{r['cpu_load']:>7.1%}{r['flash_bytes']:>7}"
+        print(f"{r['example']:<14}{cells}{r['outside_blocks_mean']:>9.0f}{step:>16}{r['cpu_load']:>7.1%}{r['flash_bytes']:>7}"
               f"{r['static_ram_bytes']:>6}{r['stack_bytes']:>6}"
               + ("" if r["fits_uno"] else "  DOES NOT FIT")
               + (f"  OVERRUN RISK: {r['achievable_rate_hz']:.0f} Hz achievable" if r["overrun_risk"] else ""))
