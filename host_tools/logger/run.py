@@ -66,14 +66,19 @@ def summary_text(s: LogSummary) -> str:
 class _Status:
     def __init__(self, quiet: bool, stream: IO[str] | None):
         self.stream = None if quiet else (stream or sys.stderr)
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.every = STATUS_EVERY_S if self.tty else 5.0     # a log file gets a line every 5 s
         self.last = float("-inf")
         self.shown = False
 
     def show(self, stats: dict, elapsed: float, force: bool = False) -> None:
-        if self.stream is None or (not force and elapsed - self.last < STATUS_EVERY_S):
+        if self.stream is None or (not force and elapsed - self.last < self.every):
             return
         self.last = elapsed
-        self.stream.write("\r" + status_line(stats, elapsed) + "\x1b[K")
+        if self.tty:
+            self.stream.write("\r" + status_line(stats, elapsed) + "\x1b[K")
+        else:
+            self.stream.write(("\n" if self.shown else "") + status_line(stats, elapsed))
         self.stream.flush()
         self.shown = True
 
