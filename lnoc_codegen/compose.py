@@ -17,6 +17,18 @@ from lnoc_codegen.validate import validate
 
 
 def compose(model: LnocModel) -> ir.StepProgram:
+    """Pick the family from the auxiliary system, then compose."""
+    from lnoc_codegen.model import StateAux
+
+    if isinstance(model.aux, StateAux):
+        from lnoc_codegen.families import state_feedback
+
+        return state_feedback.compose(model)
+    return compose_sliding_mode(model)
+
+
+def compose_sliding_mode(model: LnocModel) -> ir.StepProgram:
+    """Chapter 3 (and its PID baseline): output feedback, sliding-mode auxiliary system."""
     facts = validate(model)
     rho = facts["rho"]
     inputs = [ir.Signal(model.output_name, Y[0], "measured output y")]
@@ -108,7 +120,8 @@ def compose(model: LnocModel) -> ir.StepProgram:
         name=model.name, h=float(model.h), inputs=inputs, outputs=outputs, states=_order_states(states),
         phases=phases, blocks=blocks, tick=k, u_max=float(model.saturation or 0.0),
         meta={"model": model.name, "hash": model.fingerprint(), "version": __version__, "rho": rho,
-              "law": type(model.law).__name__},
+              "law": type(model.law).__name__, "family": "sliding_mode"},
+        sensors=_sensors(model, inputs),
     )
     discretise(prog)
     for b in prog.blocks:
@@ -121,3 +134,14 @@ def compose(model: LnocModel) -> ir.StepProgram:
 def _order_states(states):
     """Estimates last, so a struct dump reads: differentiator, auxiliary, estimates."""
     return [s for s in states if not s.name.startswith("W")] + [s for s in states if s.name.startswith("W")]
+
+
+def _sensors(model: LnocModel, inputs) -> dict:
+    """What each controller input measures, in the plant's states (for simulation)."""
+    sensors = {model.output_name: sp.sympify(model.plant.output)}
+    for j, src in model.derivatives.items():
+        if isinstance(src, Measured):
+            sensors[f"dy{j}"] = sp.sympify(src.expr)
+    for i in inputs:
+        sensors.setdefault(i.name, i.symbol)  # a measured plant state
+    return sensors

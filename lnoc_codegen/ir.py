@@ -98,7 +98,16 @@ class StepProgram:
     blocks: list[Block]
     tick: sp.Symbol  # sample counter as a real (k), for non-periodic parts of t
     u_max: float = 0.0  # saturation limit, 0 when none
-    meta: dict = field(default_factory=dict)  # model name, hash, version, notes
+    meta: dict = field(default_factory=dict)  # model name, hash, version; names of u, u_raw, ref0 per output
+    sensors: dict = field(default_factory=dict)  # input name -> expression in the plant states (for simulation)
+
+    @property
+    def u_names(self) -> list[str]:
+        return self.meta.get("u", ["u"])
+
+    @property
+    def ref0_names(self) -> list[str]:
+        return self.meta.get("ref0", ["ref0"])
 
     # -- queries ---------------------------------------------------------
     def block(self, name: str) -> Block:

@@ -44,15 +44,36 @@ def strict(cls):
 @strict
 @dataclass
 class Plant:
-    """x' = f(x) + g(x) u, y = h(x) (3.1), single input and output here."""
+    """x' = f(x) + g(x) u, y = h(x) (3.1).
+
+    Single input: `input` a symbol, g a list of n entries, output an expression.
+    Several (m): `input` a list of m symbols, g n rows of m entries, output a
+    list of m expressions."""
 
     states: Sequence[sp.Symbol]
-    input: sp.Symbol
+    input: Any
     f: Sequence[Any]
     g: Sequence[Any]
     output: Any
     x0: Sequence[float]
     doc: str = ""
+
+    @property
+    def inputs(self) -> list:
+        return list(self.input) if isinstance(self.input, (list, tuple)) else [self.input]
+
+    @property
+    def outputs(self) -> list:
+        return list(self.output) if isinstance(self.output, (list, tuple)) else [self.output]
+
+    def g_matrix(self) -> sp.Matrix:
+        m = len(self.inputs)
+        rows = [list(r) if isinstance(r, (list, tuple)) else [r] for r in self.g]
+        if any(len(r) != m for r in rows):
+            from lnoc_codegen.errors import ModelError
+
+            raise ModelError("plant.g", f"rows must have {m} entries, one per input", "give g as n rows of m")
+        return sp.Matrix(rows)
 
 
 @strict
@@ -109,6 +130,35 @@ class SlidingModeAux:
 
 @strict
 @dataclass
+class StateAux:
+    """The state-feedback auxiliary system (2.23) (chapter 2), x measured:
+
+        x^' = Wf^ phi_f(x) + Wg^ phi_g(x) u - Kx (x^ - x)
+        Wf^' = -Kf (x^ - x) phi_f^T,   Wg^' = -Kg (x^ - x) u^T phi_g^T
+
+    phi_f: N_f expressions in the plant states; phi_g: N_g rows of m entries.
+    Wf_0 (n x N_f), Wg_0 (n x N_g): initial estimates.  Wf_adapt / Wg_adapt:
+    masks of the learnt elements (default all); an element neither learnt nor
+    non-zero is structurally absent.  Kx, Kf, Kg: one gain per state row.
+    scheme: "implicit" (default: backward Euler of each row, one division)
+    or "euler" (the thesis's section 2.4.4).
+    """
+
+    phi_f: Sequence[Any]
+    phi_g: Sequence[Sequence[Any]]
+    Kx: Sequence[float]
+    Kf: Sequence[float]
+    Kg: Sequence[float]
+    Wf_0: Sequence[Sequence[float]]
+    Wg_0: Sequence[Sequence[float]]
+    Wf_adapt: Optional[Sequence[Sequence[bool]]] = None
+    Wg_adapt: Optional[Sequence[Sequence[bool]]] = None
+    xhat0: Optional[Sequence[float]] = None
+    scheme: str = "implicit"
+
+
+@strict
+@dataclass
 class LnocLaw:
     """The near-optimal law (3.13) with horizon T and weight Q.
 
@@ -118,9 +168,10 @@ class LnocLaw:
     """
 
     T: float
-    Q: float = 1.0
+    Q: Any = 1.0  # scalar or per-output diagonal
     nu: float = 1e-6
     regularisation: str = "tikhonov"
+    R: Any = 0.0  # control weight of (2.4), scalar or per-input diagonal (state-feedback family)
 
 
 @strict
@@ -140,7 +191,7 @@ class LnocModel:
     h: float
     plant: Plant
     relative_degree: int
-    reference: Any  # y_d(t)
+    reference: Any  # y_d(t); a list of m expressions for several outputs
     law: Any  # LnocLaw or Pid
     aux: Optional[SlidingModeAux] = None
     derivatives: dict = field(default_factory=dict)  # order j -> Measured | Differentiator
@@ -149,6 +200,8 @@ class LnocModel:
     output_name: str = "y"
     true_values: dict = field(default_factory=dict)  # estimate name -> true value
     sil_plant: Optional[Callable[[], Any]] = None  # factory of a richer SIL plant
+    sil_substeps: int = 10  # RK4 sub-steps per sample in the SIL plant
+    sensor_noise: float = 0.0  # std of Gaussian noise on every measured signal in the SIL
     performance: tuple = (1.0, 1.0)  # (T, Q) of J(t) (3.3) when the law is not LNOC (baselines)
     sil_seconds: float = 20.0
     final_window: float = 5.0

@@ -28,6 +28,20 @@ def relative_degree(f, g, h, states, max_degree: int = 6):
     return None, None, None
 
 
+def relative_degrees(f, G, outputs, states, max_degree: int = 6) -> list:
+    """Per output i: the smallest r with the row L_G L_f^(r-1) h_i not identically zero."""
+    out = []
+    for h in outputs:
+        lf, found = sp.sympify(h), None
+        for r in range(1, max_degree + 1):
+            if any(sp.simplify(lie(lf, list(G[:, k]), states)) != 0 for k in range(G.shape[1])):
+                found = r
+                break
+            lf = lie(lf, f, states)
+        out.append(found)
+    return out
+
+
 def law_weights(rho: int, T: float):
     """v and kappa of (3.13): v_j = T^(rho+1+j) / ((rho+1+j) rho! j!), kappa = v_rho.
 
@@ -61,6 +75,14 @@ class ReferenceError_(ValueError):
 _NONSMOOTH = (sp.sign, sp.Heaviside, sp.DiracDelta, sp.Abs, sp.floor, sp.ceiling, sp.Min, sp.Max)
 
 
+def reference_derivatives_multi(exprs, order: int, h: float, k: sp.Symbol):
+    """Vector y_d: one Reference per output, sharing one set of phase symbols.
+    Returns (per-output derivative lists, phases)."""
+    stacked = reference_derivatives(sp.Matrix(list(exprs)), order, h, k)
+    m = len(exprs)
+    return [[d[i] for d in stacked.derivatives] for i in range(m)], stacked.phases
+
+
 def reference_derivatives(expr, order: int, h: float, k: sp.Symbol) -> Reference:
     """Differentiate y_d(t) `order` times, then rewrite every sin/cos(w t + b)
     on a phase symbol theta_i (theta_i = w t wrapped to [-pi, pi)), and any
@@ -78,9 +100,10 @@ def reference_derivatives(expr, order: int, h: float, k: sp.Symbol) -> Reference
         ders.append(d)
     for d in ders:
         for probe in (0.0, 0.37, 1.9):
-            val = complex(d.subs(t, probe).evalf())
-            if not math.isfinite(val.real) or abs(val.imag) > 1e-12:
-                raise ReferenceError_(f"{d} is not finite and real at t = {probe}")
+            for item in (d if isinstance(d, sp.MatrixBase) else [d]):
+                val = complex(sp.sympify(item).subs(t, probe).evalf())
+                if not math.isfinite(val.real) or abs(val.imag) > 1e-12:
+                    raise ReferenceError_(f"{item} is not finite and real at t = {probe}")
 
     # collect the frequencies of the periodic parts
     omegas = []

@@ -6,10 +6,11 @@ classical RK4 steps per sample period with the input held (zero-order hold).
 from __future__ import annotations
 
 import math
+import random
 
 import sympy as sp
 
-from lnoc_codegen.model import LnocModel, Measured
+from lnoc_codegen.model import LnocModel
 
 
 def rk4(rhs, x, u, h, substeps):
@@ -24,38 +25,36 @@ def rk4(rhs, x, u, h, substeps):
 
 
 class SymbolicPlant:
-    """x' = f(x) + g(x) u from the model, with exact sensors."""
+    """x' = f(x) + g(x) u from the model, sensors as the program declares them,
+    optionally with seeded Gaussian measurement noise on every sensor."""
 
-    substeps = 10
-
-    def __init__(self, model: LnocModel, program):
+    def __init__(self, model: LnocModel, program, seed: int = 0):
         p = model.plant
-        xs = list(p.states)
-        usym = p.input
+        xs, us = list(p.states), p.inputs
+        self.substeps = model.sil_substeps
         self.x0 = [float(v) for v in p.x0]
-        self._rhs = sp.lambdify([xs, usym], [sp.sympify(f) + sp.sympify(g) * usym for f, g in zip(p.f, p.g)], "math")
-        sensors = {model.output_name: p.output}
-        for j, src in model.derivatives.items():
-            if isinstance(src, Measured):
-                sensors[f"dy{j}"] = src.expr
-        for i in program.inputs:
-            if i.name not in sensors:
-                sensors[i.name] = i.symbol  # a measured plant state
-        self._names = list(sensors)
-        self._sense = sp.lambdify([xs], [sp.sympify(e) for e in sensors.values()], "math")
-        self._out = sp.lambdify([xs], sp.sympify(p.output), "math")
+        rhs = sp.Matrix([sp.sympify(f) for f in p.f]) + p.g_matrix() * sp.Matrix(us)
+        self._rhs = sp.lambdify([xs, us], list(rhs), "math")
+        self._names = list(program.sensors)
+        self._sense = sp.lambdify([xs], [sp.sympify(e) for e in program.sensors.values()], "math")
+        self._out = sp.lambdify([xs], [sp.sympify(h) for h in p.outputs], "math")
+        self.noise = float(model.sensor_noise)
+        self._rng = random.Random(1000 + seed)
 
     def rhs(self, x, u):
         return self._rhs(x, u)
 
-    def apply(self, u: float) -> float:
-        return u
+    def apply(self, u: list) -> list:
+        return list(u)
 
     def measure(self, x) -> dict:
-        return dict(zip(self._names, self._sense(x)))
+        vals = self._sense(x)
+        if self.noise:
+            vals = [v + self._rng.gauss(0.0, self.noise) for v in vals]
+        return dict(zip(self._names, vals))
 
-    def output(self, x) -> float:
-        return float(self._out(x))
+    def output(self, x) -> list:
+        return [float(v) for v in self._out(x)]
 
 
 class ReferenceDCMotor:
@@ -81,8 +80,9 @@ class ReferenceDCMotor:
         u_eff = math.copysign(max(abs(u_pwm) - self.u_dz, 0.0), u_pwm)
         return [w, -self.c1 * w + self.c2 * u_eff + self.c3 - self.tau_c * math.tanh(w / self.omega_s)]
 
-    def apply(self, u: float) -> float:
-        return self.pwm(u)
+    def apply(self, u) -> float:
+        """u: the controller's voltage (a float, or a one-element list)."""
+        return self.pwm(u[0] if isinstance(u, (list, tuple)) else u)
 
     def counts(self, theta: float) -> int:
         return math.floor(theta * self.cpr / (2 * math.pi))
@@ -90,9 +90,9 @@ class ReferenceDCMotor:
     def measure(self, x) -> dict:
         return {"theta": self.counts(x[0]) * 2 * math.pi / self.cpr}
 
-    def output(self, x) -> float:
-        return float(x[0])
+    def output(self, x) -> list:
+        return [float(x[0])]
 
 
-def plant_for(model: LnocModel, program):
-    return model.sil_plant() if model.sil_plant is not None else SymbolicPlant(model, program)
+def plant_for(model: LnocModel, program, seed: int = 0):
+    return model.sil_plant() if model.sil_plant is not None else SymbolicPlant(model, program, seed)

@@ -27,8 +27,10 @@ def closed_loop_summary(model, seconds, gen=None, controller="double"):
     T, Q = performance_params(model)
     tm = tracking_measures(traj, model.final_window, T, Q)
     J = tm.pop("J_final")
-    u = traj.outputs["u"]
-    sat = float(np.mean(np.abs(u[np.isfinite(u)]) >= model.saturation * (1 - 1e-6))) if model.saturation else 0.0
+    sat = 0.0
+    if model.saturation:
+        u = np.stack([traj.outputs[n] for n in gen.program.u_names], axis=1)
+        sat = float(np.mean(np.any(np.abs(u) >= model.saturation * (1 - 1e-6), axis=1)))
     est = {s.name: float(traj.states[s.name][-1]) for s in gen.program.estimates()}
     return gen, traj, {"tracking": tm, "J_final": J, "saturation_fraction": sat, "estimates": est}
 
@@ -113,13 +115,16 @@ def plot(traj, r: dict, path: str) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
-    ax[0].plot(traj.t, traj.outputs["ref0"], "k--", label="y_d")
-    ax[0].plot(traj.t, traj.y, label="y")
+    for i, name in enumerate(traj.ref0_names):
+        ax[0].plot(traj.t, traj.outputs[name], "k--", label=f"y_d {i}" if len(traj.ref0_names) > 1 else "y_d")
+        ax[0].plot(traj.t, traj.y if traj.y.ndim == 1 else traj.y[:, i], label=f"y {i}" if traj.y.ndim > 1 else "y")
     ax[0].legend()
     ax[0].set_ylabel("output")
     ax[1].semilogy(traj.t, np.abs(traj.error) + 1e-12)
     ax[1].set_ylabel("|e|")
-    ax[2].plot(traj.t, traj.outputs["u"])
+    for name in traj.outputs:
+        if name == "u" or name.startswith("u_") and not name.startswith("u_raw"):
+            ax[2].plot(traj.t, traj.outputs[name], label=name)
     ax[2].set_ylabel("u")
     for name in r["estimates"]:
         ax[3].plot(traj.t, traj.states[name], label=name)

@@ -15,15 +15,21 @@ from lnoc_codegen.pyref import ReferenceStep
 class Trajectory:
     h: float
     t: np.ndarray
-    y: np.ndarray  # true plant output at each sample
+    y: np.ndarray  # true plant output at each sample: (steps,) for m = 1, (steps, m) otherwise
     inputs: list[dict]  # controller inputs per step
     outputs: dict[str, np.ndarray]
     states: dict[str, np.ndarray]  # after each step
     status: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
+    ref0_names: list = field(default_factory=lambda: ["ref0"])
+
     @property
     def error(self) -> np.ndarray:
-        return self.outputs["ref0"] - self.y
+        """e = y_d - y for one output; the Euclidean norm of y_d - y for several."""
+        if len(self.ref0_names) == 1:
+            return self.outputs[self.ref0_names[0]] - (self.y if self.y.ndim == 1 else self.y[:, 0])
+        e = np.stack([self.outputs[n] for n in self.ref0_names], axis=1) - self.y
+        return np.sqrt(np.sum(e * e, axis=1))
 
 
 def make_controller(gen, kind: str):
@@ -38,11 +44,13 @@ def run_closed_loop(model, seconds: float | None = None, controller: str = "doub
     gen = gen or generate(model)
     ctrl = make_controller(gen, controller)
     ctrl.reset(init)
-    plant = plant or plant_for(model, gen.program)
+    prog = gen.program
+    plant = plant or plant_for(model, prog)
     h = float(model.h)
     n = int(round((seconds if seconds is not None else model.sil_seconds) / h))
     x = list(plant.x0)
-    t, y, ins, status = np.zeros(n), np.zeros(n), [], np.zeros(n, dtype=int)
+    m = len(prog.ref0_names)
+    t, y, ins, status = np.zeros(n), np.zeros((n, m)), [], np.zeros(n, dtype=int)
     outs = {o.name: np.zeros(n) for o in gen.program.outputs}
     states = {s.name: np.zeros(n) for s in gen.program.states}
     for k in range(n):
@@ -55,15 +63,15 @@ def run_closed_loop(model, seconds: float | None = None, controller: str = "doub
         for name, v in ctrl.state_by_name().items():
             states[name][k] = v
         status[k] = getattr(ctrl, "status", 0)
-        u = out["u"]
-        if not math.isfinite(u) or any(not math.isfinite(v) for v in x) or abs(x[0]) > 1e6:
+        u = [out[name] for name in prog.u_names]
+        if not all(map(math.isfinite, u)) or not all(map(math.isfinite, x)) or max(map(abs, x)) > 1e6:
             for arr in list(outs.values()) + list(states.values()):
                 arr[k + 1:] = np.nan
             y[k + 1:] = np.nan
             t[k + 1:] = np.arange(k + 1, n) * h
             break
         x = rk4(plant.rhs, x, plant.apply(u), h, plant.substeps)
-    return Trajectory(h, t, y, ins, outs, states, status)
+    return Trajectory(h, t, y[:, 0] if m == 1 else y, ins, outs, states, status, list(prog.ref0_names))
 
 
 def performance_index(e: np.ndarray, h: float, T: float, Q: float) -> np.ndarray:

@@ -48,3 +48,35 @@ def build(ref, ys, W1, phi1, W2, phi2, rho: int, T: float, Q: float, nu: float, 
     else:
         u_raw = n / (M + num(nu))
     return block, block.assign(real("u_raw"), u_raw), f1, M, phi1, phi2
+
+
+def build_mimo(ref, yhat, M, rho: int, T: float, Q, R, nu: float):
+    """The MIMO law (2.26) with the regularisation of Remark 7 (chapter 2):
+
+        u = (T R + nu I + kappa M^T Q M)^(-1) (Q M)^T (Y_d - Y^) v^T
+
+    ref[i][j] = y_d,i^(j); yhat[i][j] = Y^_ij (y_i, L_f^ h_i, ..., L_f^^rho h_i);
+    M = L_g^ L_f^^(rho-1) h (m x m).  Solved in closed form (adjugate over the
+    determinant, which is >= nu^m > 0)."""
+    m = len(ref)
+    v, kappa = law_weights(rho, T)
+    Qd = sp.diag(*[num(q) for q in _per(Q, m)])
+    Rd = sp.diag(*[num(r) for r in _per(R, m)])
+    block = ir.Block("law", f"LNOC law (2.26), m = {m}, rho = {rho}, T = {T:g}, nu = {nu:g} (Remark 7)")
+    Ms = sp.Matrix(m, m, lambda i, j: block.assign(real(f"M_{i}_{j}"), M[i, j]))
+    e = [[block.assign(real(f"law_e{j}_{i}"), ref[i][j] - yhat[i][j]) for j in range(rho + 1)] for i in range(m)]
+    n = sp.Matrix([block.assign(real(f"law_n_{i}"), sum(num(v[j]) * e[i][j] for j in range(rho + 1)))
+                   for i in range(m)])
+    A = num(T) * Rd + num(nu) * sp.eye(m) + num(kappa) * Ms.T * Qd * Ms
+    upper = {(i, j): block.assign(real(f"law_A_{i}_{j}"), A[i, j]) for i in range(m) for j in range(i, m)}
+    A = sp.Matrix(m, m, lambda i, j: upper[(min(i, j), max(i, j))])  # symmetric
+    b = (Qd * Ms).T * n
+    det = block.assign(real("law_det"), A.det(method="berkowitz") if m > 1 else A[0, 0])
+    inv_det = block.assign(real("law_inv_det"), 1 / det)
+    adj = A.adjugate() if m > 1 else sp.Matrix([[1]])
+    u = adj * b
+    return block, [block.assign(real(f"u_raw_{i}"), u[i] * inv_det) for i in range(m)]
+
+
+def _per(value, m: int) -> list:
+    return list(value) if isinstance(value, (list, tuple)) else [value] * m

@@ -13,3 +13,10 @@ def build(ref: Reference) -> tuple[ir.Block, list]:
         sym = block.assign(real(f"ref{j}"), expr)
         outs.append(sym)
     return block, outs
+
+
+def build_vector(derivs) -> tuple[ir.Block, list]:
+    """m outputs: derivs[i][j] = y_d,i^(j) -> signals ref{j}_{i}."""
+    block = ir.Block("reference", "y_d(t) and its derivatives; t = k h, periodic parts on integer phases")
+    refs = [[block.assign(real(f"ref{j}_{i}"), e) for j, e in enumerate(row)] for i, row in enumerate(derivs)]
+    return block, refs

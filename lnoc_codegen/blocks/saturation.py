@@ -9,3 +9,9 @@ def build(u_raw, u_max: float):
     block = ir.Block("saturation", f"saturation (3.19), |u| <= {u_max:g}")
     u = block.assign(real("u"), clamp(u_raw, float(u_max)))
     return block, u
+
+
+def build_vector(u_raw, limits):
+    """Per-input saturation (2.29), |u_i| <= beta_i."""
+    block = ir.Block("saturation", f"saturation (2.29), beta = {list(limits)}")
+    return block, [block.assign(real(f"u_{i}"), clamp(r, float(b))) for i, (r, b) in enumerate(zip(u_raw, limits))]

@@ -63,8 +63,8 @@ class StreamDecoder:
 
     def iter_feed(self, chunk: bytes) -> Iterator[dict]:
         try:
-            data = bytes(chunk)
-        except Exception:          # never raise on input, whatever it is
+            data = memoryview(chunk).tobytes()    # bytes-like only: bytes(5) would be five zeros
+        except TypeError:                         # never raise on input, whatever it is
             return
         self.stats.bytes_in += len(data)
         start = 0

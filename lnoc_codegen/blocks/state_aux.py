@@ -1,0 +1,49 @@
+"""The state-feedback auxiliary system (2.23), row by row.
+
+Row i (state x_i), psi = phi_g(x) u, e_i = x^_i - x_i:
+
+    x^_i'   = Wf^_i phi_f + Wg^_i psi - kx_i e_i
+    Wf^_ij' = -kf_i e_i phi_f,j         (learnt elements only)
+    Wg^_ik' = -kg_i e_i psi_k
+
+euler     explicit Euler (section 2.4.4 of the thesis).  The learning loop of a
+          row is an oscillator of frequency sqrt(kf ||phi_f||^2 + kg ||psi||^2);
+          explicit Euler amplifies it by |1 + h lambda| > 1 once that frequency
+          times h outgrows the damping h kx / 2 — for the vessel's kf = kg = 5000
+          at h = 1 ms (and at 0.1 ms) it diverges.
+implicit  backward Euler in e_i and the row's estimates, with x, phi and u held
+          at the sample.  The updates are rank one in e_i, so the row reduces to
+              e_i+ (1 + h kx_i + h^2 G_i) = e_i + h (Wf^_i phi_f + Wg^_i psi),
+              G_i = kf_i sum_j phi_f,j^2 + kg_i sum_k psi_k^2   (learnt j, k)
+          one division per row; then x^_i+ = x_i + e_i+ and W+ = W - h k e_i+ phi.
+          Unconditionally stable in the learning gains.
+"""
+from __future__ import annotations
+
+from lnoc_codegen import ir
+from lnoc_codegen.blocks.common import num, real
+
+SCHEMES = ("implicit", "euler")
+
+
+def build(x, xhat, phi_f, psi, Wf, Wg, learnt: set, Kx, Kf, Kg, h: float, scheme: str) -> ir.Block:
+    """Wf, Wg: rows of estimate symbols or numbers (0 = structurally absent);
+    learnt: the symbols that adapt.  psi = phi_g(x) u (N_g entries)."""
+    block = ir.Block("aux", f"state-feedback auxiliary system (2.23), {scheme}")
+    hh = num(h)
+    for i in range(len(x)):
+        e = block.assign(real(f"aux_e{i}"), xhat[i] - x[i])
+        drift = sum(w * p for w, p in zip(Wf[i], phi_f)) + sum(w * p for w, p in zip(Wg[i], psi))
+        learnt_f = [(w, p) for w, p in zip(Wf[i], phi_f) if w in learnt]
+        learnt_g = [(w, p) for w, p in zip(Wg[i], psi) if w in learnt]
+        if scheme == "euler":
+            block.rates.append((xhat[i], drift - num(Kx[i]) * e))
+            block.rates += [(w, -num(Kf[i]) * e * p) for w, p in learnt_f]
+            block.rates += [(w, -num(Kg[i]) * e * p) for w, p in learnt_g]
+        else:
+            G = num(Kf[i]) * sum(p * p for _, p in learnt_f) + num(Kg[i]) * sum(p * p for _, p in learnt_g)
+            en = block.assign(real(f"aux_en{i}"), (e + hh * drift) / (1 + num(h * Kx[i]) + num(h * h) * G))
+            block.updates.append((xhat[i], x[i] + en))
+            block.updates += [(w, w - num(h * Kf[i]) * en * p) for w, p in learnt_f]
+            block.updates += [(w, w - num(h * Kg[i]) * en * p) for w, p in learnt_g]
+    return block

@@ -1,0 +1,170 @@
+"""Chapter 2: state-feedback LNOC.  The plant's full state x is measured; the
+auxiliary system (2.23) learns Wf, Wg of x' = Wf phi_f(x) + Wg phi_g(x) u, and
+the law (2.26) uses the Lie derivatives of the *estimated* model,
+
+    Y^ = [y, L_f^ h, ..., L_f^^rho h],  M = L_g^ L_f^^(rho-1) h,
+
+derived symbolically with the estimates as symbols (so they are re-evaluated
+every step from the current estimates, with CSE).
+
+reference -> law -> saturation -> auxiliary system.
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from lnoc_codegen import __version__, ir
+from lnoc_codegen.blocks import law, reference, saturation, state_aux
+from lnoc_codegen.blocks.common import nfloat, real
+from lnoc_codegen.discretise import discretise
+from lnoc_codegen.errors import ModelError
+from lnoc_codegen.model import LnocLaw, LnocModel, StateAux
+from lnoc_codegen.symbolic import ReferenceError_, lie, reference_derivatives_multi, relative_degrees
+
+
+def _matrix(field, rows, n, cols):
+    if len(rows) != n or any(len(r) != cols for r in rows):
+        raise ModelError(field, f"must be {n} x {cols}", f"give {n} rows of {cols} values")
+    return [[float(v) for v in r] for r in rows]
+
+
+def validate(model: LnocModel) -> dict:
+    from lnoc_codegen.validate import _positive
+
+    p, a = model.plant, model.aux
+    xs, us, hs = list(p.states), p.inputs, p.outputs
+    n, m = len(xs), len(us)
+    if len(hs) != m:
+        raise ModelError("plant.output", f"{len(hs)} outputs for {m} inputs", "give one output per input (square)")
+    _positive("h", model.h)
+    if not isinstance(model.law, LnocLaw):
+        raise ModelError("law", "the state-feedback family needs an LnocLaw", "use LnocLaw(T=...)")
+    _positive("law.T", model.law.T)
+    _positive("law.nu", model.law.nu, "must be > 0: it keeps the law from dividing by zero (Remark 7)")
+    G = p.g_matrix()
+    rho = model.relative_degree
+    if rho not in (1, 2, 3, 4):
+        raise ModelError("relative_degree", f"{rho!r} is outside {{1, 2, 3, 4}}", "choose another output (Theorem 2)")
+    degrees = relative_degrees(p.f, G, hs, xs)
+    if any(r != rho for r in degrees):
+        raise ModelError("relative_degree", f"declared {rho} but the outputs have relative degrees {degrees}",
+                         "the law (2.26) needs one relative degree for every output; choose the outputs so")
+    nf, ng = len(a.phi_f), len(a.phi_g)
+    if any(len(row) != m for row in a.phi_g):
+        raise ModelError("aux.phi_g", f"rows must have {m} entries (N_g x m)", f"give {ng} rows of {m}")
+    Wf0 = _matrix("aux.Wf_0", a.Wf_0, n, nf)
+    Wg0 = _matrix("aux.Wg_0", a.Wg_0, n, ng)
+    if a.Wf_adapt is not None:
+        _matrix("aux.Wf_adapt", a.Wf_adapt, n, nf)
+    if a.Wg_adapt is not None:
+        _matrix("aux.Wg_adapt", a.Wg_adapt, n, ng)
+    for name in ("Kx", "Kf", "Kg"):
+        vals = getattr(a, name)
+        if len(vals) != n:
+            raise ModelError(f"aux.{name}", f"has {len(vals)} gains for {n} states", f"give {n}, one per state row")
+        for i, k in enumerate(vals):
+            _positive(f"aux.{name}[{i}]", k)
+    if a.scheme not in state_aux.SCHEMES:
+        raise ModelError("aux.scheme", f"unknown scheme {a.scheme!r}", f"use one of {state_aux.SCHEMES}")
+    for field, exprs in (("aux.phi_f", a.phi_f), ("aux.phi_g", [e for r in a.phi_g for e in r])):
+        for i, e in enumerate(exprs):
+            extra = sp.sympify(e).free_symbols - set(xs)
+            if extra:
+                raise ModelError(f"{field}[{i}]", f"uses {sorted(map(str, extra))}, not plant states",
+                                 "write basis functions in the plant states")
+    refs = model.reference if isinstance(model.reference, (list, tuple)) else [model.reference]
+    if len(refs) != m:
+        raise ModelError("reference", f"{len(refs)} references for {m} outputs", "give one y_d per output")
+    try:
+        reference_derivatives_multi(refs, rho, model.h, sp.Symbol("k"))
+    except ReferenceError_ as exc:
+        raise ModelError("reference", f"y_d cannot be differentiated {rho} times: {exc}",
+                         "use smooth expressions in t only") from None
+    if model.saturation is not None:
+        _positive("saturation", model.saturation)
+    return {"rho": rho, "n": n, "m": m, "Wf0": Wf0, "Wg0": Wg0}
+
+
+def compose(model: LnocModel) -> ir.StepProgram:
+    facts = validate(model)
+    p, a, L = model.plant, model.aux, model.law
+    rho, n, m = facts["rho"], facts["n"], facts["m"]
+    xs = list(p.states)
+    ys = [real(f"y_{i}") for i in range(m)]
+    inputs = [ir.Signal(str(x), x, f"measured state {x}") for x in xs]
+    inputs += [ir.Signal(f"y_{i}", ys[i], f"measured output y_{i}") for i in range(m)]
+    sensors = {str(x): x for x in xs} | {f"y_{i}": h for i, h in enumerate(p.outputs)}
+
+    # estimates: a symbol per learnt element or non-zero known one; 0 elsewhere
+    def estimates(prefix, init, adapt):
+        W, states, learnt = [], [], set()
+        for i, row in enumerate(init):
+            Wrow = []
+            for j, v in enumerate(row):
+                on = bool(adapt[i][j]) if adapt is not None else True
+                if not on and v == 0.0:
+                    Wrow.append(sp.Integer(0))
+                    continue
+                sym = real(f"{prefix}_{i}_{j}")
+                Wrow.append(sym)
+                states.append(ir.State(sym.name, sym, v, f"{'estimate' if on else 'known element'} of {prefix} (2.23)",
+                                       estimate=on))
+                if on:
+                    learnt.add(sym)
+            W.append(Wrow)
+        return W, states, learnt
+
+    Wf, sf, lf = estimates("Wf", facts["Wf0"], a.Wf_adapt)
+    Wg, sg, lg = estimates("Wg", facts["Wg0"], a.Wg_adapt)
+    xhat = [real(f"aux_xhat{i}") for i in range(n)]
+    x0 = list(a.xhat0) if a.xhat0 is not None else [float(v) for v in p.x0]
+    states = [ir.State(s.name, s, float(v), f"auxiliary x^_{i} (2.23)") for i, (s, v) in enumerate(zip(xhat, x0))]
+    states += sf + sg
+
+    k = real("k")
+    refs = model.reference if isinstance(model.reference, (list, tuple)) else [model.reference]
+    derivs, ph = reference_derivatives_multi(refs, rho, model.h, k)
+    phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ph)]
+    rblock, ref = reference.build_vector(derivs)
+
+    # Lie derivatives of the estimated model (2.25)
+    phi_f = [sp.sympify(e) for e in a.phi_f]
+    phi_g = sp.Matrix([[sp.sympify(e) for e in row] for row in a.phi_g])
+    fhat = sp.Matrix(Wf) * sp.Matrix(phi_f)
+    ghat = sp.Matrix(Wg) * phi_g
+    lies = [[sp.sympify(h) for h in p.outputs]]
+    for _ in range(rho):
+        lies.append([lie(e, list(fhat), xs) for e in lies[-1]])
+    M = sp.Matrix(m, m, lambda i, c: lie(lies[rho - 1][i], list(ghat[:, c]), xs))
+    yhat = [[ys[i]] + [lies[j][i] for j in range(1, rho + 1)] for i in range(m)]
+    lblock, u_raw = law.build_mimo(ref, yhat, M, rho, L.T, L.Q, L.R, L.nu)
+
+    beta = model.saturation
+    if beta is not None:
+        sblock, u = saturation.build_vector(u_raw, [beta] * m)
+    else:
+        sblock = ir.Block("saturation", "no saturation")
+        u = [sblock.assign(real(f"u_{i}"), r) for i, r in enumerate(u_raw)]
+
+    # the auxiliary system learns from phi_f(x) and psi = phi_g(x) u (shared signals)
+    ablock_pre = [lblock.assign(real(f"phi_f_{j}"), e) if not e.is_Atom else e for j, e in enumerate(phi_f)]
+    psi = list(phi_g * sp.Matrix(u))
+    ablock = state_aux.build(xs, xhat, ablock_pre, psi, Wf, Wg, lf | lg, a.Kx, a.Kf, a.Kg, model.h, a.scheme)
+
+    outputs = [ir.Signal(f"u_{i}", u[i], f"applied input {i} (saturated)") for i in range(m)]
+    outputs += [ir.Signal(f"u_raw_{i}", u_raw[i], f"law output {i}") for i in range(m)]
+    outputs += [ir.Signal(str(ref[i][j]), ref[i][j], f"y_d,{i}^({j})") for i in range(m) for j in range(rho + 1)]
+    prog = ir.StepProgram(
+        name=model.name, h=float(model.h), inputs=inputs, outputs=outputs, states=states, phases=phases,
+        blocks=[rblock, lblock, sblock, ablock], tick=k, u_max=float(beta or 0.0),
+        meta={"model": model.name, "hash": model.fingerprint(), "version": __version__, "rho": rho,
+              "law": "LnocLaw", "family": "state_feedback", "u": [f"u_{i}" for i in range(m)],
+              "u_raw": [f"u_raw_{i}" for i in range(m)], "ref0": [f"ref0_{i}" for i in range(m)]},
+        sensors=sensors,
+    )
+    discretise(prog)
+    for b in prog.blocks:
+        b.assigns = [(sym, nfloat(e)) for sym, e in b.assigns]
+        b.updates = [(sym, nfloat(e)) for sym, e in b.updates]
+    prog.validate()
+    return prog
