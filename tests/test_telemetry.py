@@ -237,3 +237,10 @@ def test_decoder_counts_gaps_duplicates_and_restarts():
     st = dec.stats
     assert st.frames == 8 and st.dropped_frames == 2 + 95 and st.seq_gaps == 2
     assert st.duplicates == 1 and st.seq_resets == 1
+
+
+@pytest.mark.parametrize("junk", [None, 5, "text", 3.5, [1, 2], b"", bytearray(b"\x01\x00"), memoryview(b"\x02\x00")])
+def test_decoder_ignores_non_bytes(junk):
+    dec = StreamDecoder(dc_motor_schema())
+    assert dec.feed(junk) == []
+    assert dec.feed(encode_frame(dec.schemas[0xA297], 1, {f.name: 0 for f in dec.schemas[0xA297].fields}))
