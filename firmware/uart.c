@@ -1,6 +1,7 @@
 /* U2X0 is written before UBRR0 (simavr recomputes its baud rate on the UBRR write). */
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <string.h>
 #include <util/atomic.h>
 
 #include "config.h"
@@ -38,11 +39,11 @@ uint8_t uart_write(const uint8_t *data, size_t n)
     uint8_t head = tx_head;
     uint8_t used = (uint8_t)(head - tx_tail) & TX_MASK;
     if (n > (size_t)(LNOC_TX_RING_SIZE - 1 - used)) return 0;
-    for (size_t i = 0; i < n; i++) {
-        tx_buf[head] = data[i];
-        head = (uint8_t)(head + 1) & TX_MASK;
-    }
-    tx_head = head;
+    size_t first = (size_t)(LNOC_TX_RING_SIZE - head);   /* up to the end of the buffer */
+    if (first > n) first = n;
+    memcpy(tx_buf + head, data, first);
+    memcpy(tx_buf, data + first, n - first);
+    tx_head = (uint8_t)(head + n) & TX_MASK;
     UCSR0B |= _BV(UDRIE0);
     return 1;
 }
