@@ -244,3 +244,25 @@ def test_cli_bad_port_and_options(tmp_path, capsys):
     bad.write_text("{}")
     assert main(["log", "--replay", str(bad), "--out", str(tmp_path / "x.csv"), "--schema", str(bad)]) == 2
     assert "bad.json" in capsys.readouterr().err
+
+
+def test_socket_url(tmp_path):
+    """socket://host:port, as from a ser2net bridge: the server closing ends the run cleanly."""
+    import socket
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    port = server.getsockname()[1]
+    data = b"".join(frame(i) for i in range(50))
+
+    def serve():
+        conn, _ = server.accept()
+        time.sleep(0.3)          # pyserial's socket:// discards what is buffered when it opens
+        conn.sendall(data)
+        time.sleep(0.2)
+        conn.close()
+        server.close()
+    threading.Thread(target=serve, daemon=True).start()
+    s = log_run(f"socket://127.0.0.1:{port}", tmp_path / "sock.csv", seconds=20, schema=SCHEMA)
+    assert s.frames == 50 and s.stop_reason == "device_gone"
