@@ -88,3 +88,12 @@ def test_cli_build_json(capsys):
     r = json.loads(capsys.readouterr().out)
     assert r["fits"] and r["flash_budget"] == 32256 and r["sram_budget"] == 2048
     assert r["flash_bytes"] <= DC_MOTOR_FLASH_MAX and r["telemetry"]["byte_budget_per_period"] == 115
+
+
+def test_cli_build_fails_with_exit_1_over_budget(monkeypatch, capsys):
+    from lnoc_codegen.cli import main
+
+    monkeypatch.setattr(build, "FLASH_BUDGET", 4096)     # a smaller part than the UNO's
+    assert main(["build", "dc_motor"]) == 1
+    err = capsys.readouterr().err
+    assert "over budget" in err and "> 4096 B" in err

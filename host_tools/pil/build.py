@@ -133,8 +133,10 @@ def sizes(elf: pathlib.Path, obj_dir: pathlib.Path) -> dict:
         raise ToolError(f"size report of {elf} failed: {exc}") from exc
 
 
-def check_budgets(report: dict, flash_budget: int = FLASH_BUDGET, sram_budget: int = SRAM_BUDGET) -> list[str]:
-    """Messages for every exceeded budget (empty when it fits)."""
+def check_budgets(report: dict, flash_budget: int | None = None, sram_budget: int | None = None) -> list[str]:
+    """Messages for every exceeded budget (empty when it fits); defaults: the UNO's."""
+    flash_budget = FLASH_BUDGET if flash_budget is None else flash_budget
+    sram_budget = SRAM_BUDGET if sram_budget is None else sram_budget
     problems = []
     if report["flash_bytes"] > flash_budget:
         problems.append(f"flash {report['flash_bytes']} B > {flash_budget} B")

@@ -46,6 +46,7 @@ def build_and_report(args) -> tuple[dict, list[str]]:
               "sram_budget": build.SRAM_BUDGET, "stack_path": sizes["main_path"],
               "stack_isr_path": sizes["isr_path"], "stack_is_lower_bound": sizes["lower_bound"],
               "telemetry": uart, "fits": not problems}
+    report["flash_budget"], report["sram_budget"] = build.FLASH_BUDGET, build.SRAM_BUDGET
     return report, problems
 
 
