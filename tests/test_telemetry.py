@@ -136,6 +136,7 @@ def _compile(cc, flags, tmp_path, schema, extra=()):
 @pytest.mark.parametrize("schema", SCHEMAS, ids=lambda s: s.name)
 def test_c_packer_compiles_warning_free_gcc(schema, tmp_path):
     _compile("gcc", CFLAGS_HOST + ["-pedantic"], tmp_path, schema)
+    _compile("gcc", CFLAGS_HOST + ["-pedantic"], tmp_path, schema, extra=["-DLNOC_TELEMETRY_PORTABLE_LAYOUT"])
 
 
 @pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="avr-gcc not installed")
@@ -143,12 +144,13 @@ def test_c_packer_compiles_warning_free_gcc(schema, tmp_path):
 def test_c_packer_compiles_warning_free_avr(schema, tmp_path):
     _compile("avr-gcc", CFLAGS_AVR, tmp_path, schema)
     _compile("avr-gcc", CFLAGS_AVR, tmp_path, schema, extra=["-DLNOC_TELEMETRY_PORTABLE_CRC"])
+    _compile("avr-gcc", CFLAGS_AVR, tmp_path, schema, extra=["-DLNOC_TELEMETRY_PORTABLE_LAYOUT"])
 
 
-def _load_packer(schema, tmp_path):
+def _load_packer(schema, tmp_path, extra=()):
     emit_telemetry(schema, tmp_path, period_s=None)
-    lib = tmp_path / f"lib{schema.name}_telemetry.so"
-    subprocess.run(["gcc", *CFLAGS_HOST, "-shared", "-fPIC", str(tmp_path / f"{schema.name}_telemetry.c"),
+    lib = tmp_path / f"lib{schema.name}_telemetry{len(extra)}.so"
+    subprocess.run(["gcc", *CFLAGS_HOST, *extra, "-shared", "-fPIC", str(tmp_path / f"{schema.name}_telemetry.c"),
                     "-o", str(lib)], check=True, capture_output=True, text=True)
     dll = ctypes.CDLL(str(lib))
 
@@ -174,9 +176,10 @@ def _random_raw(schema, rng):
     return raw
 
 
+@pytest.mark.parametrize("layout", [(), ("-DLNOC_TELEMETRY_PORTABLE_LAYOUT",)], ids=["memcpy", "portable"])
 @pytest.mark.parametrize("schema", SCHEMAS, ids=lambda s: s.name)
-def test_c_packer_round_trip_through_python_decoder(schema, tmp_path):
-    Sample, pack = _load_packer(schema, tmp_path)
+def test_c_packer_round_trip_through_python_decoder(schema, layout, tmp_path):
+    Sample, pack = _load_packer(schema, tmp_path, layout)
     rng = random.Random(1234)
     buf = (ctypes.c_uint8 * (schema.wire_len + 8))()
     dec = StreamDecoder(schema)

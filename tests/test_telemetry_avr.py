@@ -66,8 +66,10 @@ def random_raw(schema, rng):
     return raw
 
 
+@pytest.mark.parametrize("flags", [(), ("-DLNOC_TELEMETRY_PORTABLE_LAYOUT", "-DLNOC_TELEMETRY_PORTABLE_CRC")],
+                         ids=["memcpy+avr-libc-crc", "portable"])
 @pytest.mark.parametrize("schema", [dc_motor_schema(), all_types_schema()], ids=lambda s: s.name)
-def test_avr_packer_in_simavr_matches_python(schema, tmp_path):
+def test_avr_packer_in_simavr_matches_python(schema, flags, tmp_path):
     rng = random.Random(99)
     raws = [random_raw(schema, rng) for _ in range(6)]
     seqs = [rng.randint(0, 0xFFFF) for _ in raws]
@@ -77,7 +79,7 @@ def test_avr_packer_in_simavr_matches_python(schema, tmp_path):
     (tmp_path / "main.c").write_text(MAIN.format(p=p, P=p.upper(), samples=samples,
                                                  seqs=", ".join(map(str, seqs))))
     elf = tmp_path / "t.elf"
-    subprocess.run(["avr-gcc", "-mmcu=atmega328p", "-Os", "-std=c99", "-Wall", "-Wextra", "-Werror", "-o", str(elf),
+    subprocess.run(["avr-gcc", "-mmcu=atmega328p", "-Os", "-std=c99", "-Wall", "-Wextra", "-Werror", *flags, "-o", str(elf),
                     str(tmp_path / "main.c"), str(tmp_path / f"{p}_telemetry.c")], check=True, capture_output=True)
     run = subprocess.run(["simavr", "-m", "atmega328p", "-f", "16000000", str(elf)], capture_output=True, text=True,
                          timeout=30)

@@ -11,12 +11,12 @@ from lnoc_codegen.errors import ModelError
 from lnoc_codegen.telemetry.schema import CTYPES, Schema, check_budget
 
 _PUT = {
-    "u8": "{prefix}_telemetry_put_u8(&w, s->{name});",
-    "u16": "{prefix}_telemetry_put_u16(&w, s->{name});",
-    "i16": "{prefix}_telemetry_put_u16(&w, (uint16_t)s->{name});",
-    "u32": "{prefix}_telemetry_put_u32(&w, s->{name});",
-    "i32": "{prefix}_telemetry_put_u32(&w, (uint32_t)s->{name});",
-    "f32": "{prefix}_telemetry_put_f32(&w, s->{name});",
+    "u8": "*p++ = s->{name};",
+    "u16": "p = {prefix}_telemetry_put_u16(p, s->{name});",
+    "i16": "p = {prefix}_telemetry_put_u16(p, (uint16_t)s->{name});",
+    "u32": "p = {prefix}_telemetry_put_u32(p, s->{name});",
+    "i32": "p = {prefix}_telemetry_put_u32(p, (uint32_t)s->{name});",
+    "f32": "p = {prefix}_telemetry_put_f32(p, s->{name});",
 }
 
 
