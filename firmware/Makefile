@@ -6,7 +6,8 @@
 #   make GEN_DIR=... size [SIZE_JSON=1]                   # flash, .data+.bss, worst-case stack
 #   make GEN_DIR=... flash PORT=/dev/ttyACM0              # avrdude -c arduino -b 115200
 #
-# GEN_DIR holds MODEL.h and MODEL.c from `lnoc generate MODEL --out GEN_DIR`.
+# GEN_DIR holds MODEL.h and MODEL.c from `lnoc generate MODEL --out GEN_DIR`, and the
+# telemetry packer MODEL_telemetry.h/.c (made here from MODEL.h when missing).
 
 MODEL    ?= dc_motor
 GEN_DIR  ?= $(error GEN_DIR is not set: make GEN_DIR=<dir with $(MODEL).h/.c>)
@@ -23,6 +24,7 @@ MODEL_UC = $(shell echo $(MODEL) | tr a-z A-Z)
 CFLAGS_COMMON = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=c99 -Wall -Wextra -Werror \
                 -ffunction-sections -fdata-sections -fstack-usage \
                 -DLNOC_MODEL=$(MODEL) -DLNOC_MODEL_UC=$(MODEL_UC) -DLNOC_MODEL_HEADER=$(MODEL).h \
+                -DLNOC_TELEMETRY_HEADER=$(MODEL)_telemetry.h \
                 -I. -I$(GEN_DIR) $(CFLAGS_EXTRA)
 # The firmware's own files also refuse silent float->double promotion.
 CFLAGS_FW = $(CFLAGS_COMMON) -Wdouble-promotion -Wshadow
@@ -43,7 +45,10 @@ $(BUILD)/fw/%.o: %.c $(wildcard *.h) $(GEN_DIR)/$(MODEL).h | $(BUILD)/fw
 	$(CC) $(CFLAGS_FW) -c $< -o $@
 $(BUILD)/fw/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD)/fw
 	$(CC) $(CFLAGS_COMMON) -c $< -o $@
-$(BUILD)/lnoc_fw.elf: $(addprefix $(BUILD)/fw/,$(FW_SRC:.c=.o)) $(BUILD)/fw/$(MODEL).o
+$(BUILD)/fw/$(MODEL)_telemetry.o: $(GEN_DIR)/$(MODEL)_telemetry.c $(GEN_DIR)/$(MODEL)_telemetry.h | $(BUILD)/fw
+	$(CC) $(CFLAGS_COMMON) -c $< -o $@
+$(BUILD)/fw/telemetry.o $(BUILD)/fw/main.o: $(GEN_DIR)/$(MODEL)_telemetry.h
+$(BUILD)/lnoc_fw.elf: $(addprefix $(BUILD)/fw/,$(FW_SRC:.c=.o)) $(BUILD)/fw/$(MODEL).o $(BUILD)/fw/$(MODEL)_telemetry.o
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
 # --- replay build: inputs in over the UART, outputs back (1 Mbaud) ----------------
@@ -63,6 +68,10 @@ $(BUILD)/bench/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD
 	$(CC) $(CFLAGS_COMMON) $(BENCH_FLAGS) -c $< -o $@
 $(BUILD)/bench.elf: $(addprefix $(BUILD)/bench/,$(BENCH_SRC:.c=.o)) $(BUILD)/bench/$(MODEL).o
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+# The generated telemetry packer (docs/telemetry.md), with the firmware's flag bits.
+$(GEN_DIR)/$(MODEL)_telemetry.c $(GEN_DIR)/$(MODEL)_telemetry.h &: $(GEN_DIR)/$(MODEL).h
+	cd .. && $(PYTHON) -m host_tools.pil.telemetry_files $(abspath $(GEN_DIR)) $(MODEL)
 
 %.hex: %.elf
 	$(OBJCOPY) -O ihex -R .eeprom $< $@

@@ -165,6 +165,9 @@ int main(void)
     if (!tick_init(PERIOD_CYCLES)) {
         for (;;) { }   /* h not reachable with Timer2; lnoc build checks this first */
     }
+    /* A COBS delimiter first, so that the receiver can take the very first frame. */
+    static const uint8_t delimiter = 0;
+    uart_write(&delimiter, 1);
     set_sleep_mode(SLEEP_MODE_IDLE);
     wdt_enable(WDTO_30MS);
     sei();

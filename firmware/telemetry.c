@@ -1,39 +1,26 @@
-/* Binary frame, little-endian: sync A5 5A, then the fields of telemetry_sample_t in
- * order, then CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, big-endian) over everything
- * after the sync bytes.  On avr-gcc the struct has no padding and the AVR is
- * little-endian, so the body is one copy of the struct; the static assertion below
- * keeps that true.  The CRC is table-driven from flash (~15 cycles a byte, against
- * ~25 for the bitwise _crc_xmodem_update). */
-#include <avr/pgmspace.h>
-#include <string.h>
-
+/* Adapter from the firmware's sample to the generated packer (docs/telemetry.md):
+ * COBS([version][schema id][seq][fields][CRC-16/CCITT-FALSE]) 0x00. */
 #include "telemetry.h"
 
-typedef char telemetry_body_is_the_struct[sizeof(telemetry_sample_t) == TELEMETRY_FRAME_MAX - 4 ? 1 : -1];
-
-static const uint16_t crc_table[256] PROGMEM = {
-#define C1(c) (((c) & 0x8000u) ? (uint16_t)(((c) << 1) ^ 0x1021u) : (uint16_t)((c) << 1))
-#define C8(c) C1(C1(C1(C1(C1(C1(C1(C1((uint16_t)((c) << 8)))))))))
-#define R4(b) C8(b), C8(b + 1), C8(b + 2), C8(b + 3)
-#define R16(b) R4(b), R4(b + 4), R4(b + 8), R4(b + 12)
-    R16(0), R16(16), R16(32), R16(48), R16(64), R16(80), R16(96), R16(112),
-    R16(128), R16(144), R16(160), R16(176), R16(192), R16(208), R16(224), R16(240),
-#undef R16
-#undef R4
-#undef C8
-#undef C1
-};
+#define TLM_(suffix) LNOC_CAT(LNOC_MODEL, LNOC_CAT(_telemetry, suffix))   /* dc_motor_telemetry_pack */
 
 size_t telemetry_pack(const telemetry_sample_t *s, uint8_t *out)
 {
-    out[0] = 0xA5;
-    out[1] = 0x5A;
-    memcpy(out + 2, s, sizeof *s);
-    uint16_t crc = 0xFFFF;
-    const uint8_t *end = out + 2 + sizeof *s;
-    for (const uint8_t *q = out + 2; q < end; q++)
-        crc = (uint16_t)(crc << 8) ^ pgm_read_word(&crc_table[(uint8_t)(crc >> 8) ^ *q]);
-    out[2 + sizeof *s] = (uint8_t)(crc >> 8);
-    out[3 + sizeof *s] = (uint8_t)crc;
-    return 4 + sizeof *s;
+    TLM_(_sample_t) t;
+    t.tick = s->tick;
+    t.theta = s->theta;
+    t.theta_d = s->theta_d;
+    t.omega_e = s->omega_e;
+    t.u = s->u;
+    unsigned k = 0;
+#define TELEMETRY_COPY_(field) t.field = s->estimates[k++];
+    MU_(_ESTIMATES)(TELEMETRY_COPY_)
+#undef TELEMETRY_COPY_
+    (void)k;
+    t.cycles_last = s->cycles_last;
+    t.cycles_max = s->cycles_max;
+    t.overruns = s->overruns;
+    t.dropped_frames = s->dropped;
+    t.flags = s->flags;
+    return TLM_(_pack)(&t, s->seq, out, TELEMETRY_FRAME_MAX);
 }

@@ -1,17 +1,19 @@
-/* Telemetry sample and its wire frame (layout in docs/firmware.md).
- * The packer is the only code that knows the framing: replacing it (COBS, a generated
- * packer) means replacing telemetry.c and TELEMETRY_FRAME_MAX, nothing else. */
+/* Telemetry sample of the firmware.  The wire frame is the generated packer's
+ * (<model>_telemetry.h/.c from lnoc_codegen.telemetry, docs/telemetry.md): COBS, CRC,
+ * schema id.  telemetry.c adapts this struct to the generated one; nothing else in the
+ * firmware knows the framing. */
 #ifndef LNOC_TELEMETRY_H
 #define LNOC_TELEMETRY_H
 #include <stddef.h>
 #include <stdint.h>
 
 #include "model.h"
+#include LNOC_STR(LNOC_TELEMETRY_HEADER)   /* -DLNOC_TELEMETRY_HEADER=dc_motor_telemetry.h */
 
 #define TELEMETRY_COUNT_ONE_(field) +1
 #define TELEMETRY_N_ESTIMATES (0 MU_(_ESTIMATES)(TELEMETRY_COUNT_ONE_))
 
-/* Status flags (byte `flags`). */
+/* Status flags (byte `flags`); their names are in the schema (host_tools/pil/frames.py). */
 enum {
     TLM_FLAG_RUNNING = 1u << 0,    /* first valid step done, motor enabled */
     TLM_FLAG_SATURATED = 1u << 1,  /* this step's u was saturated */
@@ -38,9 +40,9 @@ typedef struct {
     uint8_t flags;
 } telemetry_sample_t;
 
-#define TELEMETRY_FRAME_MAX (2 + 2 + 4 + 4 * 4 + 4 * TELEMETRY_N_ESTIMATES + 4 * 2 + 1 + 2)
+#define TELEMETRY_FRAME_MAX MU_(_TELEMETRY_FRAME_MAX)
 
-/* Writes the frame for *s into out (at least TELEMETRY_FRAME_MAX bytes); returns its length. */
+/* Writes the frame for *s into out (TELEMETRY_FRAME_MAX bytes); returns its length. */
 size_t telemetry_pack(const telemetry_sample_t *s, uint8_t *out);
 
 #endif

@@ -6,7 +6,7 @@ import subprocess
 
 import pytest
 
-from host_tools.pil import build, frames
+from host_tools.pil import build
 from lnoc_codegen.errors import ModelError
 
 # Done means of issue 3 for the DC-motor firmware.
@@ -23,7 +23,7 @@ def test_makefile_builds_with_warnings_as_errors(dc_motor_fw):
     dry = subprocess.run(["make", "-n", "-B", "-C", str(build.FIRMWARE_DIR), f"GEN_DIR={dc_motor_fw.gen_dir}",
                           f"BUILD={dc_motor_fw.build_dir}/dry"], capture_output=True, text=True, check=True).stdout
     compiles = [line for line in dry.splitlines() if line.startswith("avr-gcc") and " -c " in line]
-    assert len(compiles) == 7            # six firmware files and the generated controller
+    assert len(compiles) == 8            # six firmware files, the generated controller and packer
     for line in compiles:
         for flag in ("-mmcu=atmega328p", "-DF_CPU=16000000UL", "-Os", "-Werror", "-Wall", "-Wextra", "-std=c99"):
             assert flag in line.split(), (flag, line)
@@ -52,18 +52,19 @@ def test_budget_check_reports_each_excess():
     assert problems == ["flash 40000 B > 32256 B", "static RAM 1900 B + stack 200 B = 2100 B > 2048 B"]
 
 
-def test_uart_budget_accepts_thesis_settings():
-    info = build.check_uart(frames.frame_size(3), 10, 115200)
-    assert info["frame_bytes"] == 47
+def test_uart_budget_accepts_thesis_settings(dc_motor_fw):
+    assert dc_motor_fw.schema.wire_len == 50            # COBS frame of docs/telemetry.md, 3 estimates
+    info = build.uart_info(dc_motor_fw)
+    assert info["frame_bytes"] == 50
     assert info["byte_budget_per_period"] == 115     # 11,520 B/s at 8N1, 10 ms
-    assert info["line_load"] == pytest.approx(47 / 115)
+    assert info["line_load"] == pytest.approx(50 / 115)
 
 
 def test_uart_budget_rejects_a_period_too_short():
     with pytest.raises(ModelError) as exc:
-        build.check_uart(47, 3, 115200)
+        build.check_uart(50, 3, 115200)
     msg = str(exc.value)
-    assert "--telemetry-period-ms" in msg and "only 34 bytes per period" in msg and "4.1 ms" in msg
+    assert "--telemetry-period-ms" in msg and "only 34 bytes per period" in msg and "4.3 ms" in msg
 
 
 def test_uart_rejects_a_baud_rate_16mhz_cannot_make():

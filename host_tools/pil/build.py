@@ -10,7 +10,7 @@ import sys
 
 from lnoc_codegen.errors import CheckFailed, ModelError, ToolError
 
-from . import frames, header
+from . import header, telemetry_files
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 FIRMWARE_DIR = REPO / "firmware"
@@ -34,6 +34,7 @@ class FirmwareBuild:
     obj_dir: pathlib.Path
     telemetry_period_ms: int
     baud: int
+    schema: object = None      # lnoc_codegen.telemetry.Schema of the control firmware's frames
 
     @property
     def replay_elf(self) -> pathlib.Path:
@@ -112,11 +113,12 @@ def build_firmware(example: str, gen_dir: pathlib.Path | None = None, build_dir:
         gen_dir = generate(example, build_dir / "gen")
     gen_dir = pathlib.Path(gen_dir).resolve()
     hdr = header.parse(gen_dir / f"{example}.h")
+    schema = telemetry_files.emit(gen_dir, example) if "all" in targets else None
     cflags = f"-DLNOC_TELEMETRY_PERIOD_MS={int(telemetry_period_ms)} -DLNOC_BAUD={int(baud)}UL"
     _run(["make", "-s", "-C", str(FIRMWARE_DIR), f"GEN_DIR={gen_dir}", f"MODEL={example}",
           f"BUILD={build_dir}", f"CFLAGS_EXTRA={cflags}", *targets], f"firmware build of {example}")
     return FirmwareBuild(example, gen_dir, build_dir, hdr, build_dir / "lnoc_fw.elf", build_dir / "fw",
-                         telemetry_period_ms, baud)
+                         telemetry_period_ms, baud, schema)
 
 
 def _size_report_module():
@@ -164,6 +166,6 @@ def symbol_address(elf: pathlib.Path, name: str) -> tuple[int, int]:
 
 
 def uart_info(fw: FirmwareBuild) -> dict:
-    return check_uart(frames.frame_size(len(fw.header.estimates)), fw.telemetry_period_ms, fw.baud)
+    return check_uart(fw.schema.wire_len, fw.telemetry_period_ms, fw.baud)
 
 

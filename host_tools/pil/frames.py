@@ -1,29 +1,24 @@
-"""Decoder of the firmware's telemetry frames (layout: docs/firmware.md)."""
+"""Telemetry of the firmware as arrays: the generated packer's frames (COBS + CRC,
+docs/telemetry.md) decoded with lnoc_codegen.telemetry's StreamDecoder."""
 from __future__ import annotations
 
 import dataclasses
-import struct
 
 import numpy as np
 
-SYNC = b"\xA5\x5A"
+# The firmware's status bits (firmware/telemetry.h); they go into the schema.
 FLAG_NAMES = {0: "running", 1: "saturated", 2: "fault_nonfinite", 3: "fault_stall",
               4: "encoder_error", 5: "tx_dropped", 6: "wdt_reset"}
+FLAG_BITS = tuple(FLAG_NAMES[b] for b in sorted(FLAG_NAMES))
 FLAG = {name: 1 << bit for bit, name in FLAG_NAMES.items()}
 
 
-def frame_size(n_estimates: int) -> int:
-    """Bytes on the wire per frame; the firmware's TELEMETRY_FRAME_MAX."""
-    return 2 + 2 + 4 + 4 * 4 + 4 * n_estimates + 4 * 2 + 1 + 2
+def schema_for(header, model_hash: str = ""):
+    """The telemetry schema of the firmware for a generated controller header."""
+    from lnoc_codegen.telemetry import dc_motor_schema
 
-
-def crc16_ccitt_false(data: bytes) -> int:
-    crc = 0xFFFF
-    for b in data:
-        crc ^= b << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
-    return crc
+    return dc_motor_schema(estimates=header.estimates, name=header.name, tick_period_s=header.h_seconds,
+                           u_max=header.u_max or 7.0, model_hash=model_hash, flag_bits=FLAG_BITS)
 
 
 @dataclasses.dataclass
@@ -41,34 +36,29 @@ class Frames:
     overruns: np.ndarray
     dropped: np.ndarray
     flags: np.ndarray
-    bad_crc: int
-    skipped_bytes: int
+    bad_crc: int                   # frames refused for any reason (CRC, COBS, length, schema)
+    skipped_bytes: int             # bytes in no frame, but the partial frame at the very start
+    lost: int                      # frames missing by their sequence numbers
 
     def __len__(self) -> int:
         return len(self.seq)
 
 
-def decode(data: bytes, n_estimates: int) -> Frames:
-    n = frame_size(n_estimates)
-    fmt = "<HIffff" + "f" * n_estimates + "HHHHB"
-    rows, bad, skipped, i = [], 0, 0, 0
-    while i + n <= len(data):
-        if data[i:i + 2] != SYNC:
-            i += 1
-            skipped += 1
-            continue
-        body = data[i + 2:i + n - 2]
-        if crc16_ccitt_false(body) != int.from_bytes(data[i + n - 2:i + n], "big"):
-            bad += 1
-            i += 1
-            continue
-        rows.append(struct.unpack(fmt, body))
-        i += n
-    cols = list(zip(*rows)) if rows else [()] * (10 + n_estimates)
-    k = 6 + n_estimates
-    est = np.array(cols[6:k], dtype=float).T if rows else np.zeros((0, n_estimates))
-    arr = [np.array(c) for c in cols]
-    return Frames(seq=arr[0], tick=arr[1], theta=arr[2], theta_d=arr[3], omega_e=arr[4], u=arr[5],
-                  estimates=est.reshape(len(rows), n_estimates), cycles_last=arr[k], cycles_max=arr[k + 1],
-                  overruns=arr[k + 2], dropped=arr[k + 3], flags=arr[k + 4], bad_crc=bad,
-                  skipped_bytes=skipped)
+def decode(data: bytes, schema) -> Frames:
+    from lnoc_codegen.telemetry import StreamDecoder
+
+    dec = StreamDecoder(schema)
+    rows = dec.feed(data)
+    st = dec.stats
+    est_names = [f.name for f in schema.fields[5:-5]]
+
+    def col(name, dtype=float):
+        return np.array([r[name] for r in rows], dtype=dtype)
+
+    est = np.array([[r[n] for n in est_names] for r in rows], dtype=float).reshape(len(rows), len(est_names))
+    return Frames(seq=col("seq", int), tick=col("tick", np.int64), theta=col("theta"), theta_d=col("theta_d"),
+                  omega_e=col("omega_e"), u=col("u"), estimates=est, cycles_last=col("cycles_last", int),
+                  cycles_max=col("cycles_max", int), overruns=col("overruns", int),
+                  dropped=col("dropped_frames", int), flags=col("flags", int),
+                  bad_crc=st.crc_errors + st.cobs_errors + st.bad_length + st.bad_version + st.unknown_schema,
+                  skipped_bytes=st.garbage_bytes - st.sync_bytes, lost=st.dropped_frames)

@@ -93,7 +93,7 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
              "cycles_mean": cyc_sum / steps if steps else float("nan"), "overruns": overruns,
              "busy_max": busy_max,
              "period_cycles": round(build.F_CPU * fw.header.h_seconds)}
-    fr = frames.decode(uart.read_bytes(), len(fw.header.estimates))
+    fr = frames.decode(uart.read_bytes(), fw.schema)
     pl = np.fromfile(plant, dtype="<f8").reshape(-1, 5)
     if tmp is not None:
         tmp.cleanup()

@@ -35,7 +35,7 @@ def build_and_report(args) -> tuple[dict, list[str]]:
         bdir = pathlib.Path(args.build_dir or build.DEFAULT_BUILD / "firmware" / args.example)
         gen_dir = build.generate(args.example, bdir.resolve() / "gen")
     hdr = header.parse(pathlib.Path(gen_dir) / f"{args.example}.h")
-    uart = build.check_uart(frames.frame_size(len(hdr.estimates)), args.telemetry_period_ms, args.baud)
+    uart = build.check_uart(frames.schema_for(hdr).wire_len, args.telemetry_period_ms, args.baud)
     fw = build.build_firmware(args.example, gen_dir=gen_dir, build_dir=args.build_dir,
                               telemetry_period_ms=args.telemetry_period_ms, baud=args.baud)
     sizes = build.sizes(fw.elf, fw.obj_dir)
