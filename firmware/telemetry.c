@@ -1,5 +1,6 @@
 /* Adapter from the firmware's sample to the generated packer (docs/telemetry.md):
- * COBS([version][schema id][seq][fields][CRC-16/CCITT-FALSE]) 0x00. */
+ * COBS([version][schema id][seq][fields][CRC-16/CCITT-FALSE]) 0x00.
+ * For MODEL=dc_motor this calls dc_motor_telemetry_pack(&t, seq, out, cap). */
 #include "telemetry.h"
 
 #define TLM_(suffix) LNOC_CAT(LNOC_MODEL, LNOC_CAT(_telemetry, suffix))   /* dc_motor_telemetry_pack */

@@ -12,12 +12,20 @@
  *       [--stuck T] [--noise T,DUR,SEED] [--nan T,ADDR] [--dump ADDR,LEN]...
  *   pil --elf REPLAY.elf --replay REQUESTS.bin --resp-len N --uart OUT.bin
  *   pil --openloop   (stdin: one voltage per 1 ms line; stdout: t theta omega count)
+ *   ... --pty LINK   UART0 output also to a pseudo-terminal whose slave LINK symlinks to;
+ *                    waits for a reader to open LINK, then runs paced to real time and
+ *                    closes the pty at the end (a serial logger sees the device go away).
  *
  * The plant log has one row per control period of the firmware (N cycles, default
  * 16000), from its first tick: Timer2's start is seen when TCCR2B gets a clock.
  * Addresses are data-space addresses (avr-nm value minus 0x800000).
  * The summary (simulated cycles, wall seconds, dumps) is one JSON object on stdout. */
+#define _GNU_SOURCE
 #include <errno.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <termios.h>
+#include <unistd.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -74,6 +82,7 @@ static struct {
     size_t req_len_total, req_pos, req_len, resp_len, resp_got, hello_got;
     size_t requests_sent, responses;
     int replay, replay_ready;
+    int pty;                     /* master fd of --pty, or -1 */
 } g;
 
 static void fail(const char *what)
@@ -168,6 +177,47 @@ static avr_cycle_count_t motor_tick(avr_t *avr, avr_cycle_count_t when, void *pa
     return when + MOTOR_STEP_CYCLES;
 }
 
+/* Blocking while the reader is merely slow (no byte lost); gives up when it has gone. */
+static void pty_write(uint8_t b)
+{
+    while (write(g.pty, &b, 1) != 1) {
+        struct pollfd p = {g.pty, POLLOUT, 0};
+        if (errno != EAGAIN && errno != EINTR) { g.pty = -1; return; }
+        if (poll(&p, 1, 1000) > 0 && (p.revents & POLLHUP)) { g.pty = -1; return; }
+    }
+}
+
+/* A raw pty; returns when a reader has opened the slave (through `link`). */
+static int pty_open(const char *link)
+{
+    int m = posix_openpt(O_RDWR | O_NOCTTY);
+    if (m < 0 || grantpt(m) || unlockpt(m)) fail("cannot create a pseudo-terminal");
+    const char *slave = ptsname(m);
+    int s = open(slave, O_RDWR | O_NOCTTY);      /* set raw mode, then close: the master */
+    if (s < 0) fail("cannot open the pty slave"); /* shows POLLHUP until a reader opens it */
+    struct termios t;
+    tcgetattr(s, &t);
+    cfmakeraw(&t);
+    tcsetattr(s, TCSANOW, &t);
+    close(s);
+    unlink(link);
+    if (symlink(slave, link)) fail("cannot create the --pty link");
+    for (;;) {
+        struct pollfd p = {m, 0, 0};
+        poll(&p, 1, 20);
+        if (!(p.revents & POLLHUP)) break;
+    }
+    fcntl(m, F_SETFL, fcntl(m, F_GETFL) | O_NONBLOCK);
+    return m;
+}
+
+static double wall_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
 static void uart_byte(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     (void)irq;
@@ -175,6 +225,7 @@ static void uart_byte(struct avr_irq_t *irq, uint32_t value, void *param)
     uint8_t b = (uint8_t)value;
     g.uart_bytes++;
     if (g.uart_out) fputc(b, g.uart_out);
+    if (g.pty >= 0) pty_write(b);
     if (!g.replay) return;
     if (g.hello_got < HELLO_BYTES) {
         if (++g.hello_got == HELLO_BYTES) g.replay_ready = 1;
@@ -232,11 +283,12 @@ static int openloop(void)
 
 int main(int argc, char **argv)
 {
-    const char *elf = NULL, *uart_path = NULL, *plant_path = NULL, *replay_path = NULL;
+    const char *elf = NULL, *uart_path = NULL, *plant_path = NULL, *replay_path = NULL, *pty_link = NULL;
     double seconds = 1.0;
     unsigned dump_addr[MAX_DUMPS], dump_len[MAX_DUMPS];
     int n_dumps = 0;
     g.stuck_t = g.noise_t = g.nan_t = INFINITY;
+    g.pty = -1;
     g.nan_done = 1;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -258,6 +310,7 @@ int main(int argc, char **argv)
                 fail("--dump ADDR,LEN (at most 8)");
             n_dumps++;
         } else if (!strcmp(a, "--replay")) replay_path = v;
+        else if (!strcmp(a, "--pty")) pty_link = v;
         else if (!strcmp(a, "--req-len")) g.req_len = (size_t)atol(v);
         else if (!strcmp(a, "--resp-len")) g.resp_len = (size_t)atol(v);
         else { fprintf(stderr, "pil: unknown option %s\n", a); return 2; }
@@ -305,11 +358,20 @@ int main(int argc, char **argv)
         avr_cycle_timer_register(g.avr, MOTOR_STEP_CYCLES, motor_tick, NULL);
     }
 
+    if (pty_link) g.pty = pty_open(pty_link);
+
     avr_cycle_count_t end = (avr_cycle_count_t)(seconds * F_CPU);
     clock_t wall0 = clock();
+    double real0 = wall_now();
+    avr_cycle_count_t next_pace = 0;
     int state = cpu_Running;
     while (g.avr->cycle < end) {
         state = avr_run(g.avr);
+        if (pty_link && g.avr->cycle >= next_pace) {   /* every 4 ms: pace to real time */
+            next_pace = g.avr->cycle + 65536;
+            double ahead = g.avr->cycle / (double)F_CPU - (wall_now() - real0);
+            if (ahead > 0.005) usleep((useconds_t)(ahead * 1e6));
+        }
         if (state == cpu_Done || state == cpu_Crashed) break;
         if (g.replay && g.replay_ready) {
             if (g.req_pos >= g.req_len_total) break;
@@ -317,6 +379,11 @@ int main(int argc, char **argv)
         }
     }
     double wall = (double)(clock() - wall0) / CLOCKS_PER_SEC;
+    if (pty_link) {
+        usleep(300000);          /* let the reader drain the pty before it goes away */
+        if (g.pty >= 0) close(g.pty);
+        unlink(pty_link);
+    }
     if (g.uart_out) fclose(g.uart_out);
     if (g.plant_out) fclose(g.plant_out);
 
