@@ -75,8 +75,8 @@ def compose_sliding_mode(model: LnocModel) -> ir.StepProgram:
         return e
 
     if isinstance(model.law, LnocLaw):
-        phi1 = [controller_expr(e) for e in aux.phi1]
-        phi2 = [controller_expr(e) for e in aux.phi2]
+        phi1 = raw_phi1 = [controller_expr(e) for e in aux.phi1]
+        phi2 = raw_phi2 = [controller_expr(e) for e in aux.phi2]
         for x in measured_states:
             inputs.append(ir.Signal(str(x), x, f"measured plant state {x}"))
         W1 = [real(f"W1_0_{i}") for i in range(len(phi1))]
@@ -123,6 +123,10 @@ def compose_sliding_mode(model: LnocModel) -> ir.StepProgram:
               "law": type(model.law).__name__, "family": "sliding_mode"},
         sensors=_sensors(model, inputs),
     )
+    if isinstance(model.law, LnocLaw):
+        energy = sum(k * p**2 for k, p, on in zip(aux.K1, raw_phi1, adapt1) if on)
+        energy += sum(k * (p * u) ** 2 for k, p, on in zip(aux.K2, raw_phi2, adapt2) if on)
+        prog.learning.append(("s (3.10)", model.h * energy, float(aux.lam)))
     discretise(prog)
     for b in prog.blocks:
         b.assigns = [(sym, nfloat(e)) for sym, e in b.assigns]

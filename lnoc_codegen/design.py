@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, t
+from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, SlidingModeAux, t
 from lnoc_codegen.symbolic import error_polynomial
 
 
@@ -81,7 +81,7 @@ def check(model: LnocModel, rho: int | None = None) -> DesignReport:
     rep = DesignReport()
     h = float(model.h)
     rho = rho or model.relative_degree
-    if isinstance(model.law, LnocLaw):
+    if isinstance(model.law, LnocLaw):  # (3.14) and (2.26) share the error polynomial
         T = float(model.law.T)
         roots = _add_poles(rep, "error dynamics (3.14)", error_polynomial(rho, T), h)
         if np.any(roots.real >= 0):
@@ -96,7 +96,7 @@ def check(model: LnocModel, rho: int | None = None) -> DesignReport:
                               f"(T/h > {1 / ratio:.3f}); with saturation the loop becomes a relay and chatters")
         else:
             rep.info("law.T", f"T = {T:g} s is above the sampling bound T_min = {t_min:.4g} s (max |z| = {worst:.3f})")
-    if model.aux is not None:
+    if isinstance(model.aux, SlidingModeAux):
         a = model.aux
         if len(a.alpha) > 1:
             roots = _add_poles(rep, "sliding polynomial (3.7)", [float(c) for c in reversed(a.alpha)], h)
@@ -126,3 +126,40 @@ def _peak_second_derivative(reference, horizon: float = 20.0) -> float:
     ts = np.linspace(0.0, horizon, 20001)
     vals = np.broadcast_to(np.asarray(d2(ts), dtype=float), ts.shape)
     return float(np.max(np.abs(vals)))
+
+
+def learning_margin(program, inputs: list[dict], outputs: dict) -> list[dict]:
+    """Explicit Euler of a learning loop (e' = -d e + phi^T W~, W~' = -K phi e)
+    is stable only while h K ||phi||^2 < d (the product of its two roots is
+    1 - h d + h^2 K ||phi||^2).  Evaluated along a simulated trajectory."""
+    out = []
+    for label, energy, damping in program.learning:
+        syms = sorted(energy.free_symbols, key=str)
+        fn = sp.lambdify(syms, energy, "math")
+        names = {str(s) for s in syms}
+        values = []
+        for k, meas in enumerate(inputs):
+            env = dict(meas)
+            env.update({n: float(outputs[n][k]) for n in names if n in outputs})
+            try:
+                values.append(float(fn(*[env[str(s)] for s in syms])))
+            except KeyError:
+                break
+        vals = np.asarray(values)
+        vals = vals[np.isfinite(vals)]
+        if vals.size:
+            ratio = vals / damping
+            out.append({"loop": label, "max_ratio": float(ratio.max()), "fraction_over": float(np.mean(ratio >= 1.0)),
+                        "damping": damping})
+    return out
+
+
+def learning_advice(margins: list[dict], scheme: str) -> list[Finding]:
+    found = []
+    for m in margins:
+        if m["max_ratio"] >= 1.0:
+            found.append(Finding("warning" if scheme == "euler" else "info", f"learning loop {m['loop']}",
+                                 f"h K ||phi||^2 reaches {m['max_ratio']:.3g} x its damping {m['damping']:g} "
+                                 f"({100 * m['fraction_over']:.1f} % of the run): explicit Euler is unstable there; "
+                                 f"use scheme='implicit'"))
+    return found

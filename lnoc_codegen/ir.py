@@ -100,6 +100,8 @@ class StepProgram:
     u_max: float = 0.0  # saturation limit, 0 when none
     meta: dict = field(default_factory=dict)  # model name, hash, version; names of u, u_raw, ref0 per output
     sensors: dict = field(default_factory=dict)  # input name -> expression in the plant states (for simulation)
+    # learning loops for the explicit-Euler check: (label, h * sum K phi^2 over inputs and outputs, damping)
+    learning: list = field(default_factory=list)
 
     @property
     def u_names(self) -> list[str]:

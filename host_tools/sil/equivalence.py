@@ -33,8 +33,8 @@ def as_float32(inputs: list[dict]) -> list[dict]:
 
 def derived_float_tolerance(model, ref_outputs: dict, ref_states: dict) -> float:
     """eps32 * sum_j g_j (peak|y_d^(j)| + peak|y^_j|) / min|M| / peak|u|, as above."""
-    if not isinstance(model.law, LnocLaw):
-        return 0.0
+    if not isinstance(model.law, LnocLaw) or not hasattr(model.aux, "phi2"):
+        return 0.0  # the sliding-mode law's bound; other families use the fixed tolerance
     rho = model.relative_degree
     v, kappa = law_weights(rho, model.law.T)
     g = [float(v[j] / kappa) for j in range(rho + 1)]
@@ -70,6 +70,14 @@ def equivalence(model, gen, inputs: list[dict]) -> dict:
     d_err, d_sig = max_rel_error({**dbl_o, **dbl_s}, ref)
     f_err, f_sig = max_rel_error({**flt_o, **flt_s}, ref)
     derived = derived_float_tolerance(model, ref_o, ref_s)
+    # conditioning of the replay itself: the double build on inputs perturbed by
+    # float-sized noise (1e-7 relative, seeded).  When this alone exceeds the
+    # float tolerance, the recorded sequence amplifies rounding (an adaptive
+    # loop inside the controller) and no float build could match it.
+    rng = np.random.default_rng(7)
+    noisy = [{k: v * (1.0 + 1e-7 * rng.standard_normal()) for k, v in d.items()} for d in ins]
+    pert_o, pert_s = replay(gen, noisy, "double")
+    sensitivity, _ = max_rel_error({**pert_o, **pert_s}, {**dbl_o, **dbl_s})
     per_signal = {name: max_rel_error({name: {**flt_o, **flt_s}[name]}, {name: ref[name]})[0] for name in ref}
     return {
         "steps": len(ins),
@@ -80,4 +88,5 @@ def equivalence(model, gen, inputs: list[dict]) -> dict:
         "float_tolerance_derived": derived,
         "float_tolerance": max(FIXED_FLOAT_TOLERANCE, derived),
         "c_float_per_signal": per_signal,
+        "replay_sensitivity_1e-7": sensitivity,
     }

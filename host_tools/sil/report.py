@@ -14,6 +14,9 @@ from lnoc_codegen.examples import load
 from lnoc_codegen.model import LnocLaw
 
 
+EQUIVALENCE_STEPS = 20000  # the open-loop replay covers the first 20 s at 1 kHz
+
+
 def performance_params(model) -> tuple[float, float]:
     """T and Q of J(t) (3.3): the law's, or the model's `performance` for a baseline."""
     if isinstance(model.law, LnocLaw):
@@ -40,7 +43,11 @@ def sil_report(name: str, seconds: float | None = None, seed: int = 0, variants:
     seconds = float(seconds if seconds is not None else model.sil_seconds)
     design = check(model)
     gen, traj, summary = closed_loop_summary(model, seconds)
-    eq = equivalence(model, gen, traj.inputs)
+    eq = equivalence(model, gen, traj.inputs[:EQUIVALENCE_STEPS])
+    from lnoc_codegen.design import learning_advice, learning_margin
+
+    margins = learning_margin(gen.program, traj.inputs, traj.outputs)
+    design.findings += learning_advice(margins, getattr(model.aux, "scheme", "euler"))
     report = {
         "example": name,
         "seed": seed,
@@ -53,6 +60,7 @@ def sil_report(name: str, seconds: float | None = None, seed: int = 0, variants:
         "flops": gen.flops,
         "true_values": dict(model.true_values),
         "design": design.to_dict(),
+        "learning_margin": margins,
         "variants": {},
     }
     if variants:
@@ -79,11 +87,15 @@ def format_report(r: dict) -> str:
         f"    C double vs Python double  {eq['c_double_vs_ref_double_max_rel']:.3e}  (worst: {eq['c_double_worst_signal']})",
         f"    C float  vs Python double  {eq['c_float_vs_ref_double_max_rel']:.3e}  (worst: {eq['c_float_worst_signal']}; "
         f"tolerance {eq['float_tolerance']:.3e}, derived from the law's conditioning {eq['float_tolerance_derived']:.3e})",
+        f"    replay conditioning: double on inputs perturbed by 1e-7  {eq['replay_sensitivity_1e-7']:.3e}",
         f"  FLOPs per step: {r['flops_per_step']}",
     ]
     columns = {"LNOC" if r["variants"] else r["example"]: r}
     columns.update(r["variants"])
     lines.append(_table(columns, r))
+    for f in r["design"]["findings"]:
+        if f["what"].startswith("learning loop"):
+            lines.append(f"  {f['level'].upper()}: {f['what']}: {f['message']}")
     if r["true_values"]:
         lines.append("  estimates (final / true): " + ", ".join(
             f"{k} {r['estimates'].get(k, float('nan')):.4g} / {v:.4g}" for k, v in r["true_values"].items()))

@@ -17,6 +17,11 @@ implicit  backward Euler in e_i and the row's estimates, with x, phi and u held
               G_i = kf_i sum_j phi_f,j^2 + kg_i sum_k psi_k^2   (learnt j, k)
           one division per row; then x^_i+ = x_i + e_i+ and W+ = W - h k e_i+ phi.
           Unconditionally stable in the learning gains.
+
+Float: the block does not store x^ itself but d = x^ - x_prev and x_prev (the
+previous sample), so e = d + (x_prev - x): both terms are small or exact
+(Sterbenz), where x^ - x would lose the learning signal h W~ phi (~1e-6 for
+the vessel) in the rounding of x^ ~ 10.  Mathematically identical.
 """
 from __future__ import annotations
 
@@ -26,24 +31,27 @@ from lnoc_codegen.blocks.common import num, real
 SCHEMES = ("implicit", "euler")
 
 
-def build(x, xhat, phi_f, psi, Wf, Wg, learnt: set, Kx, Kf, Kg, h: float, scheme: str) -> ir.Block:
-    """Wf, Wg: rows of estimate symbols or numbers (0 = structurally absent);
+def build(x, dx, xprev, phi_f, psi, Wf, Wg, learnt: set, Kx, Kf, Kg, h: float, scheme: str) -> ir.Block:
+    """dx, xprev: the state symbols d = x^ - x_prev and x_prev per row.
+    Wf, Wg: rows of estimate symbols or numbers (0 = structurally absent);
     learnt: the symbols that adapt.  psi = phi_g(x) u (N_g entries)."""
     block = ir.Block("aux", f"state-feedback auxiliary system (2.23), {scheme}")
     hh = num(h)
     for i in range(len(x)):
-        e = block.assign(real(f"aux_e{i}"), xhat[i] - x[i])
+        step = block.assign(real(f"aux_dxm{i}"), xprev[i] - x[i])
+        e = block.assign(real(f"aux_e{i}"), dx[i] + step)
         drift = sum(w * p for w, p in zip(Wf[i], phi_f)) + sum(w * p for w, p in zip(Wg[i], psi))
         learnt_f = [(w, p) for w, p in zip(Wf[i], phi_f) if w in learnt]
         learnt_g = [(w, p) for w, p in zip(Wg[i], psi) if w in learnt]
+        block.updates.append((xprev[i], x[i]))
         if scheme == "euler":
-            block.rates.append((xhat[i], drift - num(Kx[i]) * e))
+            block.updates.append((dx[i], e + hh * (drift - num(Kx[i]) * e)))
             block.rates += [(w, -num(Kf[i]) * e * p) for w, p in learnt_f]
             block.rates += [(w, -num(Kg[i]) * e * p) for w, p in learnt_g]
         else:
             G = num(Kf[i]) * sum(p * p for _, p in learnt_f) + num(Kg[i]) * sum(p * p for _, p in learnt_g)
             en = block.assign(real(f"aux_en{i}"), (e + hh * drift) / (1 + num(h * Kx[i]) + num(h * h) * G))
-            block.updates.append((xhat[i], x[i] + en))
+            block.updates.append((dx[i], en))
             block.updates += [(w, w - num(h * Kf[i]) * en * p) for w, p in learnt_f]
             block.updates += [(w, w - num(h * Kg[i]) * en * p) for w, p in learnt_g]
     return block

@@ -14,10 +14,27 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def thesis_comparison(example: str, counts: dict) -> dict | None:
+    """Side by side with a bound the thesis states (THESIS_FLOPS in the example)."""
+    import importlib
+
+    bound = getattr(importlib.import_module(f"lnoc_codegen.examples.{example}"), "THESIS_FLOPS", None)
+    if bound is None:
+        return None
+    calls = counts["functions"]
+    as_thesis = counts["total"] + sum(bound.get(f, 0) * n for f, n in calls.items())
+    return {"thesis": {k: bound[k] for k in ("aux", "law", "total")},
+            "lnoc": {"aux": counts["blocks"].get("aux", 0),
+                     "law": counts["blocks"].get("law", 0) + counts["blocks"].get("saturation", 0),
+                     "reference": counts["blocks"].get("reference", 0), "total": counts["total"]},
+            "lnoc_total_with_thesis_sin_cos": as_thesis}
+
+
 def run(args) -> int:
     counts = count_program(compose(load(args.example, seed=args.seed)))
+    cmp = thesis_comparison(args.example, counts)
     if args.json:
-        print_json(counts)
+        print_json(counts | ({"thesis_comparison": cmp} if cmp else {}))
         return 0
     print(f"FLOPs per step of {args.example} (one +, -, * or / = one FLOP; math calls listed apart)")
     for block, n in counts["blocks"].items():
@@ -25,4 +42,11 @@ def run(args) -> int:
     print(f"  {'total':<16}{counts['total']:>8}")
     calls = ", ".join(f"{k} x{v}" for k, v in counts["functions"].items()) or "none"
     print(f"  math calls: {calls}; comparisons: {counts['comparisons']}")
+    if cmp:
+        print(f"\n  {'':<22}{'lnoc':>8}{'thesis bound':>14}")
+        print(f"  {'auxiliary system':<22}{cmp['lnoc']['aux']:>8}{cmp['thesis']['aux']:>14}")
+        print(f"  {'law (+ saturation)':<22}{cmp['lnoc']['law']:>8}{cmp['thesis']['law']:>14}")
+        print(f"  {'reference':<22}{cmp['lnoc']['reference']:>8}{'(beforehand)':>14}")
+        print(f"  {'total':<22}{cmp['lnoc']['total']:>8}{cmp['thesis']['total']:>14}")
+        print(f"  total with sin/cos as the thesis's Taylor series: {cmp['lnoc_total_with_thesis_sin_cos']}")
     return 0

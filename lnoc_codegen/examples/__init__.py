@@ -5,7 +5,7 @@ import importlib
 
 from lnoc_codegen.errors import ModelError
 
-NAMES = ("example1", "example2", "vanderpol", "dc_motor", "dc_motor_pid")
+NAMES = ("example1", "example2", "vanderpol", "dc_motor", "dc_motor_pid", "vessel", "vessel_noisy", "linear")
 
 
 def load(name: str, seed: int = 0, **overrides):

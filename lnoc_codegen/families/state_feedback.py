@@ -40,7 +40,9 @@ def validate(model: LnocModel) -> dict:
     if not isinstance(model.law, LnocLaw):
         raise ModelError("law", "the state-feedback family needs an LnocLaw", "use LnocLaw(T=...)")
     _positive("law.T", model.law.T)
-    _positive("law.nu", model.law.nu, "must be > 0: it keeps the law from dividing by zero (Remark 7)")
+    nu = model.law.nu
+    if not (isinstance(nu, (int, float)) and nu >= 0 and nu == nu):
+        raise ModelError("law.nu", f"must be >= 0, got {nu!r}", "give nu > 0 (Remark 7), e.g. 1e-6")
     G = p.g_matrix()
     rho = model.relative_degree
     if rho not in (1, 2, 3, 4):
@@ -116,9 +118,11 @@ def compose(model: LnocModel) -> ir.StepProgram:
 
     Wf, sf, lf = estimates("Wf", facts["Wf0"], a.Wf_adapt)
     Wg, sg, lg = estimates("Wg", facts["Wg0"], a.Wg_adapt)
-    xhat = [real(f"aux_xhat{i}") for i in range(n)]
+    dx = [real(f"aux_dx{i}") for i in range(n)]
+    xprev = [real(f"aux_xprev{i}") for i in range(n)]
     x0 = list(a.xhat0) if a.xhat0 is not None else [float(v) for v in p.x0]
-    states = [ir.State(s.name, s, float(v), f"auxiliary x^_{i} (2.23)") for i, (s, v) in enumerate(zip(xhat, x0))]
+    states = [ir.State(s.name, s, 0.0, f"x^_{i} - x_prev,{i} (2.23)") for i, s in enumerate(dx)]
+    states += [ir.State(s.name, s, float(v), f"previous sample of x_{i}") for i, (s, v) in enumerate(zip(xprev, x0))]
     states += sf + sg
 
     k = real("k")
@@ -136,6 +140,8 @@ def compose(model: LnocModel) -> ir.StepProgram:
     for _ in range(rho):
         lies.append([lie(e, list(fhat), xs) for e in lies[-1]])
     M = sp.Matrix(m, m, lambda i, c: lie(lies[rho - 1][i], list(ghat[:, c]), xs))
+    if L.nu == 0 and not any(_per(L.R, m)):
+        _check_invertible(M, xs, p.x0, [s for s in sf + sg])
     yhat = [[ys[i]] + [lies[j][i] for j in range(1, rho + 1)] for i in range(m)]
     lblock, u_raw = law.build_mimo(ref, yhat, M, rho, L.T, L.Q, L.R, L.nu)
 
@@ -149,7 +155,7 @@ def compose(model: LnocModel) -> ir.StepProgram:
     # the auxiliary system learns from phi_f(x) and psi = phi_g(x) u (shared signals)
     ablock_pre = [lblock.assign(real(f"phi_f_{j}"), e) if not e.is_Atom else e for j, e in enumerate(phi_f)]
     psi = list(phi_g * sp.Matrix(u))
-    ablock = state_aux.build(xs, xhat, ablock_pre, psi, Wf, Wg, lf | lg, a.Kx, a.Kf, a.Kg, model.h, a.scheme)
+    ablock = state_aux.build(xs, dx, xprev, ablock_pre, psi, Wf, Wg, lf | lg, a.Kx, a.Kf, a.Kg, model.h, a.scheme)
 
     outputs = [ir.Signal(f"u_{i}", u[i], f"applied input {i} (saturated)") for i in range(m)]
     outputs += [ir.Signal(f"u_raw_{i}", u_raw[i], f"law output {i}") for i in range(m)]
@@ -162,9 +168,28 @@ def compose(model: LnocModel) -> ir.StepProgram:
               "u_raw": [f"u_raw_{i}" for i in range(m)], "ref0": [f"ref0_{i}" for i in range(m)]},
         sensors=sensors,
     )
+    for i in range(n):
+        energy = sum(a.Kf[i] * phi_f[j] ** 2 for j in range(len(phi_f)) if Wf[i][j] in lf)
+        energy += sum(a.Kg[i] * psi[j] ** 2 for j in range(len(psi)) if Wg[i][j] in lg)
+        if energy != 0:
+            prog.learning.append((f"row {i} (x{i + 1})", model.h * energy, float(a.Kx[i])))
     discretise(prog)
     for b in prog.blocks:
         b.assigns = [(sym, nfloat(e)) for sym, e in b.assigns]
         b.updates = [(sym, nfloat(e)) for sym, e in b.updates]
     prog.validate()
     return prog
+
+
+def _per(value, m):
+    return list(value) if isinstance(value, (list, tuple)) else [value] * m
+
+
+def _check_invertible(M, xs, x0, estimate_states) -> None:
+    """Without nu (and R = 0) the law needs L_g^ L_f^^(rho-1) h invertible; check it at x(0), W^(0)."""
+    subs = {x: float(v) for x, v in zip(xs, x0)} | {s.symbol: s.init for s in estimate_states}
+    det = float(sp.N(M.subs(subs).det()))
+    if abs(det) < 1e-12:
+        raise ModelError("law.nu", f"L_g^ L_f^^(rho-1) h is singular at the initial state and estimates "
+                                   f"(det = {det:.3g}) and nu = 0",
+                         "set nu > 0 (Remark 7, e.g. 1e-6), or start aux.Wf_0 / aux.Wg_0 where it is invertible")

@@ -79,6 +79,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "literal": literal,
         "status_bits": STATUS_BITS,
         "has_saturation": program.u_max > 0,
+        "u_pairs": list(zip(program.u_names, program.meta.get("u_raw", ["u_raw"]))),
         "block_ids": [b.name for b in program.blocks],
         "tables_in_flash": config.tables_in_flash,
     }

@@ -1,0 +1,113 @@
+"""Chapter 2 (issue 5): state-feedback LNOC, vessel (2.40)/(2.41) and the linear case (2.12)/(2.13)."""
+import dataclasses
+import json
+import math
+
+import pytest
+
+from host_tools.sil.equivalence import equivalence
+from host_tools.sil.report import closed_loop_summary
+from host_tools.sil.run import run_closed_loop
+from lnoc_codegen.cli import main
+from lnoc_codegen.compose import compose
+from lnoc_codegen.errors import ModelError
+from lnoc_codegen.examples import load, vessel
+from lnoc_codegen.model import LnocLaw
+
+
+def test_vessel_tracks_the_circle_and_learns_every_weight(gen_cache):
+    model, gen = gen_cache("vessel")
+    _, _, s = closed_loop_summary(model, 100.0, gen=gen)
+    assert s["tracking"]["final_window_seconds"] == 20.0
+    assert s["tracking"]["final_window_max_abs_error"] <= 0.01
+    for name, true in model.true_values.items():
+        assert abs(s["estimates"][name] - true) <= 0.05 * abs(true), (name, s["estimates"][name], true)
+
+
+def test_vessel_noisy_true_output_error(gen_cache):
+    model, gen = gen_cache("vessel_noisy")
+    _, traj, s = closed_loop_summary(model, 100.0, gen=gen)
+    assert s["tracking"]["final_window_max_abs_error"] <= 0.05
+    # the error is of the true (noise-free) output: the noise (std 0.01) is in the inputs only
+    assert traj.inputs[-1]["y_0"] != pytest.approx(traj.y[-1, 0], abs=1e-9)
+
+
+@pytest.mark.parametrize("h,seconds", [(1e-3, 20.0), (1e-4, 8.0)])
+def test_vessel_explicit_euler_fails_with_the_thesis_gains(h, seconds, gen_cache):
+    """At 1 ms the loop blows up; at 0.1 ms it blows up or stays saturated, off the circle by metres."""
+    model, gen = gen_cache("vessel", scheme="euler", h=h)
+    _, _, s = closed_loop_summary(model, seconds, gen=gen)
+    err = s["tracking"]["final_window_max_abs_error"]
+    assert not err <= 1.0, err  # inf, nan or > 1 m
+    if h == 1e-3:
+        assert s["tracking"]["diverged_at"] < seconds
+
+
+def test_linear_case_tracks(gen_cache):
+    model, gen = gen_cache("linear")
+    _, _, s = closed_loop_summary(model, 40.0, gen=gen)
+    assert s["tracking"]["final_window_max_abs_error"] <= 0.05
+    assert abs(s["estimates"]["Wg_1_0"] - 1.0) <= 0.1  # the input gain B[1] is learnt
+
+
+@pytest.mark.parametrize("name", ["vessel", "vessel_noisy", "linear"])
+def test_open_loop_equivalence(name, gen_cache):
+    model, gen = gen_cache(name)
+    traj = run_closed_loop(model, 10.0, gen=gen)
+    eq = equivalence(model, gen, traj.inputs)
+    assert eq["c_double_vs_ref_double_max_rel"] <= 1e-9, eq
+    assert eq["c_float_vs_ref_double_max_rel"] <= 1e-3, eq
+
+
+def test_replay_sensitivity_explains_an_ill_conditioned_seed(gen_cache):
+    """linear, seed 3: the recorded sequence amplifies a 1e-7 input perturbation
+    beyond 1e-3 even in double, so no float build could match it step by step;
+    the harness reports that instead of blaming the float code."""
+    model, gen = gen_cache("linear", 3)
+    traj = run_closed_loop(model, 10.0, gen=gen)
+    eq = equivalence(model, gen, traj.inputs)
+    # even C double vs Python double (1e-16 apart per operation) drift to ~1e-9 here
+    assert eq["c_double_vs_ref_double_max_rel"] <= 1e-6
+    assert eq["replay_sensitivity_1e-7"] > 1e-2
+    assert eq["c_float_vs_ref_double_max_rel"] > 1e-3
+
+
+def test_flops_at_or_below_the_thesis_bound(capsys):
+    assert main(["flops", "vessel", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    cmp = out["thesis_comparison"]
+    assert cmp["thesis"]["total"] == 2194
+    assert out["total"] <= 2194
+    assert cmp["lnoc_total_with_thesis_sin_cos"] <= 2194
+    assert cmp["lnoc"]["aux"] <= 1454 and cmp["lnoc"]["law"] <= 742
+
+
+def test_singular_decoupling_matrix_without_nu_is_rejected():
+    aux = dataclasses.replace(vessel.aux(0), Wg_0=[[0.0, 0.0] for _ in range(6)])
+    with pytest.raises(ModelError) as err:
+        compose(load("vessel", law=LnocLaw(T=0.2, Q=1, R=0, nu=0), aux=aux))
+    assert err.value.field == "law.nu" and "Remark 7" in str(err.value)
+
+
+def test_nu_zero_is_fine_where_invertible():
+    assert compose(load("vessel", law=LnocLaw(T=0.2, Q=1, R=0, nu=0)))
+
+
+@pytest.mark.parametrize("field,change", [
+    ("aux.Kf", {"Kf": [5000.0] * 5}),
+    ("aux.Kx[0]", {"Kx": [0.0] * 6}),
+    ("aux.Wf_0", {"Wf_0": [[0.0] * 7] * 6}),
+    ("aux.scheme", {"scheme": "rk4"}),
+])
+def test_bad_auxiliary_system_input(field, change):
+    with pytest.raises(ModelError) as err:
+        compose(load("vessel", aux=dataclasses.replace(vessel.aux(0), **change)))
+    assert err.value.field == field
+
+
+def test_learning_margin_says_which_scheme(capsys):
+    assert main(["sil", "vessel", "--seconds", "5", "--no-variants", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    worst = max(m["max_ratio"] for m in r["learning_margin"])
+    assert worst > 1.0  # h K ||phi||^2 beyond the damping: explicit Euler cannot hold it
+    assert any("implicit" in f["message"] for f in r["design"]["findings"])
