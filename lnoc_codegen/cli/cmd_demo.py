@@ -1,8 +1,9 @@
 """lnoc demo: the main job, end to end, on the thesis's DC-motor experiment.
 
 generate -> compile (gcc float and double, avr-gcc) -> FLOPs -> design check
--> SIL (LNOC beside PID), then the firmware, PIL and logged run when the
-AVR tools are installed.
+-> SIL (LNOC beside PID), then the firmware and a PIL run in simavr logged through
+pyserial with its report (host_tools.pil.demo), when the AVR tools are installed; the
+last lines name every file written.
 """
 from __future__ import annotations
 
@@ -58,9 +59,16 @@ def run(args) -> int:
     png = args.out / f"sil_{args.example}.png"
     plot(traj, report, str(png))
     print(f"  plot: {png}")
+    files = {"SIL plot (PNG)": png}
 
     for stage in _later_stages():
-        stage(args)
+        files.update(stage(args) or {})
+
+    section("results")
+    width = max(len(k) for k in files)
+    for label, path in files.items():
+        print(f"  {label:<{width}}  {Path(path).resolve()}")
+    sys.stdout.flush()
     return 0
 
 
