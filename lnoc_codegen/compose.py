@@ -51,7 +51,7 @@ def compose_sliding_mode(model: LnocModel) -> ir.StepProgram:
     k = real("k")
     ref = reference_derivatives(model.reference, rho, model.h, k)
     phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ref.phases)]
-    rblock, refs = reference.build(ref)
+    rblock, refs = reference.build(ref, phases)
     blocks.append(rblock)
     outputs += [ir.Signal(str(r), r, f"y_d^({j})") for j, r in enumerate(refs)]
 

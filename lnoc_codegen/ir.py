@@ -63,6 +63,28 @@ class Phase:
     increment: int  # per step, in 1/modulus turns
     omega: float  # the frequency it stands for, rad/s
     modulus: int = TURN
+    # sin and cos of the angle read from a table of `modulus` entries (exact
+    # phases with modulus % 4 == 0 and <= TABLE_MAX): cos(k) = sin(k + modulus/4)
+    sin_symbol: sp.Symbol | None = None
+    cos_symbol: sp.Symbol | None = None
+
+    @property
+    def tabulated(self) -> bool:
+        return self.sin_symbol is not None
+
+    def table(self) -> list[float]:
+        return [math.sin(2.0 * math.pi * k / self.modulus) for k in range(self.modulus)]
+
+    def sin_cos(self, count: int) -> tuple[float, float]:
+        tab = self._table()
+        return tab[count], tab[(count + self.modulus // 4) % self.modulus]
+
+    def _table(self):
+        cache = self.__dict__.get("_tab")
+        if cache is None:
+            cache = self.table()
+            object.__setattr__(self, "_tab", cache)
+        return cache
 
     def angle(self, count: int) -> float:
         return phase_angle(count, self.modulus)
@@ -128,6 +150,7 @@ class StepProgram:
         """Every expression only uses symbols that exist at that point."""
         known = {s.symbol for s in self.inputs} | {s.symbol for s in self.states}
         known |= {p.symbol for p in self.phases} | {self.tick}
+        known |= {s for p in self.phases if p.tabulated for s in (p.sin_symbol, p.cos_symbol)}
         for b in self.blocks:
             for sym, expr in b.assigns:
                 missing = expr.free_symbols - known
@@ -162,7 +185,8 @@ class StepProgram:
                 "inputs": [i.name for i in self.inputs],
                 "outputs": [o.name for o in self.outputs],
                 "states": [dataclasses.asdict(s) | {"symbol": str(s.symbol)} for s in self.states],
-                "phases": [dataclasses.asdict(p) | {"symbol": str(p.symbol)} for p in self.phases],
+                "phases": [{k: (str(v) if isinstance(v, sp.Basic) else v) for k, v in dataclasses.asdict(p).items()}
+                           for p in self.phases],
                 "blocks": [blk(b) for b in self.blocks],
                 "meta": self.meta,
             },
@@ -183,10 +207,18 @@ def phase_increment(omega: float, h: float) -> int:
     return int(round(omega * h / (2.0 * math.pi) * TURN)) % TURN
 
 
+TABLE_MAX = 1024  # entries of a sine table (4 bytes each, in flash on the AVR)
+
+
 def make_phase(name: str, symbol, omega_exact, h: float) -> Phase:
-    """Exact rational turns per step when there are, 2**-32 turns otherwise."""
+    """Exact rational turns per step when there are, 2**-32 turns otherwise;
+    exact phases with a small modulus divisible by 4 read sin/cos from a table."""
     omega = float(omega_exact)
     ratio = sp.nsimplify(sp.sympify(omega_exact) / (2 * sp.pi)) * sp.nsimplify(h)
     if isinstance(ratio, sp.Rational) and 0 < ratio.q <= 2**16:
-        return Phase(name, symbol, int(ratio.p % ratio.q), omega, int(ratio.q))
+        q = int(ratio.q)
+        if q % 4 == 0 and q <= TABLE_MAX:
+            s_, c_ = (sp.Symbol(f"sin_{symbol.name}", real=True), sp.Symbol(f"cos_{symbol.name}", real=True))
+            return Phase(name, symbol, int(ratio.p % q), omega, q, s_, c_)
+        return Phase(name, symbol, int(ratio.p % q), omega, q)
     return Phase(name, symbol, phase_increment(omega, h), omega)

@@ -12,22 +12,25 @@ import sympy as sp
 
 from lnoc_codegen import ir
 
+MODULES = [{"copysign": math.copysign}, "math"]
+
 
 class ReferenceStep:
     def __init__(self, program: ir.StepProgram):
         self.program = program
         known = [i.symbol for i in program.inputs] + [s.symbol for s in program.states]
         known += [p.symbol for p in program.phases] + [program.tick]
+        known += [s for p in program.phases if p.tabulated for s in (p.sin_symbol, p.cos_symbol)]
         self._stages = []
         for b in program.blocks:
             for target, expr in b.assigns:
                 args = sorted(expr.free_symbols, key=str)
-                self._stages.append((target, args, sp.lambdify(args, expr, modules="math")))
+                self._stages.append((target, args, sp.lambdify(args, expr, modules=MODULES)))
                 known.append(target)
         upd = [(s, e) for b in program.blocks for s, e in b.updates]
         self._upd_targets = [s for s, _ in upd]
         self._upd_args = list(known)
-        self._upd = sp.lambdify(self._upd_args, [e for _, e in upd], modules="math") if upd else None
+        self._upd = sp.lambdify(self._upd_args, [e for _, e in upd], modules=MODULES) if upd else None
         self.reset()
 
     def reset(self, init: dict | None = None) -> None:
@@ -46,6 +49,8 @@ class ReferenceStep:
         env.update(self.state)
         for ph in p.phases:
             env[ph.symbol] = ph.angle(self.phase[ph.name])
+            if ph.tabulated:
+                env[ph.sin_symbol], env[ph.cos_symbol] = ph.sin_cos(self.phase[ph.name])
         env[p.tick] = float(self.tick)
         for target, args, fn in self._stages:
             env[target] = float(fn(*[env[a] for a in args]))

@@ -73,9 +73,17 @@ def test_only_needed_libm_functions(generated):
 
 
 def test_float_build_calls_float_libm(tmp_path):
-    model = load("dc_motor")
+    model = load("example1")  # 0.5 rad/s: no exact phase, so sin/cos are libm calls
     gen = generate(model, tmp_path)
     asm = subprocess.run(["gcc", "-std=c99", "-O2", "-S", "-o", "-", "-I", str(gen.out_dir), str(gen.c_file)],
                          capture_output=True, text=True, check=True).stdout
     assert re.search(r"call\s+(sinf|sincosf)\b", asm), "float build should call the float libm"
     assert "cvtss2sd" not in asm  # no float -> double promotion anywhere
+
+
+def test_exact_phase_reads_a_sine_table(tmp_path):
+    """4 pi at 1 kHz is 1/500 turn a step: sin and cos come from one 500-entry table, in flash on the AVR."""
+    gen = generate(load("dc_motor"), tmp_path)
+    c = gen.c_file.read_text()
+    assert "dc_motor_phase0_sin[500] LNOC_FLASH" in c and "pgm_read_float" in c
+    assert "LNOC_SIN(" not in c and "LNOC_COS(" not in c

@@ -25,5 +25,6 @@ def test_flops_json_contract(capsys):
     out = json.loads(capsys.readouterr().out)
     assert set(out["blocks"]) == {"reference", "differentiator", "law", "saturation", "aux"}
     assert out["total"] == sum(out["blocks"].values())
-    assert out["functions"] == {"cos": 1, "sin": 1, "sqrt": 1}
+    # sin/cos of the reference come from a table (4 pi at 1 kHz is an exact phase)
+    assert out["functions"] == {"copysign": 3, "sqrt": 1}
     assert 30 <= out["total"] <= 80

@@ -89,7 +89,9 @@ def test_stuck_encoder_latches_stall_and_stops_the_motor(fw):
     assert stall[t >= first].all()                 # latched
     assert np.abs(r.frames.u).max() <= U_MAX
     assert np.all(r.frames.u[t > first] == 0.0)
-    assert np.abs(r.plant_u_pwm[r.plant_t > first + 0.001]).max() == 0.0   # the bridge really is off
+    # the bridge really is off: the stall latches at the end of a step, the next step
+    # (one period on, plus its latency) switches the bridge off
+    assert np.abs(r.plant_u_pwm[r.plant_t > first + 0.002]).max() == 0.0
 
 
 def test_noise_burst_is_flagged_and_output_stays_bounded(fw):

@@ -24,7 +24,7 @@ def test_bench_blocks_add_up_to_the_step(tmp_path, capsys):
     blocks = sum(b["mean"] for b in r["blocks"].values())
     assert r["outside_blocks_mean"] == pytest.approx(r["step"]["mean"] - blocks, abs=0.2)
     assert 0 < r["outside_blocks_mean"] <= OUTSIDE_BLOCKS_MAX
-    assert r["blocks"]["reference"]["mean"] > 1000          # sinf + cosf: ~3,500 cycles on avr-libc
+    assert r["blocks"]["reference"]["mean"] < 1000          # a flash sine table, not sinf + cosf (~3,500 cycles)
     assert r["cpu_load"] == pytest.approx(r["step"]["mean"] / 16000, abs=1e-4)
     assert r["overrun_risk"] == (r["step"]["max"] > 16000)
     assert r["fits_uno"] and r["flash_bytes"] < 32256

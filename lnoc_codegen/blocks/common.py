@@ -4,6 +4,12 @@ from __future__ import annotations
 import sympy as sp
 
 
+class copysign(sp.Function):
+    """copysign(x, y): |x| with the sign of y (a sign-bit operation in C and Python)."""
+
+    nargs = 2
+
+
 def real(name: str) -> sp.Symbol:
     return sp.Symbol(name, real=True)
 

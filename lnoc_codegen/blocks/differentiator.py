@@ -16,7 +16,11 @@ implicit  backward Euler with the current sample w_k, solved in closed form.
           If |a| <= h^2 l0 the solution is sigma = 0 (Sgn(0) = a / (h^2 l0))
           and z2+ = z2 - a / h; otherwise sgn(sigma) = sgn(a) and
           r = |sigma|^(1/2) solves r^2 + h l1 r - b = 0, b = |a| - h^2 l0,
-          r = 2 b / (h l1 + sqrt(h^2 l1^2 + 4 b)) (no cancellation).
+          r = (sqrt(h^2 l1^2 + 4 b) - h l1) / 2.  (The form 2b / (h l1 + sqrt(.))
+          avoids cancellation but costs a division, ~470 cycles on the AVR; the
+          cancellation only costs relative accuracy of r where sigma = r^2 is
+          below 1e-10 of w, so it does not show.)  Signs are copysign, a
+          sign-bit operation, not a multiplication.
           Output z2+ (the derivative at the current sample).  It does not
           chatter: in the sliding mode z2+ is exact for a ramp.
 """
@@ -25,7 +29,7 @@ from __future__ import annotations
 import sympy as sp
 
 from lnoc_codegen import ir
-from lnoc_codegen.blocks.common import num, positive_part, real, sign
+from lnoc_codegen.blocks.common import copysign, num, positive_part, real, sign
 
 SCHEMES = ("implicit", "euler")
 
@@ -39,19 +43,19 @@ def build(w: sp.Symbol, out: sp.Symbol, C: float, h: float, scheme: str, z1: sp.
     block = ir.Block("differentiator", f"Levant differentiator (3.16), C = {C:g}, {scheme} discretisation")
     if scheme == "euler":
         e = block.assign(real("diff_e"), z1 - w)
-        sg = sign(e)
-        z3 = block.assign(out, z2 - l1 * sp.sqrt(sp.Abs(e)) * sg)
-        block.rates += [(z1, z3), (z2, -l0 * sg)]
+        # copysign instead of sign() * x: a sign-bit operation, not a multiplication;
+        # sign(0) = 0 is kept where it matters (the z2 update; the root term is 0 there)
+        z3 = block.assign(out, z2 - copysign(l1 * sp.sqrt(sp.Abs(e)), e))
+        block.rates += [(z1, z3), (z2, sp.Piecewise((0, sp.Eq(e, 0)), (-copysign(l0, e), True)))]
     elif scheme == "implicit":
         # (z1 - w) first: exact in float near the sliding mode (Sterbenz), so
         # the derivative is not swamped by the rounding of z1 + h z2 ~ w
         e = block.assign(real("diff_e"), z1 - w)
         a = block.assign(real("diff_a"), e + hh * z2)
         b = block.assign(real("diff_b"), positive_part(sp.Abs(a) - num(h * h * 1.1 * C)))
-        r = block.assign(real("diff_r"), 2 * b / (num(h * C**0.5) + sp.sqrt(num(h * h * C) + 4 * b)))
-        sg = block.assign(real("diff_sg"), sign(a))
-        z2n = block.assign(out, sp.Piecewise((z2 - sg * num(h * 1.1 * C), b > 0), (z2 - a / hh, True)))
-        block.updates += [(z1, w + sg * r * r), (z2, z2n)]
+        r = block.assign(real("diff_r"), sp.sqrt(num(h * h * C) + 4 * b) / 2 - num(h * C**0.5 / 2))
+        z2n = block.assign(out, sp.Piecewise((z2 - copysign(num(h * 1.1 * C), a), b > 0), (z2 - a / hh, True)))
+        block.updates += [(z1, w + copysign(r * r, a)), (z2, z2n)]
     else:  # validated earlier
         raise ValueError(scheme)
     return block

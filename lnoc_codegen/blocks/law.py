@@ -10,20 +10,24 @@ over u gives
 The coefficients v_j / kappa are exact rationals in T, emitted as one literal
 each (for rho = 2: 10/(3T^2), 5/(2T), 1).  Regularisation (Remark 1):
 
-tikhonov  u = Q M n / (Q M^2 + nu), M = W2^ phi2, n = (Y_d - Y^) v^T / kappa:
+tikhonov  u = Q M n / (Q M^2 + nu) = M n / (M^2 + nu/Q), M = W2^ phi2, n = (Y_d - Y^) v^T / kappa:
           the minimiser of Psi + nu u^2 (a control weight R = nu, as in
           (2.17)); the denominator is >= nu > 0, so it never divides by zero.
 shift     u = n / (M + nu), Remark 1 literally; divides by zero at M = -nu.
+floor     u = n / M~, M~ = M with its magnitude floored at nu (copysign(nu, M)
+          when |M| < nu): Remark 1 applied only where M is near singular.
+          Never divides by zero, and costs one comparison and one division:
+          three FLOPs (~400 AVR cycles) less than tikhonov.
 """
 from __future__ import annotations
 
 import sympy as sp
 
 from lnoc_codegen import ir
-from lnoc_codegen.blocks.common import num, real
+from lnoc_codegen.blocks.common import copysign, num, real
 from lnoc_codegen.symbolic import law_weights
 
-REGULARISATIONS = ("tikhonov", "shift")
+REGULARISATIONS = ("tikhonov", "shift", "floor")
 
 
 def build(ref, ys, W1, phi1, W2, phi2, rho: int, T: float, Q: float, nu: float, regularisation: str):
@@ -44,7 +48,10 @@ def build(ref, ys, W1, phi1, W2, phi2, rho: int, T: float, Q: float, nu: float, 
     n = sum(num(v[j] / kappa) * e[j] for j in range(rho + 1))
     n = block.assign(real("law_n"), n)
     if regularisation == "tikhonov":
-        u_raw = num(Q) * M * n / (num(Q) * M * M + num(nu))
+        u_raw = M * n / (M * M + num(nu / Q))  # = Q M n / (Q M^2 + nu), two multiplications fewer
+    elif regularisation == "floor":
+        Mf = block.assign(real("law_M_floored"), sp.Piecewise((copysign(num(nu), M), sp.Abs(M) < num(nu)), (M, True)))
+        u_raw = n / Mf
     else:
         u_raw = n / (M + num(nu))
     return block, block.assign(real("u_raw"), u_raw), f1, M, phi1, phi2

@@ -7,6 +7,12 @@ omega_e (order 1, alpha_i = 0 in the thesis's words).  T = 0.001 s, Q = 1000,
 lambda = 0.1, K1 = diag(0.2, 0.4), K2 = 0.1, saturation +-7 V, h = 1 ms,
 theta_d = 2 sin(4 pi t) + 1 rad.
 
+Two choices made for the ATmega328P's cycle budget (8,000 cycles a step):
+the differentiator uses the thesis's explicit Euler (the implicit one costs
+~850 cycles more, and on this relay-like loop the SIL measures no gain from
+it: mean |e| 0.153 explicit vs 0.158 implicit), and the law's regularisation
+is "floor" (|W2^ phi2| floored at nu) instead of tikhonov (~400 cycles less).
+
 The thesis does not give W^(0); lnoc uses W1^(0) = [0, 0], W2^(0) = 50 (half
 the reference motor's c2 = 100).  With T = h the unsaturated law's error
 dynamics are unstable under sampling (design check); the +-7 V saturation
@@ -27,7 +33,7 @@ C1, C2, C3 = 5.0, 100.0, -2.0
 # shown beside the thesis's setting in `lnoc sil dc_motor`
 VARIANTS = {
     "PID": {"example": "dc_motor_pid"},
-    "LNOC T=10ms C=1000": {"overrides": {"law": LnocLaw(T=0.01, Q=1000),
+    "LNOC T=10ms C=1000": {"overrides": {"law": LnocLaw(T=0.01, Q=1000, regularisation="floor"),
                                          "derivatives": {1: Differentiator(C=1000)}}},
     "PID C=1000": {"example": "dc_motor_pid", "overrides": {"derivatives": {1: Differentiator(C=1000)}}},
 }
@@ -44,14 +50,14 @@ def sil_plant():
     return ReferenceDCMotor()
 
 
-def build(seed: int = 0, scheme: str = "implicit", **overrides) -> LnocModel:
+def build(seed: int = 0, scheme: str = "euler", **overrides) -> LnocModel:
     args = dict(
         name="dc_motor", h=1e-3, plant=plant(), relative_degree=2,
         reference=2 * sp.sin(4 * sp.pi * t) + 1, output_name="theta",
         derivatives={1: Differentiator(C=100, scheme=scheme)}, state_map={theta: Y[0], omega: Y[1]},
         aux=SlidingModeAux(phi1=[omega, 1], phi2=[1], lam=0.1, alpha=[1], K1=[0.2, 0.4], K2=[0.1],
                            W1_0=[0.0, 0.0], W2_0=[50.0], order=1),
-        law=LnocLaw(T=0.001, Q=1000), saturation=7.0,
+        law=LnocLaw(T=0.001, Q=1000, regularisation="floor"), saturation=7.0,
         true_values={"W1_0_0": -C1, "W1_0_1": C3, "W2_0_0": C2},
         sil_plant=sil_plant, sil_seconds=8.0, final_window=2.0, doc=__doc__,
     )

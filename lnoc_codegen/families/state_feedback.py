@@ -129,7 +129,7 @@ def compose(model: LnocModel) -> ir.StepProgram:
     refs = model.reference if isinstance(model.reference, (list, tuple)) else [model.reference]
     derivs, ph = reference_derivatives_multi(refs, rho, model.h, k)
     phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ph)]
-    rblock, ref = reference.build_vector(derivs)
+    rblock, ref = reference.build_vector(derivs, phases)
 
     # Lie derivatives of the estimated model (2.25)
     phi_f = [sp.sympify(e) for e in a.phi_f]

@@ -24,6 +24,16 @@
 #define LNOC_SIN sinf
 #endif
 
+/* Constant tables: in flash on the AVR (read with pgm_read_float), plain const elsewhere. */
+#if defined(__AVR__) && 1
+#include <avr/pgmspace.h>
+#define LNOC_FLASH PROGMEM
+#define LNOC_TABLE(t, i) ((LNOC_REAL)pgm_read_float(&(t)[i]))
+#else
+#define LNOC_FLASH
+#define LNOC_TABLE(t, i) ((t)[i])
+#endif
+
 #ifndef LNOC_BLOCK_HOOK
 #define LNOC_BLOCK_HOOK(id) ((void)0)
 #endif
@@ -76,10 +86,10 @@ void linear_init(linear_state_t *s, const linear_params_t *params)
 unsigned linear_step(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out)
 {
     unsigned status = LINEAR_OK;
+    LNOC_BLOCK_HOOK(LINEAR_BLOCK_REFERENCE);
     const LNOC_REAL theta0 = (LNOC_REAL)(int32_t)state->phase0 * LNOC_F(1.4629180792671596e-09);
 
     /* reference: y_d(t) and its derivatives; t = k h, periodic parts on integer phases */
-    LNOC_BLOCK_HOOK(LINEAR_BLOCK_REFERENCE);
     const LNOC_REAL reference_t0 = LNOC_SIN(theta0);
     const LNOC_REAL ref0_0 = reference_t0 + LNOC_F(0.5);
     const LNOC_REAL ref1_0 = LNOC_F(0.5)*LNOC_COS(theta0);

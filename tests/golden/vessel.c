@@ -24,6 +24,16 @@
 #define LNOC_SIN sinf
 #endif
 
+/* Constant tables: in flash on the AVR (read with pgm_read_float), plain const elsewhere. */
+#if defined(__AVR__) && 1
+#include <avr/pgmspace.h>
+#define LNOC_FLASH PROGMEM
+#define LNOC_TABLE(t, i) ((LNOC_REAL)pgm_read_float(&(t)[i]))
+#else
+#define LNOC_FLASH
+#define LNOC_TABLE(t, i) ((t)[i])
+#endif
+
 #ifndef LNOC_BLOCK_HOOK
 #define LNOC_BLOCK_HOOK(id) ((void)0)
 #endif
@@ -100,10 +110,10 @@ void vessel_init(vessel_state_t *s, const vessel_params_t *params)
 unsigned vessel_step(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out)
 {
     unsigned status = VESSEL_OK;
+    LNOC_BLOCK_HOOK(VESSEL_BLOCK_REFERENCE);
     const LNOC_REAL theta0 = (LNOC_REAL)(int32_t)state->phase0 * LNOC_F(1.4629180792671596e-09);
 
     /* reference: y_d(t) and its derivatives; t = k h, periodic parts on integer phases */
-    LNOC_BLOCK_HOOK(VESSEL_BLOCK_REFERENCE);
     const LNOC_REAL reference_t0 = LNOC_COS(theta0);
     const LNOC_REAL ref0_0 = LNOC_F(10.0)*reference_t0;
     const LNOC_REAL reference_t1 = LNOC_SIN(theta0);

@@ -54,6 +54,9 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": lines})
 
     all_exprs = [line.expr for lb in blocks for line in lb.lines]
+    tables = {ph.name: [literal(v) for v in ph.table()] for ph in program.phases
+              if ph.tabulated and (ph.sin_symbol in used or ph.cos_symbol in used)}
+    angles_used = {ph.name for ph in program.phases if ph.symbol in used}
     prefix = program.name
     ctx = {
         "p": prefix,
@@ -82,6 +85,8 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "u_pairs": list(zip(program.u_names, program.meta.get("u_raw", ["u_raw"]))),
         "block_ids": [b.name for b in program.blocks],
         "tables_in_flash": config.tables_in_flash,
+        "tables": tables,
+        "angles_used": angles_used,
     }
     env = _env()
     return Emitted({

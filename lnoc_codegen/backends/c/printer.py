@@ -13,7 +13,7 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
 FUNCTIONS = {"sin": "LNOC_SIN", "cos": "LNOC_COS", "exp": "LNOC_EXP", "tanh": "LNOC_TANH",
-             "log": "LNOC_LOG", "atan2": "LNOC_ATAN2", "sqrt": "LNOC_SQRT"}
+             "log": "LNOC_LOG", "atan2": "LNOC_ATAN2", "sqrt": "LNOC_SQRT", "copysign": "LNOC_COPYSIGN"}
 
 
 def literal(value: float) -> str:
@@ -71,6 +71,7 @@ class LnocCPrinter(C99CodePrinter):
         raise ValueError(f"no C for function {name}")
 
     _print_sin = _print_cos = _print_exp = _print_tanh = _print_log = _print_atan2 = _print_Function
+    _print_copysign = _print_Function
 
     def _print_Piecewise(self, expr):
         *pairs, (last, cond) = expr.args
