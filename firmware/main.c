@@ -33,7 +33,9 @@ struct lnoc_stats {
     uint16_t overruns;
     uint16_t period_cycles_lo;  /* low 16 bits of the period, a sanity check for the host */
     uint16_t busy_max;          /* cycles from tick to the end of the step's telemetry: must stay < period */
-} lnoc_stats = {0, 0, 0xFFFF, 0, 0, 0, 0, 0};
+    uint16_t latency_max;       /* cycles from the encoder read to the PWM write (input-to-actuation delay) */
+    uint32_t latency_sum;
+} lnoc_stats = {0, 0, 0xFFFF, 0, 0, 0, 0, 0, 0, 0};
 
 static volatile uint8_t tick, busy;
 static volatile uint32_t ticks;      /* periods since start: the time base of telemetry */
@@ -96,6 +98,10 @@ static void control_step(void)
     model_inputs_t in;
     theta = (float)encoder_count() * COUNTS_TO_RAD;
     in.theta = theta;
+    /* One call.  The generated <model>_output / <model>_update pair would write the PWM
+     * before the learning (input-to-actuation delay 0.33 ms instead of 0.47 ms on
+     * dc_motor) but costs ~260 cycles a step more; against the 8,000-cycle budget the
+     * single step wins, and the SIL models the 0.47 ms (LnocModel.sil_latency). */
     unsigned status = M_(_step)(&lnoc_ctrl_state, &in, &out);
 
     if (!is_finite(out.u) || (status & MU_(_NONFINITE))) flags |= TLM_FLAG_FAULT_NONFINITE;
@@ -110,6 +116,9 @@ static void control_step(void)
         flags |= TLM_FLAG_RUNNING;
         if (stalled()) flags |= TLM_FLAG_FAULT_STALL;
     }
+    uint16_t lat = cycles_since(t0, cycle_overhead);
+    if (lat > lnoc_stats.latency_max) lnoc_stats.latency_max = lat;
+    lnoc_stats.latency_sum += lat;
 
     uint16_t c = cycles_since(t0, cycle_overhead);
     lnoc_stats.cycles_last = c;

@@ -201,6 +201,10 @@ class LnocModel:
     true_values: dict = field(default_factory=dict)  # estimate name -> true value
     sil_plant: Optional[Callable[[], Any]] = None  # factory of a richer SIL plant
     sil_substeps: int = 10  # RK4 sub-steps per sample in the SIL plant
+    # input-to-actuation delay of the target (s): in the SIL the plant sees the new u
+    # this long after the sample, the previous u before (as the firmware writes the PWM
+    # after its output phase); 0 = at the sample instant
+    sil_latency: float = 0.0
     sensor_noise: float = 0.0  # std of Gaussian noise on every measured signal in the SIL
     performance: tuple = (1.0, 1.0)  # (T, Q) of J(t) (3.3) when the law is not LNOC (baselines)
     sil_seconds: float = 20.0

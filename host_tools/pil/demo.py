@@ -62,12 +62,7 @@ def _firmware_stats(dump_hex: str, period_cycles: int) -> dict:
     """The firmware's struct lnoc_stats, read from its RAM at the end (as run.run_pil does)."""
     from . import run as pil_run
 
-    raw = bytes.fromhex(dump_hex)
-    steps, cyc_sum, cmin, cmax, clast, overruns, _period_lo, busy_max = struct.unpack(
-        pil_run.STATS_FMT, raw[:struct.calcsize(pil_run.STATS_FMT)])
-    return {"steps": steps, "cycles_min": cmin, "cycles_max": cmax, "cycles_last": clast,
-            "cycles_mean": cyc_sum / steps if steps else float("nan"), "overruns": overruns,
-            "busy_max": busy_max, "period_cycles": period_cycles}
+    return pil_run.parse_stats(bytes.fromhex(dump_hex), period_cycles)
 
 
 def logged_pil(example: str = PIL_EXAMPLE, seconds: float = PIL_SECONDS, out_dir: pathlib.Path | str = "build/demo",

@@ -23,7 +23,17 @@ from lnoc_codegen.errors import ToolError
 from . import build, frames
 
 FINAL_WINDOW_SECONDS = 1.0
-STATS_FMT = "<IIHHHHHH"        # struct lnoc_stats in firmware/main.c
+
+
+def parse_stats(raw: bytes, period_cycles: int) -> dict:
+    """struct lnoc_stats as the harness dumped it from RAM."""
+    fmt = "<IIHHHHHHHI"  # AVR has no alignment padding
+    (steps, cyc_sum, cmin, cmax, clast, overruns, _period_lo, busy_max, lat_max,
+     lat_sum) = struct.unpack(fmt, raw[:struct.calcsize(fmt)])
+    return {"steps": steps, "cycles_min": cmin, "cycles_max": cmax, "cycles_last": clast,
+            "cycles_mean": cyc_sum / steps if steps else float("nan"), "overruns": overruns,
+            "busy_max": busy_max, "latency_max": lat_max,
+            "latency_mean": lat_sum / steps if steps else float("nan"), "period_cycles": period_cycles}
 
 
 @dataclasses.dataclass
@@ -88,11 +98,7 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
         raise ToolError(f"PIL harness failed (exit {p.returncode}): {p.stderr[-2000:]}")
     summary = json.loads(p.stdout.strip().splitlines()[-1])
     raw = bytes.fromhex(summary["dumps"][0])
-    steps, cyc_sum, cmin, cmax, clast, overruns, period_lo, busy_max = struct.unpack(STATS_FMT, raw[:struct.calcsize(STATS_FMT)])
-    stats = {"steps": steps, "cycles_min": cmin, "cycles_max": cmax, "cycles_last": clast,
-             "cycles_mean": cyc_sum / steps if steps else float("nan"), "overruns": overruns,
-             "busy_max": busy_max,
-             "period_cycles": round(build.F_CPU * fw.header.h_seconds)}
+    stats = parse_stats(raw, round(build.F_CPU * fw.header.h_seconds))
     fr = frames.decode(uart.read_bytes(), fw.schema)
     pl = np.fromfile(plant, dtype="<f8").reshape(-1, 5)
     if tmp is not None:
@@ -125,6 +131,7 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
         "cpu_load_worst": round(st["cycles_max"] / period, 4),
         "overruns": st["overruns"],
         "busy_cycles_max": st["busy_max"],
+        "latency_cycles": {"mean": round(st["latency_mean"], 1), "max": st["latency_max"]},
         "overrun_risk": st["busy_max"] >= period or st["overruns"] > 0,
         "achievable_rate_hz": round(build.F_CPU / max(st["busy_max"], 1), 1),
         "frames": len(r.frames),
@@ -144,7 +151,7 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
         out.setdefault("pil_vs_sil", {}).update({
             "sil_with_pil_delay_mean_abs_error": sil_delayed_mean_abs_error,
             "sil_with_pil_delay_ratio": out["tracking"]["mean_abs_error"] / sil_delayed_mean_abs_error,
-            "pil_delay_seconds": st["cycles_mean"] / build.F_CPU})
+            "pil_delay_seconds": st["latency_mean"] / build.F_CPU})
     return out
 
 

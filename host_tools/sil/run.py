@@ -49,6 +49,8 @@ def run_closed_loop(model, seconds: float | None = None, controller: str = "doub
     h = float(model.h)
     n = int(round((seconds if seconds is not None else model.sil_seconds) / h))
     x = list(plant.x0)
+    latency = float(getattr(model, "sil_latency", 0.0))
+    previous = None
     m = len(prog.ref0_names)
     t, y, ins, status = np.zeros(n), np.zeros((n, m)), [], np.zeros(n, dtype=int)
     outs = {o.name: np.zeros(n) for o in gen.program.outputs}
@@ -70,7 +72,18 @@ def run_closed_loop(model, seconds: float | None = None, controller: str = "doub
             y[k + 1:] = np.nan
             t[k + 1:] = np.arange(k + 1, n) * h
             break
-        x = rk4(plant.rhs, x, plant.apply(u), h, plant.substeps)
+        applied = plant.apply(u)
+        if latency > 0.0 and k > 0:
+            # the previous input holds until the target has computed and written the new one
+            n_old = max(1, int(round(plant.substeps * latency / h)))
+            x = rk4(plant.rhs, x, previous, latency, n_old)
+            x = rk4(plant.rhs, x, applied, h - latency, max(1, plant.substeps - n_old))
+        elif latency > 0.0:
+            x = rk4(plant.rhs, x, plant.apply([0.0] * len(u)), latency, max(1, int(round(plant.substeps * latency / h))))
+            x = rk4(plant.rhs, x, applied, h - latency, plant.substeps)
+        else:
+            x = rk4(plant.rhs, x, applied, h, plant.substeps)
+        previous = applied
     return Trajectory(h, t, y[:, 0] if m == 1 else y, ins, outs, states, status, list(prog.ref0_names))
 
 

@@ -33,7 +33,7 @@ def run(args) -> int:
     sil = delayed = None
     if not args.no_sil:
         sil = compare.sil_mean_abs_error(args.example, args.seconds)
-        delayed = compare.sil_mean_abs_error(args.example, args.seconds, r.stats["cycles_mean"] / build.F_CPU)
+        delayed = compare.sil_mean_abs_error(args.example, args.seconds, r.stats["latency_mean"] / build.F_CPU)
     s = pil_run.summarise(r, sizes, sil, delayed)
     if args.json:
         print(json.dumps(s, indent=2))

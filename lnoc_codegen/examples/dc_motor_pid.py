@@ -8,6 +8,7 @@ from lnoc_codegen.model import Pid
 
 def build(seed: int = 0, **overrides):
     args = dict(name="dc_motor_pid", law=Pid(Kp=45, Ki=0.01, Kd=7), aux=None, true_values={}, doc=__doc__,
-                performance=(0.001, 1000.0))
+                performance=(0.001, 1000.0),
+                sil_latency=0.33e-3)  # its step is ~2,300 cycles shorter (lnoc bench): ~0.33 ms
     args.update(overrides)
     return dc_motor.build(seed=seed, **args)

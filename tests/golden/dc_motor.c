@@ -206,9 +206,20 @@ void dc_motor_init(dc_motor_state_t *s, const dc_motor_params_t *params)
     s->W2_0_0 = params->W2_0_0;
 }
 
-unsigned dc_motor_step(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_motor_outputs_t *out)
+/* The two phases are written once, as always-inline functions: dc_motor_step inlines
+ * both (one function, no work struct traffic), dc_motor_output and dc_motor_update wrap
+ * them for firmware that actuates between the phases. */
+#if defined(__GNUC__)
+#define LNOC_INLINE static inline __attribute__((always_inline))
+#else
+#define LNOC_INLINE static inline
+#endif
+
+LNOC_INLINE unsigned dc_motor_output_(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_motor_outputs_t *out,
+                                      dc_motor_work_t *work)
 {
     unsigned status = DC_MOTOR_OK;
+    (void)work;
     LNOC_BLOCK_HOOK(DC_MOTOR_BLOCK_REFERENCE);
     const LNOC_REAL sin_theta0 = LNOC_TABLE(dc_motor_phase0_sin, state->phase0);
     const LNOC_REAL cos_theta0 = LNOC_TABLE(dc_motor_phase0_sin, state->phase0 >= 375u
@@ -241,6 +252,36 @@ unsigned dc_motor_step(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_
     LNOC_BLOCK_HOOK(DC_MOTOR_BLOCK_SATURATION);
     const LNOC_REAL u = ((u_raw > LNOC_F(7.0)) ? (LNOC_F(7.0)) : (((u_raw < LNOC_F(-7.0)) ? (LNOC_F(-7.0)) : (u_raw))));
 
+    out->u = u;
+    out->u_raw = u_raw;
+    out->ref0 = ref0;
+    out->ref1 = ref1;
+    out->ref2 = ref2;
+    out->dy1 = dy1;
+    work->W1phi1 = W1phi1;
+    work->W2phi2 = W2phi2;
+    state->diff_z1 = next_diff_z1;
+    state->diff_z2 = next_diff_z2;
+    if (out->u != out->u_raw) {
+        status |= DC_MOTOR_SATURATED;
+    }
+    if (!isfinite(out->u)) {
+        status |= DC_MOTOR_NONFINITE;
+    }
+    return status;
+}
+
+LNOC_INLINE void dc_motor_update_(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_motor_outputs_t *out,
+                                  const dc_motor_work_t *work)
+{
+    (void)in;
+    (void)out;
+    (void)work;
+    const LNOC_REAL W1phi1 = work->W1phi1;
+    const LNOC_REAL W2phi2 = work->W2phi2;
+    const LNOC_REAL dy1 = out->dy1;
+    const LNOC_REAL u = out->u;
+
     /* aux: sliding-mode auxiliary system (3.8), order 1, lambda = 0.1, euler */
     LNOC_BLOCK_HOOK(DC_MOTOR_BLOCK_AUX);
     const LNOC_REAL s = state->aux_yhat1 - dy1;
@@ -249,17 +290,9 @@ unsigned dc_motor_step(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_
     const LNOC_REAL next_W1_0_0 = state->W1_0_0 - LNOC_F(0.0002)*dy1*s;
     const LNOC_REAL next_W1_0_1 = state->W1_0_1 - LNOC_F(0.0004)*s;
     const LNOC_REAL next_W2_0_0 = state->W2_0_0 - LNOC_F(0.0001)*s*u;
-    LNOC_BLOCK_HOOK(DC_MOTOR_BLOCK_END);
 
-    out->u = u;
-    out->u_raw = u_raw;
-    out->ref0 = ref0;
-    out->ref1 = ref1;
-    out->ref2 = ref2;
-    out->dy1 = dy1;
+    LNOC_BLOCK_HOOK(DC_MOTOR_BLOCK_END);
     out->s = s;
-    state->diff_z1 = next_diff_z1;
-    state->diff_z2 = next_diff_z2;
     state->aux_yhat1 = next_aux_yhat1;
     state->W1_0_0 = next_W1_0_0;
     state->W1_0_1 = next_W1_0_1;
@@ -269,12 +302,24 @@ unsigned dc_motor_step(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_
         state->phase0 -= dc_motor_phase0_modulus;
     }
     state->tick++;
+}
 
-    if (out->u != out->u_raw) {
-        status |= DC_MOTOR_SATURATED;
-    }
-    if (!isfinite(out->u)) {
-        status |= DC_MOTOR_NONFINITE;
-    }
+unsigned dc_motor_output(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_motor_outputs_t *out,
+                         dc_motor_work_t *work)
+{
+    return dc_motor_output_(state, in, out, work);
+}
+
+void dc_motor_update(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_motor_outputs_t *out,
+                     const dc_motor_work_t *work)
+{
+    dc_motor_update_(state, in, out, work);
+}
+
+unsigned dc_motor_step(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_motor_outputs_t *out)
+{
+    dc_motor_work_t work;
+    const unsigned status = dc_motor_output_(state, in, out, &work);
+    dc_motor_update_(state, in, out, &work);
     return status;
 }

@@ -77,7 +77,25 @@ enum {
     DC_MOTOR_BLOCK_END = 5
 };
 
+/* What dc_motor_update needs from dc_motor_output (signals of this step, next values). */
+typedef struct {
+    LNOC_REAL W1phi1;
+    LNOC_REAL W2phi2;
+} dc_motor_work_t;
+
 void dc_motor_init(dc_motor_state_t *s, const dc_motor_params_t *params);
+
+/* One sample: outputs at the current sample, then the state advances. */
 unsigned dc_motor_step(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_motor_outputs_t *out);
+
+/* The same step in two phases, for firmware that actuates as early as possible:
+ *   status = dc_motor_output(&s, &in, &out, &w);   -- y_d, derivatives, law, saturation: out->u
+ *   ... write out->u to the actuator ...
+ *   dc_motor_update(&s, &in, &out, &w);            -- auxiliary system, state advance
+ * Together they are exactly dc_motor_step. */
+unsigned dc_motor_output(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_motor_outputs_t *out,
+                         dc_motor_work_t *work);
+void dc_motor_update(dc_motor_state_t *state, const dc_motor_inputs_t *in, dc_motor_outputs_t *out,
+                     const dc_motor_work_t *work);
 
 #endif /* DC_MOTOR_H */

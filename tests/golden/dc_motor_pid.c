@@ -200,9 +200,20 @@ void dc_motor_pid_init(dc_motor_pid_state_t *s, const dc_motor_pid_params_t *par
     s->pid_int = params->pid_int;
 }
 
-unsigned dc_motor_pid_step(dc_motor_pid_state_t *state, const dc_motor_pid_inputs_t *in, dc_motor_pid_outputs_t *out)
+/* The two phases are written once, as always-inline functions: dc_motor_pid_step inlines
+ * both (one function, no work struct traffic), dc_motor_pid_output and dc_motor_pid_update wrap
+ * them for firmware that actuates between the phases. */
+#if defined(__GNUC__)
+#define LNOC_INLINE static inline __attribute__((always_inline))
+#else
+#define LNOC_INLINE static inline
+#endif
+
+LNOC_INLINE unsigned dc_motor_pid_output_(dc_motor_pid_state_t *state, const dc_motor_pid_inputs_t *in, dc_motor_pid_outputs_t *out,
+                                          dc_motor_pid_work_t *work)
 {
     unsigned status = DC_MOTOR_PID_OK;
+    (void)work;
     LNOC_BLOCK_HOOK(DC_MOTOR_PID_BLOCK_REFERENCE);
     const LNOC_REAL sin_theta0 = LNOC_TABLE(dc_motor_pid_phase0_sin, state->phase0);
     const LNOC_REAL cos_theta0 = LNOC_TABLE(dc_motor_pid_phase0_sin, state->phase0 >= 375u
@@ -229,7 +240,6 @@ unsigned dc_motor_pid_step(dc_motor_pid_state_t *state, const dc_motor_pid_input
     /* saturation: saturation (3.19), |u| <= 7 */
     LNOC_BLOCK_HOOK(DC_MOTOR_PID_BLOCK_SATURATION);
     const LNOC_REAL u = ((u_raw > LNOC_F(7.0)) ? (LNOC_F(7.0)) : (((u_raw < LNOC_F(-7.0)) ? (LNOC_F(-7.0)) : (u_raw))));
-    LNOC_BLOCK_HOOK(DC_MOTOR_PID_BLOCK_END);
 
     out->u = u;
     out->u_raw = u_raw;
@@ -240,17 +250,46 @@ unsigned dc_motor_pid_step(dc_motor_pid_state_t *state, const dc_motor_pid_input
     state->diff_z1 = next_diff_z1;
     state->diff_z2 = next_diff_z2;
     state->pid_int = next_pid_int;
-    state->phase0 += dc_motor_pid_phase0_increment;
-    if (state->phase0 >= dc_motor_pid_phase0_modulus) {
-        state->phase0 -= dc_motor_pid_phase0_modulus;
-    }
-    state->tick++;
-
     if (out->u != out->u_raw) {
         status |= DC_MOTOR_PID_SATURATED;
     }
     if (!isfinite(out->u)) {
         status |= DC_MOTOR_PID_NONFINITE;
     }
+    return status;
+}
+
+LNOC_INLINE void dc_motor_pid_update_(dc_motor_pid_state_t *state, const dc_motor_pid_inputs_t *in, dc_motor_pid_outputs_t *out,
+                                      const dc_motor_pid_work_t *work)
+{
+    (void)in;
+    (void)out;
+    (void)work;
+
+    LNOC_BLOCK_HOOK(DC_MOTOR_PID_BLOCK_END);
+    state->phase0 += dc_motor_pid_phase0_increment;
+    if (state->phase0 >= dc_motor_pid_phase0_modulus) {
+        state->phase0 -= dc_motor_pid_phase0_modulus;
+    }
+    state->tick++;
+}
+
+unsigned dc_motor_pid_output(dc_motor_pid_state_t *state, const dc_motor_pid_inputs_t *in, dc_motor_pid_outputs_t *out,
+                             dc_motor_pid_work_t *work)
+{
+    return dc_motor_pid_output_(state, in, out, work);
+}
+
+void dc_motor_pid_update(dc_motor_pid_state_t *state, const dc_motor_pid_inputs_t *in, dc_motor_pid_outputs_t *out,
+                         const dc_motor_pid_work_t *work)
+{
+    dc_motor_pid_update_(state, in, out, work);
+}
+
+unsigned dc_motor_pid_step(dc_motor_pid_state_t *state, const dc_motor_pid_inputs_t *in, dc_motor_pid_outputs_t *out)
+{
+    dc_motor_pid_work_t work;
+    const unsigned status = dc_motor_pid_output_(state, in, out, &work);
+    dc_motor_pid_update_(state, in, out, &work);
     return status;
 }

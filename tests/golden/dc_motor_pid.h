@@ -69,7 +69,24 @@ enum {
     DC_MOTOR_PID_BLOCK_END = 4
 };
 
+/* What dc_motor_pid_update needs from dc_motor_pid_output (signals of this step, next values). */
+typedef struct {
+    char unused;
+} dc_motor_pid_work_t;
+
 void dc_motor_pid_init(dc_motor_pid_state_t *s, const dc_motor_pid_params_t *params);
+
+/* One sample: outputs at the current sample, then the state advances. */
 unsigned dc_motor_pid_step(dc_motor_pid_state_t *state, const dc_motor_pid_inputs_t *in, dc_motor_pid_outputs_t *out);
+
+/* The same step in two phases, for firmware that actuates as early as possible:
+ *   status = dc_motor_pid_output(&s, &in, &out, &w);   -- y_d, derivatives, law, saturation: out->u
+ *   ... write out->u to the actuator ...
+ *   dc_motor_pid_update(&s, &in, &out, &w);            -- auxiliary system, state advance
+ * Together they are exactly dc_motor_pid_step. */
+unsigned dc_motor_pid_output(dc_motor_pid_state_t *state, const dc_motor_pid_inputs_t *in, dc_motor_pid_outputs_t *out,
+                             dc_motor_pid_work_t *work);
+void dc_motor_pid_update(dc_motor_pid_state_t *state, const dc_motor_pid_inputs_t *in, dc_motor_pid_outputs_t *out,
+                         const dc_motor_pid_work_t *work);
 
 #endif /* DC_MOTOR_PID_H */

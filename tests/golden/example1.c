@@ -71,9 +71,20 @@ void example1_init(example1_state_t *s, const example1_params_t *params)
     s->W2_0_0 = params->W2_0_0;
 }
 
-unsigned example1_step(example1_state_t *state, const example1_inputs_t *in, example1_outputs_t *out)
+/* The two phases are written once, as always-inline functions: example1_step inlines
+ * both (one function, no work struct traffic), example1_output and example1_update wrap
+ * them for firmware that actuates between the phases. */
+#if defined(__GNUC__)
+#define LNOC_INLINE static inline __attribute__((always_inline))
+#else
+#define LNOC_INLINE static inline
+#endif
+
+LNOC_INLINE unsigned example1_output_(example1_state_t *state, const example1_inputs_t *in, example1_outputs_t *out,
+                                      example1_work_t *work)
 {
     unsigned status = EXAMPLE1_OK;
+    (void)work;
     LNOC_BLOCK_HOOK(EXAMPLE1_BLOCK_REFERENCE);
     const LNOC_REAL theta0 = (LNOC_REAL)(int32_t)state->phase0 * LNOC_F(1.4629180792671596e-09);
 
@@ -99,6 +110,34 @@ unsigned example1_step(example1_state_t *state, const example1_inputs_t *in, exa
     LNOC_BLOCK_HOOK(EXAMPLE1_BLOCK_SATURATION);
     const LNOC_REAL u = u_raw;
 
+    out->u = u;
+    out->u_raw = u_raw;
+    out->ref0 = ref0;
+    out->ref1 = ref1;
+    out->ref2 = ref2;
+    out->dy1 = in->dy1;
+    work->phi1_0 = phi1_0;
+    work->phi2_0 = phi2_0;
+    work->W1phi1 = W1phi1;
+    work->W2phi2 = W2phi2;
+    if (!isfinite(out->u)) {
+        status |= EXAMPLE1_NONFINITE;
+    }
+    return status;
+}
+
+LNOC_INLINE void example1_update_(example1_state_t *state, const example1_inputs_t *in, example1_outputs_t *out,
+                                  const example1_work_t *work)
+{
+    (void)in;
+    (void)out;
+    (void)work;
+    const LNOC_REAL phi1_0 = work->phi1_0;
+    const LNOC_REAL phi2_0 = work->phi2_0;
+    const LNOC_REAL W1phi1 = work->W1phi1;
+    const LNOC_REAL W2phi2 = work->W2phi2;
+    const LNOC_REAL u = out->u;
+
     /* aux: sliding-mode auxiliary system (3.8), order 2, lambda = 3, euler */
     LNOC_BLOCK_HOOK(EXAMPLE1_BLOCK_AUX);
     const LNOC_REAL s = LNOC_F(2.0)*state->aux_yhat0 + state->aux_yhat1 - in->dy1 - LNOC_F(2.0)*in->y;
@@ -107,14 +146,8 @@ unsigned example1_step(example1_state_t *state, const example1_inputs_t *in, exa
     const LNOC_REAL next_aux_yhat1 = LNOC_F(0.001)*aux_rate + state->aux_yhat1;
     const LNOC_REAL next_W1_0_0 = state->W1_0_0 - LNOC_F(0.004)*phi1_0*s;
     const LNOC_REAL next_W2_0_0 = state->W2_0_0 - LNOC_F(0.009000000000000001)*phi2_0*s*u;
-    LNOC_BLOCK_HOOK(EXAMPLE1_BLOCK_END);
 
-    out->u = u;
-    out->u_raw = u_raw;
-    out->ref0 = ref0;
-    out->ref1 = ref1;
-    out->ref2 = ref2;
-    out->dy1 = in->dy1;
+    LNOC_BLOCK_HOOK(EXAMPLE1_BLOCK_END);
     out->s = s;
     state->aux_yhat0 = next_aux_yhat0;
     state->aux_yhat1 = next_aux_yhat1;
@@ -122,9 +155,24 @@ unsigned example1_step(example1_state_t *state, const example1_inputs_t *in, exa
     state->W2_0_0 = next_W2_0_0;
     state->phase0 += example1_phase0_increment;
     state->tick++;
+}
 
-    if (!isfinite(out->u)) {
-        status |= EXAMPLE1_NONFINITE;
-    }
+unsigned example1_output(example1_state_t *state, const example1_inputs_t *in, example1_outputs_t *out,
+                         example1_work_t *work)
+{
+    return example1_output_(state, in, out, work);
+}
+
+void example1_update(example1_state_t *state, const example1_inputs_t *in, example1_outputs_t *out,
+                     const example1_work_t *work)
+{
+    example1_update_(state, in, out, work);
+}
+
+unsigned example1_step(example1_state_t *state, const example1_inputs_t *in, example1_outputs_t *out)
+{
+    example1_work_t work;
+    const unsigned status = example1_output_(state, in, out, &work);
+    example1_update_(state, in, out, &work);
     return status;
 }

@@ -74,7 +74,27 @@ enum {
     EXAMPLE1_BLOCK_END = 4
 };
 
+/* What example1_update needs from example1_output (signals of this step, next values). */
+typedef struct {
+    LNOC_REAL phi1_0;
+    LNOC_REAL phi2_0;
+    LNOC_REAL W1phi1;
+    LNOC_REAL W2phi2;
+} example1_work_t;
+
 void example1_init(example1_state_t *s, const example1_params_t *params);
+
+/* One sample: outputs at the current sample, then the state advances. */
 unsigned example1_step(example1_state_t *state, const example1_inputs_t *in, example1_outputs_t *out);
+
+/* The same step in two phases, for firmware that actuates as early as possible:
+ *   status = example1_output(&s, &in, &out, &w);   -- y_d, derivatives, law, saturation: out->u
+ *   ... write out->u to the actuator ...
+ *   example1_update(&s, &in, &out, &w);            -- auxiliary system, state advance
+ * Together they are exactly example1_step. */
+unsigned example1_output(example1_state_t *state, const example1_inputs_t *in, example1_outputs_t *out,
+                         example1_work_t *work);
+void example1_update(example1_state_t *state, const example1_inputs_t *in, example1_outputs_t *out,
+                     const example1_work_t *work);
 
 #endif /* EXAMPLE1_H */

@@ -81,9 +81,20 @@ void example2_init(example2_state_t *s, const example2_params_t *params)
     s->W2_0_0 = params->W2_0_0;
 }
 
-unsigned example2_step(example2_state_t *state, const example2_inputs_t *in, example2_outputs_t *out)
+/* The two phases are written once, as always-inline functions: example2_step inlines
+ * both (one function, no work struct traffic), example2_output and example2_update wrap
+ * them for firmware that actuates between the phases. */
+#if defined(__GNUC__)
+#define LNOC_INLINE static inline __attribute__((always_inline))
+#else
+#define LNOC_INLINE static inline
+#endif
+
+LNOC_INLINE unsigned example2_output_(example2_state_t *state, const example2_inputs_t *in, example2_outputs_t *out,
+                                      example2_work_t *work)
 {
     unsigned status = EXAMPLE2_OK;
+    (void)work;
     LNOC_BLOCK_HOOK(EXAMPLE2_BLOCK_REFERENCE);
     const LNOC_REAL theta0 = (LNOC_REAL)(int32_t)state->phase0 * LNOC_F(1.4629180792671596e-09);
 
@@ -120,6 +131,37 @@ unsigned example2_step(example2_state_t *state, const example2_inputs_t *in, exa
     LNOC_BLOCK_HOOK(EXAMPLE2_BLOCK_SATURATION);
     const LNOC_REAL u = u_raw;
 
+    out->u = u;
+    out->u_raw = u_raw;
+    out->ref0 = ref0;
+    out->ref1 = ref1;
+    out->ref2 = ref2;
+    out->dy1 = dy1;
+    work->phi1_0 = phi1_0;
+    work->phi2_0 = phi2_0;
+    work->W1phi1 = W1phi1;
+    work->W2phi2 = W2phi2;
+    state->diff_z1 = next_diff_z1;
+    state->diff_z2 = next_diff_z2;
+    if (!isfinite(out->u)) {
+        status |= EXAMPLE2_NONFINITE;
+    }
+    return status;
+}
+
+LNOC_INLINE void example2_update_(example2_state_t *state, const example2_inputs_t *in, example2_outputs_t *out,
+                                  const example2_work_t *work)
+{
+    (void)in;
+    (void)out;
+    (void)work;
+    const LNOC_REAL phi1_0 = work->phi1_0;
+    const LNOC_REAL phi2_0 = work->phi2_0;
+    const LNOC_REAL W1phi1 = work->W1phi1;
+    const LNOC_REAL W2phi2 = work->W2phi2;
+    const LNOC_REAL dy1 = out->dy1;
+    const LNOC_REAL u = out->u;
+
     /* aux: sliding-mode auxiliary system (3.8), order 2, lambda = 3, euler */
     LNOC_BLOCK_HOOK(EXAMPLE2_BLOCK_AUX);
     const LNOC_REAL s = LNOC_F(2.0)*state->aux_yhat0 + state->aux_yhat1 - dy1 - LNOC_F(2.0)*in->y;
@@ -128,26 +170,33 @@ unsigned example2_step(example2_state_t *state, const example2_inputs_t *in, exa
     const LNOC_REAL next_aux_yhat1 = LNOC_F(0.001)*aux_rate + state->aux_yhat1;
     const LNOC_REAL next_W1_0_0 = state->W1_0_0 - LNOC_F(0.004)*phi1_0*s;
     const LNOC_REAL next_W2_0_0 = state->W2_0_0 - LNOC_F(0.009000000000000001)*phi2_0*s*u;
-    LNOC_BLOCK_HOOK(EXAMPLE2_BLOCK_END);
 
-    out->u = u;
-    out->u_raw = u_raw;
-    out->ref0 = ref0;
-    out->ref1 = ref1;
-    out->ref2 = ref2;
-    out->dy1 = dy1;
+    LNOC_BLOCK_HOOK(EXAMPLE2_BLOCK_END);
     out->s = s;
-    state->diff_z1 = next_diff_z1;
-    state->diff_z2 = next_diff_z2;
     state->aux_yhat0 = next_aux_yhat0;
     state->aux_yhat1 = next_aux_yhat1;
     state->W1_0_0 = next_W1_0_0;
     state->W2_0_0 = next_W2_0_0;
     state->phase0 += example2_phase0_increment;
     state->tick++;
+}
 
-    if (!isfinite(out->u)) {
-        status |= EXAMPLE2_NONFINITE;
-    }
+unsigned example2_output(example2_state_t *state, const example2_inputs_t *in, example2_outputs_t *out,
+                         example2_work_t *work)
+{
+    return example2_output_(state, in, out, work);
+}
+
+void example2_update(example2_state_t *state, const example2_inputs_t *in, example2_outputs_t *out,
+                     const example2_work_t *work)
+{
+    example2_update_(state, in, out, work);
+}
+
+unsigned example2_step(example2_state_t *state, const example2_inputs_t *in, example2_outputs_t *out)
+{
+    example2_work_t work;
+    const unsigned status = example2_output_(state, in, out, &work);
+    example2_update_(state, in, out, &work);
     return status;
 }

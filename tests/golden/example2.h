@@ -78,7 +78,27 @@ enum {
     EXAMPLE2_BLOCK_END = 5
 };
 
+/* What example2_update needs from example2_output (signals of this step, next values). */
+typedef struct {
+    LNOC_REAL phi1_0;
+    LNOC_REAL phi2_0;
+    LNOC_REAL W1phi1;
+    LNOC_REAL W2phi2;
+} example2_work_t;
+
 void example2_init(example2_state_t *s, const example2_params_t *params);
+
+/* One sample: outputs at the current sample, then the state advances. */
 unsigned example2_step(example2_state_t *state, const example2_inputs_t *in, example2_outputs_t *out);
+
+/* The same step in two phases, for firmware that actuates as early as possible:
+ *   status = example2_output(&s, &in, &out, &w);   -- y_d, derivatives, law, saturation: out->u
+ *   ... write out->u to the actuator ...
+ *   example2_update(&s, &in, &out, &w);            -- auxiliary system, state advance
+ * Together they are exactly example2_step. */
+unsigned example2_output(example2_state_t *state, const example2_inputs_t *in, example2_outputs_t *out,
+                         example2_work_t *work);
+void example2_update(example2_state_t *state, const example2_inputs_t *in, example2_outputs_t *out,
+                     const example2_work_t *work);
 
 #endif /* EXAMPLE2_H */

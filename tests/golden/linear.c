@@ -83,9 +83,20 @@ void linear_init(linear_state_t *s, const linear_params_t *params)
     s->Wg_1_0 = params->Wg_1_0;
 }
 
-unsigned linear_step(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out)
+/* The two phases are written once, as always-inline functions: linear_step inlines
+ * both (one function, no work struct traffic), linear_output and linear_update wrap
+ * them for firmware that actuates between the phases. */
+#if defined(__GNUC__)
+#define LNOC_INLINE static inline __attribute__((always_inline))
+#else
+#define LNOC_INLINE static inline
+#endif
+
+LNOC_INLINE unsigned linear_output_(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out,
+                                    linear_work_t *work)
 {
     unsigned status = LINEAR_OK;
+    (void)work;
     LNOC_BLOCK_HOOK(LINEAR_BLOCK_REFERENCE);
     const LNOC_REAL theta0 = (LNOC_REAL)(int32_t)state->phase0 * LNOC_F(1.4629180792671596e-09);
 
@@ -112,6 +123,28 @@ unsigned linear_step(linear_state_t *state, const linear_inputs_t *in, linear_ou
     LNOC_BLOCK_HOOK(LINEAR_BLOCK_SATURATION);
     const LNOC_REAL u_0 = ((u_raw_0 > LNOC_F(10.0)) ? (LNOC_F(10.0)) : (((u_raw_0 < LNOC_F(-10.0)) ? (LNOC_F(-10.0)) : (u_raw_0))));
 
+    out->u_0 = u_0;
+    out->u_raw_0 = u_raw_0;
+    out->ref0_0 = ref0_0;
+    out->ref1_0 = ref1_0;
+    out->ref2_0 = ref2_0;
+    if (out->u_0 != out->u_raw_0) {
+        status |= LINEAR_SATURATED;
+    }
+    if (!isfinite(out->u_0)) {
+        status |= LINEAR_NONFINITE;
+    }
+    return status;
+}
+
+LNOC_INLINE void linear_update_(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out,
+                                const linear_work_t *work)
+{
+    (void)in;
+    (void)out;
+    (void)work;
+    const LNOC_REAL u_0 = out->u_0;
+
     /* aux: state-feedback auxiliary system (2.23), implicit */
     LNOC_BLOCK_HOOK(LINEAR_BLOCK_AUX);
     const LNOC_REAL aux_dxm0 = state->aux_xprev0 - in->x1;
@@ -136,13 +169,8 @@ unsigned linear_step(linear_state_t *state, const linear_inputs_t *in, linear_ou
     const LNOC_REAL next_Wf_1_0 = state->Wf_1_0 - aux_t5*in->x1;
     const LNOC_REAL next_Wf_1_1 = state->Wf_1_1 - aux_t5*in->x2;
     const LNOC_REAL next_Wg_1_0 = state->Wg_1_0 - aux_t5*u_0;
-    LNOC_BLOCK_HOOK(LINEAR_BLOCK_END);
 
-    out->u_0 = u_0;
-    out->u_raw_0 = u_raw_0;
-    out->ref0_0 = ref0_0;
-    out->ref1_0 = ref1_0;
-    out->ref2_0 = ref2_0;
+    LNOC_BLOCK_HOOK(LINEAR_BLOCK_END);
     state->aux_dx0 = next_aux_dx0;
     state->aux_dx1 = next_aux_dx1;
     state->aux_xprev0 = next_aux_xprev0;
@@ -155,12 +183,24 @@ unsigned linear_step(linear_state_t *state, const linear_inputs_t *in, linear_ou
     state->Wg_1_0 = next_Wg_1_0;
     state->phase0 += linear_phase0_increment;
     state->tick++;
+}
 
-    if (out->u_0 != out->u_raw_0) {
-        status |= LINEAR_SATURATED;
-    }
-    if (!isfinite(out->u_0)) {
-        status |= LINEAR_NONFINITE;
-    }
+unsigned linear_output(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out,
+                       linear_work_t *work)
+{
+    return linear_output_(state, in, out, work);
+}
+
+void linear_update(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out,
+                   const linear_work_t *work)
+{
+    linear_update_(state, in, out, work);
+}
+
+unsigned linear_step(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out)
+{
+    linear_work_t work;
+    const unsigned status = linear_output_(state, in, out, &work);
+    linear_update_(state, in, out, &work);
     return status;
 }

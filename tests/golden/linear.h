@@ -84,7 +84,24 @@ enum {
     LINEAR_BLOCK_END = 4
 };
 
+/* What linear_update needs from linear_output (signals of this step, next values). */
+typedef struct {
+    char unused;
+} linear_work_t;
+
 void linear_init(linear_state_t *s, const linear_params_t *params);
+
+/* One sample: outputs at the current sample, then the state advances. */
 unsigned linear_step(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out);
+
+/* The same step in two phases, for firmware that actuates as early as possible:
+ *   status = linear_output(&s, &in, &out, &w);   -- y_d, derivatives, law, saturation: out->u
+ *   ... write out->u to the actuator ...
+ *   linear_update(&s, &in, &out, &w);            -- auxiliary system, state advance
+ * Together they are exactly linear_step. */
+unsigned linear_output(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out,
+                       linear_work_t *work);
+void linear_update(linear_state_t *state, const linear_inputs_t *in, linear_outputs_t *out,
+                   const linear_work_t *work);
 
 #endif /* LINEAR_H */

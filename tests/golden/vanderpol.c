@@ -83,9 +83,20 @@ void vanderpol_init(vanderpol_state_t *s, const vanderpol_params_t *params)
     s->W2_0_0 = params->W2_0_0;
 }
 
-unsigned vanderpol_step(vanderpol_state_t *state, const vanderpol_inputs_t *in, vanderpol_outputs_t *out)
+/* The two phases are written once, as always-inline functions: vanderpol_step inlines
+ * both (one function, no work struct traffic), vanderpol_output and vanderpol_update wrap
+ * them for firmware that actuates between the phases. */
+#if defined(__GNUC__)
+#define LNOC_INLINE static inline __attribute__((always_inline))
+#else
+#define LNOC_INLINE static inline
+#endif
+
+LNOC_INLINE unsigned vanderpol_output_(vanderpol_state_t *state, const vanderpol_inputs_t *in, vanderpol_outputs_t *out,
+                                       vanderpol_work_t *work)
 {
     unsigned status = VANDERPOL_OK;
+    (void)work;
     LNOC_BLOCK_HOOK(VANDERPOL_BLOCK_REFERENCE);
     const LNOC_REAL theta0 = (LNOC_REAL)(int32_t)state->phase0 * LNOC_F(1.4629180792671596e-09);
 
@@ -123,6 +134,35 @@ unsigned vanderpol_step(vanderpol_state_t *state, const vanderpol_inputs_t *in, 
     LNOC_BLOCK_HOOK(VANDERPOL_BLOCK_SATURATION);
     const LNOC_REAL u = u_raw;
 
+    out->u = u;
+    out->u_raw = u_raw;
+    out->ref0 = ref0;
+    out->ref1 = ref1;
+    out->ref2 = ref2;
+    out->dy1 = dy1;
+    work->phi1_0 = phi1_0;
+    work->W1phi1 = W1phi1;
+    work->W2phi2 = W2phi2;
+    state->diff_z1 = next_diff_z1;
+    state->diff_z2 = next_diff_z2;
+    if (!isfinite(out->u)) {
+        status |= VANDERPOL_NONFINITE;
+    }
+    return status;
+}
+
+LNOC_INLINE void vanderpol_update_(vanderpol_state_t *state, const vanderpol_inputs_t *in, vanderpol_outputs_t *out,
+                                   const vanderpol_work_t *work)
+{
+    (void)in;
+    (void)out;
+    (void)work;
+    const LNOC_REAL phi1_0 = work->phi1_0;
+    const LNOC_REAL W1phi1 = work->W1phi1;
+    const LNOC_REAL W2phi2 = work->W2phi2;
+    const LNOC_REAL dy1 = out->dy1;
+    const LNOC_REAL u = out->u;
+
     /* aux: sliding-mode auxiliary system (3.8), order 2, lambda = 3, euler */
     LNOC_BLOCK_HOOK(VANDERPOL_BLOCK_AUX);
     const LNOC_REAL s = LNOC_F(2.0)*state->aux_yhat0 + state->aux_yhat1 - dy1 - LNOC_F(2.0)*in->y;
@@ -130,25 +170,32 @@ unsigned vanderpol_step(vanderpol_state_t *state, const vanderpol_inputs_t *in, 
     const LNOC_REAL next_aux_yhat0 = state->aux_yhat0 + LNOC_F(0.001)*state->aux_yhat1;
     const LNOC_REAL next_aux_yhat1 = LNOC_F(0.001)*aux_rate + state->aux_yhat1;
     const LNOC_REAL next_W1_0_0 = state->W1_0_0 - LNOC_F(0.007)*phi1_0*s;
-    LNOC_BLOCK_HOOK(VANDERPOL_BLOCK_END);
 
-    out->u = u;
-    out->u_raw = u_raw;
-    out->ref0 = ref0;
-    out->ref1 = ref1;
-    out->ref2 = ref2;
-    out->dy1 = dy1;
+    LNOC_BLOCK_HOOK(VANDERPOL_BLOCK_END);
     out->s = s;
-    state->diff_z1 = next_diff_z1;
-    state->diff_z2 = next_diff_z2;
     state->aux_yhat0 = next_aux_yhat0;
     state->aux_yhat1 = next_aux_yhat1;
     state->W1_0_0 = next_W1_0_0;
     state->phase0 += vanderpol_phase0_increment;
     state->tick++;
+}
 
-    if (!isfinite(out->u)) {
-        status |= VANDERPOL_NONFINITE;
-    }
+unsigned vanderpol_output(vanderpol_state_t *state, const vanderpol_inputs_t *in, vanderpol_outputs_t *out,
+                          vanderpol_work_t *work)
+{
+    return vanderpol_output_(state, in, out, work);
+}
+
+void vanderpol_update(vanderpol_state_t *state, const vanderpol_inputs_t *in, vanderpol_outputs_t *out,
+                      const vanderpol_work_t *work)
+{
+    vanderpol_update_(state, in, out, work);
+}
+
+unsigned vanderpol_step(vanderpol_state_t *state, const vanderpol_inputs_t *in, vanderpol_outputs_t *out)
+{
+    vanderpol_work_t work;
+    const unsigned status = vanderpol_output_(state, in, out, &work);
+    vanderpol_update_(state, in, out, &work);
     return status;
 }

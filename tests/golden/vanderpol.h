@@ -79,7 +79,26 @@ enum {
     VANDERPOL_BLOCK_END = 5
 };
 
+/* What vanderpol_update needs from vanderpol_output (signals of this step, next values). */
+typedef struct {
+    LNOC_REAL phi1_0;
+    LNOC_REAL W1phi1;
+    LNOC_REAL W2phi2;
+} vanderpol_work_t;
+
 void vanderpol_init(vanderpol_state_t *s, const vanderpol_params_t *params);
+
+/* One sample: outputs at the current sample, then the state advances. */
 unsigned vanderpol_step(vanderpol_state_t *state, const vanderpol_inputs_t *in, vanderpol_outputs_t *out);
+
+/* The same step in two phases, for firmware that actuates as early as possible:
+ *   status = vanderpol_output(&s, &in, &out, &w);   -- y_d, derivatives, law, saturation: out->u
+ *   ... write out->u to the actuator ...
+ *   vanderpol_update(&s, &in, &out, &w);            -- auxiliary system, state advance
+ * Together they are exactly vanderpol_step. */
+unsigned vanderpol_output(vanderpol_state_t *state, const vanderpol_inputs_t *in, vanderpol_outputs_t *out,
+                          vanderpol_work_t *work);
+void vanderpol_update(vanderpol_state_t *state, const vanderpol_inputs_t *in, vanderpol_outputs_t *out,
+                      const vanderpol_work_t *work);
 
 #endif /* VANDERPOL_H */

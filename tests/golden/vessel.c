@@ -107,9 +107,20 @@ void vessel_init(vessel_state_t *s, const vessel_params_t *params)
     s->Wg_5_1 = params->Wg_5_1;
 }
 
-unsigned vessel_step(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out)
+/* The two phases are written once, as always-inline functions: vessel_step inlines
+ * both (one function, no work struct traffic), vessel_output and vessel_update wrap
+ * them for firmware that actuates between the phases. */
+#if defined(__GNUC__)
+#define LNOC_INLINE static inline __attribute__((always_inline))
+#else
+#define LNOC_INLINE static inline
+#endif
+
+LNOC_INLINE unsigned vessel_output_(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out,
+                                    vessel_work_t *work)
 {
     unsigned status = VESSEL_OK;
+    (void)work;
     LNOC_BLOCK_HOOK(VESSEL_BLOCK_REFERENCE);
     const LNOC_REAL theta0 = (LNOC_REAL)(int32_t)state->phase0 * LNOC_F(1.4629180792671596e-09);
 
@@ -171,6 +182,52 @@ unsigned vessel_step(vessel_state_t *state, const vessel_inputs_t *in, vessel_ou
     const LNOC_REAL u_0 = ((u_raw_0 > LNOC_F(5.0)) ? (LNOC_F(5.0)) : (((u_raw_0 < LNOC_F(-5.0)) ? (LNOC_F(-5.0)) : (u_raw_0))));
     const LNOC_REAL u_1 = ((u_raw_1 > LNOC_F(5.0)) ? (LNOC_F(5.0)) : (((u_raw_1 < LNOC_F(-5.0)) ? (LNOC_F(-5.0)) : (u_raw_1))));
 
+    out->u_0 = u_0;
+    out->u_1 = u_1;
+    out->u_raw_0 = u_raw_0;
+    out->u_raw_1 = u_raw_1;
+    out->ref0_0 = ref0_0;
+    out->ref1_0 = ref1_0;
+    out->ref2_0 = ref2_0;
+    out->ref0_1 = ref0_1;
+    out->ref1_1 = ref1_1;
+    out->ref2_1 = ref2_1;
+    work->phi_f_0 = phi_f_0;
+    work->phi_f_1 = phi_f_1;
+    work->phi_f_2 = phi_f_2;
+    work->phi_f_3 = phi_f_3;
+    work->phi_f_5 = phi_f_5;
+    work->phi_f_6 = phi_f_6;
+    if (out->u_0 != out->u_raw_0) {
+        status |= VESSEL_SATURATED;
+    }
+    if (!isfinite(out->u_0)) {
+        status |= VESSEL_NONFINITE;
+    }
+    if (out->u_1 != out->u_raw_1) {
+        status |= VESSEL_SATURATED;
+    }
+    if (!isfinite(out->u_1)) {
+        status |= VESSEL_NONFINITE;
+    }
+    return status;
+}
+
+LNOC_INLINE void vessel_update_(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out,
+                                const vessel_work_t *work)
+{
+    (void)in;
+    (void)out;
+    (void)work;
+    const LNOC_REAL phi_f_0 = work->phi_f_0;
+    const LNOC_REAL phi_f_1 = work->phi_f_1;
+    const LNOC_REAL phi_f_2 = work->phi_f_2;
+    const LNOC_REAL phi_f_3 = work->phi_f_3;
+    const LNOC_REAL phi_f_5 = work->phi_f_5;
+    const LNOC_REAL phi_f_6 = work->phi_f_6;
+    const LNOC_REAL u_0 = out->u_0;
+    const LNOC_REAL u_1 = out->u_1;
+
     /* aux: state-feedback auxiliary system (2.23), implicit */
     LNOC_BLOCK_HOOK(VESSEL_BLOCK_AUX);
     const LNOC_REAL aux_dxm0 = state->aux_xprev0 - in->x1;
@@ -217,18 +274,8 @@ unsigned vessel_step(vessel_state_t *state, const vessel_inputs_t *in, vessel_ou
     const LNOC_REAL next_aux_xprev5 = in->x6;
     const LNOC_REAL next_aux_dx5 = aux_en5;
     const LNOC_REAL next_Wg_5_1 = state->Wg_5_1 - LNOC_F(5.0)*aux_en5*u_1;
-    LNOC_BLOCK_HOOK(VESSEL_BLOCK_END);
 
-    out->u_0 = u_0;
-    out->u_1 = u_1;
-    out->u_raw_0 = u_raw_0;
-    out->u_raw_1 = u_raw_1;
-    out->ref0_0 = ref0_0;
-    out->ref1_0 = ref1_0;
-    out->ref2_0 = ref2_0;
-    out->ref0_1 = ref0_1;
-    out->ref1_1 = ref1_1;
-    out->ref2_1 = ref2_1;
+    LNOC_BLOCK_HOOK(VESSEL_BLOCK_END);
     state->aux_dx0 = next_aux_dx0;
     state->aux_dx1 = next_aux_dx1;
     state->aux_dx2 = next_aux_dx2;
@@ -253,18 +300,24 @@ unsigned vessel_step(vessel_state_t *state, const vessel_inputs_t *in, vessel_ou
     state->Wg_5_1 = next_Wg_5_1;
     state->phase0 += vessel_phase0_increment;
     state->tick++;
+}
 
-    if (out->u_0 != out->u_raw_0) {
-        status |= VESSEL_SATURATED;
-    }
-    if (!isfinite(out->u_0)) {
-        status |= VESSEL_NONFINITE;
-    }
-    if (out->u_1 != out->u_raw_1) {
-        status |= VESSEL_SATURATED;
-    }
-    if (!isfinite(out->u_1)) {
-        status |= VESSEL_NONFINITE;
-    }
+unsigned vessel_output(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out,
+                       vessel_work_t *work)
+{
+    return vessel_output_(state, in, out, work);
+}
+
+void vessel_update(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out,
+                   const vessel_work_t *work)
+{
+    vessel_update_(state, in, out, work);
+}
+
+unsigned vessel_step(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out)
+{
+    vessel_work_t work;
+    const unsigned status = vessel_output_(state, in, out, &work);
+    vessel_update_(state, in, out, &work);
     return status;
 }

@@ -118,7 +118,29 @@ enum {
     VESSEL_BLOCK_END = 4
 };
 
+/* What vessel_update needs from vessel_output (signals of this step, next values). */
+typedef struct {
+    LNOC_REAL phi_f_0;
+    LNOC_REAL phi_f_1;
+    LNOC_REAL phi_f_2;
+    LNOC_REAL phi_f_3;
+    LNOC_REAL phi_f_5;
+    LNOC_REAL phi_f_6;
+} vessel_work_t;
+
 void vessel_init(vessel_state_t *s, const vessel_params_t *params);
+
+/* One sample: outputs at the current sample, then the state advances. */
 unsigned vessel_step(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out);
+
+/* The same step in two phases, for firmware that actuates as early as possible:
+ *   status = vessel_output(&s, &in, &out, &w);   -- y_d, derivatives, law, saturation: out->u
+ *   ... write out->u to the actuator ...
+ *   vessel_update(&s, &in, &out, &w);            -- auxiliary system, state advance
+ * Together they are exactly vessel_step. */
+unsigned vessel_output(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out,
+                       vessel_work_t *work);
+void vessel_update(vessel_state_t *state, const vessel_inputs_t *in, vessel_outputs_t *out,
+                   const vessel_work_t *work);
 
 #endif /* VESSEL_H */

@@ -118,7 +118,29 @@ enum {
     VESSEL_NOISY_BLOCK_END = 4
 };
 
+/* What vessel_noisy_update needs from vessel_noisy_output (signals of this step, next values). */
+typedef struct {
+    LNOC_REAL phi_f_0;
+    LNOC_REAL phi_f_1;
+    LNOC_REAL phi_f_2;
+    LNOC_REAL phi_f_3;
+    LNOC_REAL phi_f_5;
+    LNOC_REAL phi_f_6;
+} vessel_noisy_work_t;
+
 void vessel_noisy_init(vessel_noisy_state_t *s, const vessel_noisy_params_t *params);
+
+/* One sample: outputs at the current sample, then the state advances. */
 unsigned vessel_noisy_step(vessel_noisy_state_t *state, const vessel_noisy_inputs_t *in, vessel_noisy_outputs_t *out);
+
+/* The same step in two phases, for firmware that actuates as early as possible:
+ *   status = vessel_noisy_output(&s, &in, &out, &w);   -- y_d, derivatives, law, saturation: out->u
+ *   ... write out->u to the actuator ...
+ *   vessel_noisy_update(&s, &in, &out, &w);            -- auxiliary system, state advance
+ * Together they are exactly vessel_noisy_step. */
+unsigned vessel_noisy_output(vessel_noisy_state_t *state, const vessel_noisy_inputs_t *in, vessel_noisy_outputs_t *out,
+                             vessel_noisy_work_t *work);
+void vessel_noisy_update(vessel_noisy_state_t *state, const vessel_noisy_inputs_t *in, vessel_noisy_outputs_t *out,
+                         const vessel_noisy_work_t *work);
 
 #endif /* VESSEL_NOISY_H */

@@ -53,6 +53,37 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
             lines.append({"name": name, "expr": printer._print(line.expr), "kind": line.kind, "unused": unused})
         code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": lines})
 
+    # Two phases: `output` runs the blocks up to the saturation and returns u as
+    # early as possible (the firmware writes the PWM right after it); `update`
+    # runs the rest (the learning) and advances the state.  What `update` needs
+    # from `output` travels in a work struct.
+    split = next((i for i, b in enumerate(blocks) if b.name == "saturation"), len(blocks) - 1) + 1
+    out_part, upd_part = code_blocks[:split], code_blocks[split:]
+    defined_early = {line.target for lb in blocks[:split] for line in lb.lines}
+    needed_late = set()
+    for lb in blocks[split:]:
+        for line in lb.lines:
+            needed_late |= line.expr.free_symbols
+    early_names = {printer._print(sym) for sym in defined_early}
+    outputs_early = [o for o in program.outputs if printer._print(o.symbol) in early_names
+                     or o.symbol in {i.symbol for i in program.inputs}]
+    outputs_late = [o for o in program.outputs if o not in outputs_early]
+    # next values of the early blocks go straight into the state when nothing later reads
+    # that state; signals the late blocks need are read back from `out` when they are
+    # outputs; only the rest travels in the work struct
+    state_of_next = {next_symbol(s.symbol): s for s in program.states}
+    commit_early = [(state_of_next[line.target].name, printer._print(line.target))
+                    for lb in blocks[:split] for line in lb.lines
+                    if line.kind == "next" and state_of_next[line.target].symbol not in needed_late]
+    early_out = {o.symbol: o.name for o in outputs_early}
+    from_out = [(printer._print(sym), early_out[sym]) for lb in blocks[:split] for line in lb.lines
+                for sym in [line.target] if sym in needed_late and sym in early_out]
+    committed = {name for name, _ in commit_early}
+    work = [printer._print(sym) for lb in blocks[:split] for line in lb.lines
+            for sym in [line.target]
+            if (sym in needed_late and sym not in early_out)
+            or (line.kind == "next" and state_of_next[sym].name not in committed)]
+
     all_exprs = [line.expr for lb in blocks for line in lb.lines]
     tables = {ph.name: [literal(v) for v in ph.table()] for ph in program.phases
               if ph.tabulated and (ph.sin_symbol in used or ph.cos_symbol in used)}
@@ -67,6 +98,13 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "u_max": repr(program.u_max),
         "inputs": program.inputs,
         "outputs": [{"name": o.name, "doc": o.doc, "expr": printer._print(o.symbol)} for o in program.outputs],
+        "outputs_early": [{"name": o.name, "expr": printer._print(o.symbol)} for o in outputs_early],
+        "outputs_late": [{"name": o.name, "expr": printer._print(o.symbol)} for o in outputs_late],
+        "out_part": out_part,
+        "upd_part": upd_part,
+        "work": work,
+        "commit_early": commit_early,
+        "from_out": from_out,
         "states": program.states,
         "estimates": program.estimates(),
         "phases": program.phases,
@@ -74,7 +112,8 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "tick_name": printer._print(program.tick),
         "blocks": code_blocks,
         "commits": [(s.name, printer._print(next_symbol(s.symbol))) for s in program.states
-                    if any(next_symbol(s.symbol) == line.target for lb in blocks for line in lb.lines)],
+                    if any(next_symbol(s.symbol) == line.target for lb in blocks for line in lb.lines)
+                    and s.name not in committed],
         "functions": sorted(function_names(all_exprs)),
         "default_real": config.real,
         "phase_to_rad": literal(ir.PHASE_TO_RAD),
