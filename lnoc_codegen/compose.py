@@ -18,12 +18,16 @@ from lnoc_codegen.validate import validate
 
 def compose(model: LnocModel) -> ir.StepProgram:
     """Pick the family from the auxiliary system, then compose."""
-    from lnoc_codegen.model import StateAux
+    from lnoc_codegen.model import SigmoidNetworkAux, StateAux
 
     if isinstance(model.aux, StateAux):
         from lnoc_codegen.families import state_feedback
 
         return state_feedback.compose(model)
+    if isinstance(model.aux, SigmoidNetworkAux):
+        from lnoc_codegen.families import model_free
+
+        return model_free.compose(model)
     return compose_sliding_mode(model)
 
 
@@ -111,7 +115,7 @@ def compose_sliding_mode(model: LnocModel) -> ir.StepProgram:
         states = states[: len(states)] + [
             ir.State(str(s), s, float(v), f"auxiliary y^({rho - order + i}) (3.8)") for i, (s, v) in enumerate(zip(yhat, y0))
         ]
-        ablock, s = sliding_aux.build(ys, rho, order, [float(a) for a in aux.alpha], aux.lam, phi1, phi2, W1, W2,
+        ablock, s, _ = sliding_aux.build(ys, rho, order, [float(a) for a in aux.alpha], aux.lam, phi1, phi2, W1, W2,
                                       aux.K1, aux.K2, adapt1, adapt2, u, model.h, yhat, aux.scheme, f1=f1, M=M)
         blocks.append(ablock)
         outputs.append(ir.Signal("s", s, "sliding variable (3.7)"))

@@ -90,6 +90,17 @@ def count_program(program: ir.StepProgram, cse: bool = True) -> dict:
         c = Count()
         for line in lb.lines:
             c += count(line.expr)
+        if lb.layer is not None:  # loop body, one accumulate per sum, updates: all times l
+            per = count(lb.layer.body)
+            for _, e in lb.layer.sums:
+                per += count(e)
+                per.flops += 1
+            for _, e in lb.layer.array_updates:
+                per += count(e)
+            c.flops += per.flops * lb.layer.count
+            c.comparisons += per.comparisons * lb.layer.count
+            for f, k in per.functions.items():
+                c.functions[f] += k * lb.layer.count
         blocks[lb.name] = c.flops
         functions.update(c.functions)
         comparisons += c.comparisons

@@ -146,9 +146,14 @@ class StepProgram:
     def estimates(self) -> list[State]:
         return [s for s in self.states if s.estimate]
 
+    def layers(self) -> list:
+        return [b for b in self.blocks if isinstance(b, LayerBlock)]
+
     def validate(self) -> None:
         """Every expression only uses symbols that exist at that point."""
         known = {s.symbol for s in self.inputs} | {s.symbol for s in self.states}
+        for lb in self.layers():
+            known |= {sym for sym, _ in lb.sums}
         known |= {p.symbol for p in self.phases} | {self.tick}
         known |= {s for p in self.phases if p.tabulated for s in (p.sin_symbol, p.cos_symbol)}
         for b in self.blocks:
@@ -163,6 +168,7 @@ class StepProgram:
                 if missing:
                     raise ValueError(f"block {b.name}: next {sym} uses undefined {sorted(map(str, missing))}")
         assigned = {s for b in self.blocks for s, _ in b.assigns} | {i.symbol for i in self.inputs}
+        assigned |= {sym for lb in self.layers() for sym, _ in lb.sums}
         for o in self.outputs:
             if o.symbol not in assigned:
                 raise ValueError(f"output {o.name} is never assigned")
@@ -222,3 +228,32 @@ def make_phase(name: str, symbol, omega_exact, h: float) -> Phase:
             return Phase(name, symbol, int(ratio.p % q), omega, q, s_, c_)
         return Phase(name, symbol, int(ratio.p % q), omega, q)
     return Phase(name, symbol, phase_increment(omega, h), omega)
+
+
+@dataclass
+class LayerArray:
+    """A per-neuron learnt vector (an array in the state struct)."""
+
+    name: str
+    element: sp.Symbol  # stands for the j-th element inside loop expressions
+    init: list
+    doc: str = ""
+    estimate: bool = True
+
+
+@dataclass
+class LayerBlock(Block):
+    """A single hidden layer evaluated in a loop over const tables, never unrolled.
+
+    sigma_j = body(z; table_j) for j < count, with the tables' j-th entries as the
+    symbols of `tables`; `sums` are scalar signals sum_j expr_j; `array_updates`
+    give each learnt array's next element value (they may use signals computed by
+    later blocks, and are applied when the state advances)."""
+
+    count: int = 0
+    tables: dict = field(default_factory=dict)  # name -> (element symbol, values: list of count floats)
+    sigma: sp.Symbol | None = None
+    body: sp.Expr | None = None  # sigma_j in table elements and signals
+    arrays: list = field(default_factory=list)  # [LayerArray]
+    sums: list = field(default_factory=list)  # [(signal, expr in sigma, array elements)]
+    array_updates: list = field(default_factory=list)  # [(array name, next element expr)]

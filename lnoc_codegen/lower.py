@@ -25,6 +25,7 @@ class LoweredBlock:
     name: str
     doc: str
     lines: list[Line] = field(default_factory=list)
+    layer: object = None  # the ir.LayerBlock when this block is a loop
 
 
 def next_symbol(state: sp.Symbol) -> sp.Symbol:
@@ -34,6 +35,9 @@ def next_symbol(state: sp.Symbol) -> sp.Symbol:
 def lower(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
     out = []
     for b in program.blocks:
+        if isinstance(b, ir.LayerBlock):
+            out.append(LoweredBlock(b.name, b.doc, [], b))
+            continue
         targets = [(s, "signal") for s, _ in b.assigns] + [(next_symbol(s), "next") for s, _ in b.updates]
         exprs = [e for _, e in b.assigns] + [e for _, e in b.updates]
         lb = LoweredBlock(b.name, b.doc)

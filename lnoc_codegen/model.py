@@ -159,6 +159,40 @@ class StateAux:
 
 @strict
 @dataclass
+class SigmoidNetworkAux:
+    """Chapter 4: the model-free auxiliary system (4.13) on a single-hidden-layer
+    sigmoid network (4.4)/(4.5) shared by F_nn and F'_nn (4.16):
+
+        sigma_j = 1 / (1 + exp(-c_j (w_ij . z - b_j))),  F = w_o . sigma,  F' = w'_o . sigma
+        y^^(rho) = F + F' u - sum_{j<rho-1} alpha_j y~^(j+1) - lambda phi(s)
+        w_o' = -gamma s sigma,   w'_o' = -gamma s sigma u - p   (p: projection keeping F' >= d0)
+
+    inputs: the network input z, in the plant states (mapped through state_map) and Y.
+    w_in: neurons x len(inputs); bias, sharpness: one per neuron.  activation: phi,
+    "bipolar" = (1 - e^(-3s)) / (1 + e^(-3s)) as in section 4.5, or "linear".
+    """
+
+    inputs: Sequence[Any]
+    w_in: Sequence[Sequence[float]]
+    bias: Sequence[float]
+    sharpness: Sequence[float]
+    wo_0: Sequence[float]
+    wpo_0: Sequence[float]
+    lam: float
+    gamma: float
+    alpha: Sequence[float]
+    d0: float
+    activation: str = "bipolar"
+    yhat0: Optional[Sequence[float]] = None
+    scheme: str = "implicit"  # of the learning: "implicit" (backward Euler in s) or "euler"
+
+    @property
+    def neurons(self) -> int:
+        return len(self.bias)
+
+
+@strict
+@dataclass
 class LnocLaw:
     """The near-optimal law (3.13) with horizon T and weight Q.
 

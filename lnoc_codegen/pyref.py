@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import sympy as sp
 
 from lnoc_codegen import ir
@@ -23,6 +24,10 @@ class ReferenceStep:
         known += [s for p in program.phases if p.tabulated for s in (p.sin_symbol, p.cos_symbol)]
         self._stages = []
         for b in program.blocks:
+            if isinstance(b, ir.LayerBlock):
+                self._stages.append((b, None, _Layer(b)))
+                known += [sym for sym, _ in b.sums]
+                continue
             for target, expr in b.assigns:
                 args = sorted(expr.free_symbols, key=str)
                 self._stages.append((target, args, sp.lambdify(args, expr, modules=MODULES)))
@@ -41,6 +46,7 @@ class ReferenceStep:
                 self.state[by_name[k]] = float(v)
         self.phase = {p.name: 0 for p in self.program.phases}
         self.tick = 0
+        self.arrays = {a.name: np.array(a.init, dtype=float) for lb in self.program.layers() for a in lb.arrays}
 
     def step(self, inputs: dict) -> dict:
         """inputs: name -> value.  Returns outputs, then advances the state."""
@@ -52,9 +58,16 @@ class ReferenceStep:
             if ph.tabulated:
                 env[ph.sin_symbol], env[ph.cos_symbol] = ph.sin_cos(self.phase[ph.name])
         env[p.tick] = float(self.tick)
+        layers = []
         for target, args, fn in self._stages:
+            if args is None:  # a layer: its loop, vectorised
+                env.update(fn.forward(env, self.arrays))
+                layers.append(fn)
+                continue
             env[target] = float(fn(*[env[a] for a in args]))
         out = {o.name: env[o.symbol] for o in p.outputs}
+        for layer in layers:
+            self.arrays.update(layer.updated(env, self.arrays))
         if self._upd is not None:
             nxt = self._upd(*[env[a] for a in self._upd_args])
             for s, v in zip(self._upd_targets, nxt):
@@ -65,4 +78,50 @@ class ReferenceStep:
         return out
 
     def state_by_name(self) -> dict:
-        return {s.name: self.state[s.symbol] for s in self.program.states}
+        out = {s.name: self.state[s.symbol] for s in self.program.states}
+        for name, arr in self.arrays.items():
+            out.update({f"{name}_{j}": float(v) for j, v in enumerate(arr)})
+        return out
+
+
+class _Layer:
+    """A LayerBlock evaluated with numpy over its tables; sums run left to right like
+    the C loop, so the double results agree to the last bits."""
+
+    def __init__(self, block: ir.LayerBlock):
+        self.block = block
+        self.tables = {sym: np.array(vals, dtype=float) for sym, vals in block.tables.values()}
+        self.elements = {a.element: a.name for a in block.arrays}
+        self._body_args = sorted(block.body.free_symbols, key=str)
+        self._body = sp.lambdify(self._body_args, block.body, "numpy")
+        self._sums = [(sym, sorted(e.free_symbols, key=str), sp.lambdify(sorted(e.free_symbols, key=str), e, "numpy"))
+                      for sym, e in block.sums]
+        self._upd = [(name, sorted(e.free_symbols, key=str), sp.lambdify(sorted(e.free_symbols, key=str), e, "numpy"))
+                     for name, e in block.array_updates]
+        self.sigma = None
+
+    def _value(self, sym, env, arrays):
+        if sym in self.tables:
+            return self.tables[sym]
+        if sym in self.elements:
+            return arrays[self.elements[sym]]
+        if sym == self.block.sigma:
+            return self.sigma
+        return env[sym]
+
+    def forward(self, env, arrays) -> dict:
+        self.sigma = np.broadcast_to(self._body(*[self._value(a, env, arrays) for a in self._body_args]),
+                                     (self.block.count,)).astype(float)
+        out = {}
+        for sym, args, fn in self._sums:
+            terms = np.broadcast_to(fn(*[self._value(a, env, arrays) for a in args]), (self.block.count,))
+            acc = 0.0
+            for v in terms.tolist():  # left to right, as the C loop adds
+                acc += v
+            out[sym] = acc
+        return out
+
+    def updated(self, env, arrays) -> dict:
+        return {name: np.broadcast_to(fn(*[self._value(a, env, arrays) for a in args]),
+                                      (self.block.count,)).astype(float).copy()
+                for name, args, fn in self._upd}

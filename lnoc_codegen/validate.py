@@ -31,8 +31,9 @@ def hurwitz(coeffs_high_first) -> tuple[bool, np.ndarray]:
     return bool(np.all(roots.real < 0)), roots
 
 
-def validate(model: LnocModel) -> dict:
-    """Checks the model; returns facts derived on the way (relative degree, Lie derivatives)."""
+def validate(model: LnocModel, check_aux: bool = True) -> dict:
+    """Checks the model; returns facts derived on the way (relative degree, Lie derivatives).
+    check_aux=False leaves the auxiliary system to its family's own checks."""
     if not isinstance(model.name, str) or not model.name.isidentifier() or not model.name.islower():
         raise ModelError("name", f"{model.name!r} is not a lower-case C identifier", "use e.g. 'dc_motor'")
     _positive("h", model.h)
@@ -89,7 +90,8 @@ def validate(model: LnocModel) -> dict:
                              f"use one of {law.REGULARISATIONS}")
         if model.aux is None:
             raise ModelError("aux", "an LNOC law needs an auxiliary system", "add aux=SlidingModeAux(...)")
-        _validate_aux(model, rho)
+        if check_aux:
+            _validate_aux(model, rho)
     elif isinstance(model.law, Pid):
         for k in ("Kp", "Ki", "Kd"):
             v = getattr(model.law, k)

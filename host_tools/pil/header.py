@@ -50,6 +50,12 @@ def _struct(text: str, typename: str) -> tuple[Field, ...]:
         ctype, names = decl.split(None, 1)
         size = AVR_SIZES[ctype]
         for name in (n.strip() for n in names.split(",")):
+            arr = re.fullmatch(r"(\w+)\[(\d+)\]", name)
+            if arr:  # a learnt array (a network's output weights): one field per element
+                for j in range(int(arr.group(2))):
+                    fields.append(Field(f"{arr.group(1)}_{j}", ctype, offset, size))
+                    offset += size
+                continue
             fields.append(Field(name, ctype, offset, size))
             offset += size
     return tuple(fields)

@@ -41,7 +41,7 @@ def replay_avr(example_name: str, inputs: list[dict], fw: build.FirmwareBuild | 
     with tempfile.TemporaryDirectory(prefix="lnoc_replay_") as tmp:
         reqf, outf = pathlib.Path(tmp) / "req.bin", pathlib.Path(tmp) / "uart.bin"
         reqf.write_bytes(req)
-        seconds = 1.0 + len(inputs) * 0.004
+        seconds = 1.0 + len(inputs) * 0.012  # up to ~190k cycles a step (a 10-neuron network: ~40k)
         p = subprocess.run([str(pil), "--elf", str(elf), "--seconds", repr(seconds), "--replay", str(reqf),
                             "--req-len", str(1 + 4 * len(hdr.inputs)), "--resp-len", str(resp_len),
                             "--uart", str(outf)], capture_output=True, text=True)

@@ -74,8 +74,9 @@ class CController:
 
         self.Inputs = struct("Inputs", [(i.name, ct) for i in p.inputs])
         self.Outputs = struct("Outputs", [(o.name, ct) for o in p.outputs])
+        self._arrays = [(a.name, layer.count) for layer in p.layers() for a in layer.arrays]
         self.State = struct("State", [("tick", ctypes.c_uint32)] + [(ph.name, ctypes.c_uint32) for ph in p.phases]
-                            + [(s.name, ct) for s in p.states])
+                            + [(s.name, ct) for s in p.states] + [(n, ct * c) for n, c in self._arrays])
         self._step = getattr(self._lib, f"{p.name}_step")
         self._step.restype = ctypes.c_uint
         self._step.argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Inputs), ctypes.POINTER(self.Outputs)]
@@ -97,4 +98,8 @@ class CController:
         return {o.name: getattr(self._out, o.name) for o in self.program.outputs}
 
     def state_by_name(self) -> dict:
-        return {s.name: getattr(self.state_struct, s.name) for s in self.program.states}
+        out = {s.name: getattr(self.state_struct, s.name) for s in self.program.states}
+        for name, count in self._arrays:
+            arr = getattr(self.state_struct, name)
+            out.update({f"{name}_{j}": arr[j] for j in range(count)})
+        return out

@@ -33,8 +33,8 @@ def as_float32(inputs: list[dict]) -> list[dict]:
 
 def derived_float_tolerance(model, ref_outputs: dict, ref_states: dict) -> float:
     """eps32 * sum_j g_j (peak|y_d^(j)| + peak|y^_j|) / min|M| / peak|u|, as above."""
-    if not isinstance(model.law, LnocLaw) or not hasattr(model.aux, "phi2"):
-        return 0.0  # the sliding-mode law's bound; other families use the fixed tolerance
+    if not isinstance(model.law, LnocLaw) or not (hasattr(model.aux, "phi2") or "Fp_used" in ref_outputs):
+        return 0.0  # the scalar law's bound; the MIMO law (2.26) uses the fixed tolerance
     rho = model.relative_degree
     v, kappa = law_weights(rho, model.law.T)
     g = [float(v[j] / kappa) for j in range(rho + 1)]
@@ -48,7 +48,8 @@ def derived_float_tolerance(model, ref_outputs: dict, ref_states: dict) -> float
         else:
             own = ref  # W1^ phi1 tracks y^(rho)
         peaks.append(ref + own)
-    m_min = _min_abs_M(model, ref_states)
+    m_min = (max(float(np.min(np.abs(ref_outputs["Fp_used"]))), model.aux.d0) if "Fp_used" in ref_outputs
+             else _min_abs_M(model, ref_states))
     u_peak = max(float(np.max(np.abs(ref_outputs["u"]))), 1e-30)
     return EPS32 * sum(gj * pj for gj, pj in zip(g, peaks)) / m_min / u_peak
 

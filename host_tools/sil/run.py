@@ -54,7 +54,7 @@ def run_closed_loop(model, seconds: float | None = None, controller: str = "doub
     m = len(prog.ref0_names)
     t, y, ins, status = np.zeros(n), np.zeros((n, m)), [], np.zeros(n, dtype=int)
     outs = {o.name: np.zeros(n) for o in gen.program.outputs}
-    states = {s.name: np.zeros(n) for s in gen.program.states}
+    states = {name: np.zeros(n) for name in ctrl.state_by_name()}
     for k in range(n):
         meas = plant.measure(x)
         out = ctrl.step(meas)
@@ -73,18 +73,23 @@ def run_closed_loop(model, seconds: float | None = None, controller: str = "doub
             t[k + 1:] = np.arange(k + 1, n) * h
             break
         applied = plant.apply(u)
-        if latency > 0.0 and k > 0:
-            # the previous input holds until the target has computed and written the new one
-            n_old = max(1, int(round(plant.substeps * latency / h)))
-            x = rk4(plant.rhs, x, previous, latency, n_old)
-            x = rk4(plant.rhs, x, applied, h - latency, max(1, plant.substeps - n_old))
-        elif latency > 0.0:
-            x = rk4(plant.rhs, x, plant.apply([0.0] * len(u)), latency, max(1, int(round(plant.substeps * latency / h))))
-            x = rk4(plant.rhs, x, applied, h - latency, plant.substeps)
-        else:
-            x = rk4(plant.rhs, x, applied, h, plant.substeps)
+        try:
+            x = _advance(plant, x, applied, previous, h, latency, k, len(u))
+        except (OverflowError, ValueError, ZeroDivisionError):
+            x = [math.nan] * len(x)  # the plant blew up: the next step marks the run diverged
         previous = applied
     return Trajectory(h, t, y[:, 0] if m == 1 else y, ins, outs, states, status, list(prog.ref0_names))
+
+
+def _advance(plant, x, applied, previous, h, latency, k, m):
+    """RK4 over one period; with a latency the previous input (0 before the first
+    step) holds until the target has computed and written the new one."""
+    if latency <= 0.0:
+        return rk4(plant.rhs, x, applied, h, plant.substeps)
+    before = previous if k > 0 else plant.apply([0.0] * m)
+    n_old = max(1, int(round(plant.substeps * latency / h)))
+    x = rk4(plant.rhs, x, before, latency, n_old)
+    return rk4(plant.rhs, x, applied, h - latency, max(1, plant.substeps - n_old))
 
 
 def performance_index(e: np.ndarray, h: float, T: float, Q: float) -> np.ndarray:
@@ -123,7 +128,7 @@ def replay(gen, inputs: list[dict], controller: str) -> tuple[dict, dict]:
     ctrl.reset()
     n = len(inputs)
     outs = {o.name: np.zeros(n) for o in gen.program.outputs}
-    states = {s.name: np.zeros(n) for s in gen.program.states}
+    states = {name: np.zeros(n) for name in ctrl.state_by_name()}
     for k, meas in enumerate(inputs):
         for name, v in ctrl.step(meas).items():
             outs[name][k] = v

@@ -41,6 +41,19 @@ def build(ref, ys, W1, phi1, W2, phi2, rho: int, T: float, Q: float, nu: float, 
     phi2 = [e if e.is_Atom else block.assign(real(f"phi2_{i}"), e) for i, e in enumerate(map(sp.sympify, phi2))]
     f1 = block.assign(real("W1phi1"), sum(w * p for w, p in zip(W1, phi1)))
     M = block.assign(real("W2phi2"), sum(w * p for w, p in zip(W2, phi2)))
+    u_raw = _near_optimal(block, ref, ys, f1, M, rho, T, Q, nu, regularisation)
+    return block, u_raw, f1, M, phi1, phi2
+
+
+def build_given(ref, ys, f1, M, rho: int, T: float, doc: str):
+    """(3.13) with the drift f1 and the input gain M given (model-free family, (4.15)/(4.16)):
+    u = (sum_i g_i (y_d^(i) - y^(i)) + y_d^(rho) - f1) / M, M already kept >= d0 > 0."""
+    block = ir.Block("law", doc)
+    return block, _near_optimal(block, ref, ys, f1, M, rho, T, 1.0, 0.0, "none")
+
+
+def _near_optimal(block, ref, ys, f1, M, rho, T, Q, nu, regularisation):
+    v, kappa = law_weights(rho, T)
     yhat = list(ys) + [f1]
     # errors first, gains after: in float, 3.3e6 * (y_d - y) keeps the error's
     # digits where 3.3e6 * y_d - 3.3e6 * y would cancel them away
@@ -52,9 +65,11 @@ def build(ref, ys, W1, phi1, W2, phi2, rho: int, T: float, Q: float, nu: float, 
     elif regularisation == "floor":
         Mf = block.assign(real("law_M_floored"), sp.Piecewise((copysign(num(nu), M), sp.Abs(M) < num(nu)), (M, True)))
         u_raw = n / Mf
+    elif regularisation == "none":
+        u_raw = n / M
     else:
         u_raw = n / (M + num(nu))
-    return block, block.assign(real("u_raw"), u_raw), f1, M, phi1, phi2
+    return block.assign(real("u_raw"), u_raw)
 
 
 def build_mimo(ref, yhat, M, rho: int, T: float, Q, R, nu: float):

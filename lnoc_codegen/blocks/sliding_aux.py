@@ -12,6 +12,16 @@ the differentiator's omega_e with alpha = [1]):
 K1, K2 are per element of W1^, W2^.  Elements marked known are not adapted.
 
 Discretisation at step h:
+euler     explicit Euler of every state (the thesis).  The learning loop is stable
+          only while h G < lambda, G = sum K1 phi1^2 + sum K2 (phi2 u)^2 (design.py
+          checks it along the SIL trajectory).
+implicit  the learning takes a backward-Euler step in s.  The updates are rank one
+          in s, so with s+ the sliding variable after the step (measurements held),
+          W+ = W - h K s+ phi changes the top derivative by -h^2 G s+, and
+              s+ (1 + h^2 G) = s_pred,   s_pred = s after an explicit step,
+          one division; y^ and W then use s+.  Stable for any learning gain.
+
+Discretisation at step h:
 euler     explicit Euler of every state (the thesis).  The learning laws are
           stable only while h K ||phi||^2 stays well below 2 (see design.py).
 """
@@ -22,10 +32,14 @@ import sympy as sp
 from lnoc_codegen import ir
 from lnoc_codegen.blocks.common import num, real
 
-SCHEMES = ("euler",)
+SCHEMES = ("euler", "implicit")
 
 
-def build(ys_all, rho: int, order: int, alpha, lam, phi1, phi2, W1, W2, K1, K2, adapt1, adapt2, u, h, yhat, scheme, f1=None, M=None):
+def build(ys_all, rho: int, order: int, alpha, lam, phi1, phi2, W1, W2, K1, K2, adapt1, adapt2, u, h, yhat, scheme,
+          f1=None, M=None, activation: str = "linear", energy=None):
+    """Returns (block, s, s_learn): s_learn is the s the learning laws use (s, or s+
+    under the implicit scheme).  energy: G when the learnt weights are not W1, W2
+    (the model-free network passes gamma ||sigma||^2 (1 + u^2))."""
     """ys_all: [y .. y^(rho-1)]; W1, W2: estimate symbols; yhat: [y^_(rho-r) .. y^_(rho-1)] symbols."""
     block = ir.Block("aux", f"sliding-mode auxiliary system (3.8), order {order}, lambda = {lam:g}, {scheme}")
     lo = rho - order
@@ -33,16 +47,25 @@ def build(ys_all, rho: int, order: int, alpha, lam, phi1, phi2, W1, W2, K1, K2, 
     s = block.assign(real("s"), sum(num(alpha[i]) * yt[i] for i in range(order)))
     f1 = f1 if f1 is not None else sum(w * p for w, p in zip(W1, phi1))
     M = M if M is not None else sum(w * p for w, p in zip(W2, phi2))
-    top = f1 + M * u - sum(num(alpha[i]) * yt[i + 1] for i in range(order - 1)) - num(lam) * s
+    # phi(s) of (4.13): the bipolar sigmoid (1 - e^(-3s)) / (1 + e^(-3s)) = tanh(3 s / 2)
+    phi_s = sp.tanh(sp.Rational(3, 2) * s) if activation == "bipolar" else s
+    top = f1 + M * u - sum(num(alpha[i]) * yt[i + 1] for i in range(order - 1)) - num(lam) * phi_s
     top = block.assign(real("aux_rate"), top)
-    for i in range(order - 1):
-        block.rates.append((yhat[i], yhat[i + 1]))
-    block.rates.append((yhat[order - 1], top))
-    for w, k, p, a in zip(W1, K1, phi1, adapt1):
-        if a:
-            block.rates.append((w, -num(k) * s * p))
-    for w, k, p, a in zip(W2, K2, phi2, adapt2):
-        if a:
-            block.rates.append((w, -num(k) * s * u * p))
-    block.scheme = scheme
-    return block, s
+    learnt = [(w, num(k), p) for w, k, p, a in zip(W1, K1, phi1, adapt1) if a]
+    learnt += [(w, num(k), p * u) for w, k, p, a in zip(W2, K2, phi2, adapt2) if a]
+    if scheme == "euler":
+        for i in range(order - 1):
+            block.rates.append((yhat[i], yhat[i + 1]))
+        block.rates.append((yhat[order - 1], top))
+        block.rates += [(w, -k * s * p) for w, k, p in learnt]
+        return block, s, s
+    hh = num(h)
+    G = energy if energy is not None else sum(k * p * p for _, k, p in learnt)
+    G = block.assign(real("aux_G"), G)
+    nxt = [yhat[i] + hh * yhat[i + 1] for i in range(order - 1)] + [yhat[order - 1] + hh * top]
+    s_pred = sum(num(alpha[i]) * (nxt[i] - ys_all[lo + i]) for i in range(order))
+    s_next = block.assign(real("s_next"), s_pred / (1 + num(h * h) * G))
+    block.updates += [(yhat[i], nxt[i]) for i in range(order - 1)]
+    block.updates.append((yhat[order - 1], nxt[order - 1] - num(h * h) * G * s_next))
+    block.updates += [(w, w - hh * k * s_next * p) for w, k, p in learnt]
+    return block, s, s_next

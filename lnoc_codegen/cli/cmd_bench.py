@@ -42,7 +42,12 @@ def bench_example(name: str, steps: int) -> dict:
     for b in rows[0]["block_cycles"]:
         c = np.array([r["block_cycles"][b] for r in rows])
         blocks[b] = {"mean": round(float(c.mean()), 1), "max": int(c.max())}
-    total = np.array([r["cycles"] for r in rows])
+    total = np.array([r["cycles"] for r in rows], dtype=np.int64)
+    # the chip's counters are 16-bit: a step over 65,535 cycles wraps.  Each block is
+    # shorter than that, so the step is the blocks' sum plus what lies outside them,
+    # which is positive and short: recover it modulo 2^16.
+    inside = np.sum([[r["block_cycles"][b] for b in blocks] for r in rows], axis=1).astype(np.int64)
+    total = inside + np.mod(total - inside, 65536)
     problems = build.check_budgets(sizes)
     return {
         "example": name, "steps": len(rows), "h_seconds": fw.header.h_seconds, "period_cycles": period,

@@ -5,7 +5,8 @@ import importlib
 
 from lnoc_codegen.errors import ModelError
 
-NAMES = ("example1", "example2", "vanderpol", "dc_motor", "dc_motor_pid", "vessel", "vessel_noisy", "linear")
+NAMES = ("example1", "example2", "vanderpol", "dc_motor", "dc_motor_pid", "vessel", "vessel_noisy", "linear", "ch4_sim",
+         "dc_motor_nn")
 
 
 def load(name: str, seed: int = 0, **overrides):

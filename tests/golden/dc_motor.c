@@ -172,6 +172,7 @@ static const LNOC_REAL dc_motor_phase0_sin[500] LNOC_FLASH = {
     LNOC_F(-0.05024431817977022), LNOC_F(-0.037690182669934215), LNOC_F(-0.025130095443337937), LNOC_F(-0.01256603988335296),
 };
 
+
 const dc_motor_params_t dc_motor_default_params = {
     .diff_z1 = LNOC_F(0.0),
     .diff_z2 = LNOC_F(0.0),

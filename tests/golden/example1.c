@@ -41,6 +41,7 @@
 /* phase0: omega = 0.5 rad/s in 2^-32 turns (wraps for free) */
 static const uint32_t example1_phase0_increment = 341783u;
 
+
 const example1_params_t example1_default_params = {
     .aux_yhat0 = LNOC_F(0.0),
     .aux_yhat1 = LNOC_F(0.0),

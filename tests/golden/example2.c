@@ -47,6 +47,7 @@
 /* phase0: omega = 0.5 rad/s in 2^-32 turns (wraps for free) */
 static const uint32_t example2_phase0_increment = 341783u;
 
+
 const example2_params_t example2_default_params = {
     .diff_z1 = LNOC_F(0.0),
     .diff_z2 = LNOC_F(0.0),

@@ -41,6 +41,7 @@
 /* phase0: omega = 0.5 rad/s in 2^-32 turns (wraps for free) */
 static const uint32_t linear_phase0_increment = 341783u;
 
+
 const linear_params_t linear_default_params = {
     .aux_dx0 = LNOC_F(0.0),
     .aux_dx1 = LNOC_F(0.0),

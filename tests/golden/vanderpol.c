@@ -47,6 +47,7 @@
 /* phase0: omega = 0.5 rad/s in 2^-32 turns (wraps for free) */
 static const uint32_t vanderpol_phase0_increment = 341783u;
 
+
 const vanderpol_params_t vanderpol_default_params = {
     .diff_z1 = LNOC_F(0.0),
     .diff_z2 = LNOC_F(0.0),

@@ -41,6 +41,7 @@
 /* phase0: omega = 0.1 rad/s in 2^-32 turns (wraps for free) */
 static const uint32_t vessel_phase0_increment = 68357u;
 
+
 const vessel_params_t vessel_default_params = {
     .aux_dx0 = LNOC_F(0.0),
     .aux_dx1 = LNOC_F(0.0),

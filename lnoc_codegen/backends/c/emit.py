@@ -43,9 +43,17 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
     for lb in blocks:
         for line in lb.lines:
             used |= line.expr.free_symbols
+        if lb.layer is not None:
+            used |= lb.layer.body.free_symbols
+            for _, e in lb.layer.sums + lb.layer.array_updates:
+                used |= e.free_symbols
     output_syms = {o.symbol for o in program.outputs}
     code_blocks = []
     for lb in blocks:
+        if lb.layer is not None:
+            code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": [],
+                                "raw": _layer_forward(lb.layer, printer, program.name)})
+            continue
         lines = []
         for line in lb.lines:
             name = printer._print(line.target)
@@ -64,6 +72,10 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
     for lb in blocks[split:]:
         for line in lb.lines:
             needed_late |= line.expr.free_symbols
+    for layer in program.layers():  # the learning of a layer runs with the state advance
+        for _, e in layer.array_updates:
+            needed_late |= e.free_symbols
+    defined_early |= {sym for layer in program.layers() for sym, _ in layer.sums}
     early_names = {printer._print(sym) for sym in defined_early}
     outputs_early = [o for o in program.outputs if printer._print(o.symbol) in early_names
                      or o.symbol in {i.symbol for i in program.inputs}]
@@ -76,15 +88,17 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
                     for lb in blocks[:split] for line in lb.lines
                     if line.kind == "next" and state_of_next[line.target].symbol not in needed_late]
     early_out = {o.symbol: o.name for o in outputs_early}
-    from_out = [(printer._print(sym), early_out[sym]) for lb in blocks[:split] for line in lb.lines
-                for sym in [line.target] if sym in needed_late and sym in early_out]
+    early = [(line.target, line.kind) for lb in blocks[:split] for line in lb.lines]
+    early += [(sym, "sum") for lb in blocks[:split] if lb.layer is not None for sym, _ in lb.layer.sums]
+    from_out = [(printer._print(sym), early_out[sym]) for sym, _ in early if sym in needed_late and sym in early_out]
     committed = {name for name, _ in commit_early}
-    work = [printer._print(sym) for lb in blocks[:split] for line in lb.lines
-            for sym in [line.target]
+    work = [printer._print(sym) for sym, kind in early
             if (sym in needed_late and sym not in early_out)
-            or (line.kind == "next" and state_of_next[sym].name not in committed)]
+            or (kind == "next" and state_of_next[sym].name not in committed)]
 
     all_exprs = [line.expr for lb in blocks for line in lb.lines]
+    for layer in program.layers():
+        all_exprs += [layer.body] + [e for _, e in layer.sums + layer.array_updates]
     tables = {ph.name: [literal(v) for v in ph.table()] for ph in program.phases
               if ph.tabulated and (ph.sin_symbol in used or ph.cos_symbol in used)}
     angles_used = {ph.name for ph in program.phases if ph.symbol in used}
@@ -125,6 +139,12 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "block_ids": [b.name for b in program.blocks],
         "tables_in_flash": config.tables_in_flash,
         "tables": tables,
+        "arrays": [{"name": a.name, "count": layer.count, "doc": a.doc, "init": [literal(v) for v in a.init]}
+                   for layer in program.layers() for a in layer.arrays],
+        "layer_tables": [{"name": f"{program.name}_{name}", "data": [literal(v) for v in vals]}
+                         for layer in program.layers() for name, (_, vals) in layer.tables.items()],
+        "layer_work": [(f"{layer.name}_sigma_v", layer.count) for layer in program.layers()],
+        "layer_updates": [_layer_update(layer, printer, program.name) for layer in program.layers()],
         "angles_used": angles_used,
     }
     env = _env()
@@ -132,3 +152,35 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         f"{prefix}.h": env.get_template("model.h.j2").render(**ctx),
         f"{prefix}.c": env.get_template("model.c.j2").render(**ctx),
     })
+
+
+def _loop_printer(layer, printer: LnocCPrinter, prefix: str) -> LnocCPrinter:
+    names = dict(printer._names)
+    names.update({sym: f"LNOC_TABLE({prefix}_{name}, j)" for name, (sym, _) in layer.tables.items()})
+    names.update({a.element: f"state->{a.name}[j]" for a in layer.arrays})
+    return LnocCPrinter(names)
+
+
+def _layer_forward(layer, printer: LnocCPrinter, prefix: str) -> str:
+    """The loop of a LayerBlock: sigma_j from the tables, the sums accumulated."""
+    lp = _loop_printer(layer, printer, prefix)
+    sig = lp._print(layer.sigma)
+    out = [f"    LNOC_REAL {lp._print(sym)} = LNOC_F(0.0);" for sym, _ in layer.sums]
+    out.append(f"    for (uint16_t j = 0; j < {layer.count}u; ++j) {{")
+    out.append(f"        const LNOC_REAL {sig} = {lp._print(layer.body)};")
+    out.append(f"        work->{layer.name}_sigma_v[j] = {sig};")
+    out += [f"        {lp._print(sym)} += {lp._print(e)};" for sym, e in layer.sums]
+    out.append("    }")
+    return "\n".join(out)
+
+
+def _layer_update(layer, printer: LnocCPrinter, prefix: str) -> str:
+    """The learning of a LayerBlock's arrays, element by element, old values first."""
+    lp = _loop_printer(layer, printer, prefix)
+    sig = lp._print(layer.sigma)
+    out = [f"    for (uint16_t j = 0; j < {layer.count}u; ++j) {{",
+           f"        const LNOC_REAL {sig} = work->{layer.name}_sigma_v[j];"]
+    out += [f"        const LNOC_REAL next_{name} = {lp._print(e)};" for name, e in layer.array_updates]
+    out += [f"        state->{name}[j] = next_{name};" for name, _ in layer.array_updates]
+    out.append("    }")
+    return "\n".join(out)

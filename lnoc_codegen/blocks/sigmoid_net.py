@@ -1,0 +1,51 @@
+"""The sigmoid network of chapter 4, (4.4)/(4.5)/(4.16), as a loop over const tables.
+
+    sigma_j = 1 / (1 + exp(-c_j (w_ij . z - b_j)))          j = 0 .. l-1
+    F   = sum_j w_o,j sigma_j,   F' = sum_j w'_o,j sigma_j,   S = sum_j sigma_j^2
+
+The input weights, biases and sharpness are fixed (Lemma 1: chosen at random) and
+emitted as const tables (in flash on the AVR); the output weights w_o, w'_o are
+learnt arrays in the state.  Their updates (4.13) use s and u of this step and are
+applied when the state advances:
+
+    w_o+  = w_o - h gamma s sigma
+    w'_o+ = w'_o + pi sigma - h gamma s u sigma,   pi = (d0 - F') / S if F' < d0 else 0
+
+pi is the thesis's projection P_Omega (proof of Theorem 1) applied at each sample:
+it puts w'_o back on {w'_o . sigma(x_k) >= d0} before the gradient step, and the law
+divides by max(F', d0) — so the input gain estimate is >= d0 at every step in
+discrete time too, not just in the continuous-time argument.  (The printed (4.14)
+reads p = w'_o inside Omega; Corollary 1 and the proof use p = 0 there.)
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from lnoc_codegen import ir
+from lnoc_codegen.blocks.common import num, real
+
+
+def build(z, w_in, bias, sharpness, wo_0, wpo_0) -> ir.LayerBlock:
+    l, n = len(bias), len(z)
+    block = ir.LayerBlock("network", f"sigmoid network (4.16), l = {l} neurons, {n} inputs, loop over const tables",
+                          count=l)
+    w = [real(f"net_w{i}") for i in range(n)]
+    b, c = real("net_b"), real("net_c")
+    block.tables = {f"net_w{i}": (w[i], [float(row[i]) for row in w_in]) for i in range(n)}
+    block.tables["net_b"] = (b, [float(v) for v in bias])
+    block.tables["net_c"] = (c, [float(v) for v in sharpness])
+    block.sigma = real("net_sigma")
+    block.body = 1 / (1 + sp.exp(-c * (sum(wi * zi for wi, zi in zip(w, z)) - b)))
+    wo, wpo = real("net_wo"), real("net_wpo")
+    block.arrays = [ir.LayerArray("net_wo", wo, [float(v) for v in wo_0], "output weights of F_nn (4.16)"),
+                    ir.LayerArray("net_wpo", wpo, [float(v) for v in wpo_0], "output weights of F'_nn (4.16)")]
+    F, Fp, S = real("F_nn"), real("Fp_nn"), real("net_sigma2")
+    block.sums = [(F, wo * block.sigma), (Fp, wpo * block.sigma), (S, block.sigma**2)]
+    return block
+
+
+def learning(block: ir.LayerBlock, s, u, proj, h: float, gamma: float) -> None:
+    wo, wpo = (a.element for a in block.arrays)
+    sig = block.sigma
+    block.array_updates = [("net_wo", wo - num(h * gamma) * s * sig),
+                           ("net_wpo", wpo + proj * sig - num(h * gamma) * s * u * sig)]

@@ -1,0 +1,160 @@
+"""Chapter 4: model-free LNOC with a sigmoid network.
+
+reference -> differentiator -> network (loop) -> law -> saturation -> auxiliary system.
+
+The law solves (4.15) for u.  Solving it gives
+    u = (sum_i g_i (y_r^(i) - y^(i)) + y_r^(rho) - F_nn) / F'_nn,
+    g_i = T^i (2 rho + 1) rho! / ((rho + 1 + i) i! T^rho),
+the same as (3.13) with W1 phi1 -> F_nn and W2 phi2 -> F'_nn; the printed (4.16)
+(and (4.22)) carry a leading minus and a flipped sign on the error terms that the
+derivation from (4.12) does not give (see docs/model-free.md).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import sympy as sp
+
+from lnoc_codegen import __version__, ir
+from lnoc_codegen.blocks import differentiator, law, reference, saturation, sigmoid_net, sliding_aux
+from lnoc_codegen.blocks.common import nfloat, num, real
+from lnoc_codegen.discretise import discretise
+from lnoc_codegen.errors import ModelError
+from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, Measured, SigmoidNetworkAux, Y
+from lnoc_codegen.symbolic import reference_derivatives
+
+
+def validate(model: LnocModel) -> None:
+    from lnoc_codegen import validate as v
+
+    a: SigmoidNetworkAux = model.aux
+    l = a.neurons
+    if l < 1:
+        raise ModelError("aux.bias", f"the network has {l} neurons", "give at least one neuron (l >= 1)")
+    n = len(a.inputs)
+    if len(a.w_in) != l or any(len(r) != n for r in a.w_in):
+        raise ModelError("aux.w_in", f"must be {l} x {n} (neurons x inputs)", f"give {l} rows of {n} weights")
+    for field, vals in (("aux.sharpness", a.sharpness), ("aux.wo_0", a.wo_0), ("aux.wpo_0", a.wpo_0)):
+        if len(vals) != l:
+            raise ModelError(field, f"has {len(vals)} values for {l} neurons", f"give {l}, one per neuron")
+    if not (isinstance(a.d0, (int, float)) and a.d0 > 0 and math.isfinite(a.d0)):
+        raise ModelError("aux.d0", f"must be > 0, got {a.d0!r}", "give the known lower bound of L_g L_f^(rho-1) h, e.g. 1e-4")
+    v._positive("aux.lam", a.lam)
+    v._positive("aux.gamma", a.gamma)
+    if a.scheme not in sliding_aux.SCHEMES:
+        raise ModelError("aux.scheme", f"unknown scheme {a.scheme!r}", f"use one of {sliding_aux.SCHEMES}")
+    if a.activation not in ("bipolar", "linear"):
+        raise ModelError("aux.activation", f"unknown {a.activation!r}", "use 'bipolar' or 'linear'")
+    if not isinstance(model.law, LnocLaw):
+        raise ModelError("law", "the model-free family needs an LnocLaw", "use LnocLaw(T=...)")
+
+
+def initial_input_gain(model: LnocModel) -> float:
+    """F'_nn(x(0)) with w'_o(0): Theorem 1 needs it >= d0."""
+    a = model.aux
+    subs = {sp.sympify(k): sp.sympify(e) for k, e in model.state_map.items()}
+    x0 = dict(zip(model.plant.states, model.plant.x0))
+    y0 = {Y[0]: sp.sympify(model.plant.output).subs(x0)}
+    y0.update({Y[j]: 0.0 for j in range(1, 4)})  # differentiators start at 0
+    z = [float(sp.sympify(e).xreplace(subs).subs(x0).subs(y0)) for e in a.inputs]
+    act = np.asarray(a.w_in, float) @ np.asarray(z) - np.asarray(a.bias, float)
+    sig = 1.0 / (1.0 + np.exp(-np.asarray(a.sharpness, float) * act))
+    return float(np.dot(a.wpo_0, sig))
+
+
+def compose(model: LnocModel) -> ir.StepProgram:
+    from lnoc_codegen.compose import _sensors
+    from lnoc_codegen.validate import validate as validate_common
+
+    validate(model)
+    # the common checks (relative degree, reference, differentiator, T) with a stand-in
+    # for the auxiliary system they do not know
+    facts = validate_common(model, check_aux=False)
+    rho = facts["rho"]
+    a: SigmoidNetworkAux = model.aux
+    fp0 = initial_input_gain(model)
+    if fp0 < a.d0:
+        raise ModelError("aux.wpo_0", f"F'_nn(x(0)) = {fp0:.4g} is below d0 = {a.d0:g} (Theorem 1)",
+                         "draw w'_o(0) so that w'_o(0) . sigma(x(0)) >= d0, e.g. all positive")
+
+    inputs = [ir.Signal(model.output_name, Y[0], "measured output y")]
+    ys, diff = [Y[0]], None
+    for j in range(1, rho):
+        src = model.derivatives[j]
+        if isinstance(src, Measured):
+            inputs.append(ir.Signal(f"dy{j}", Y[j], f"measured y^({j})"))
+        else:
+            diff = src
+        ys.append(Y[j])
+    k = real("k")
+    ref = reference_derivatives(model.reference, rho, model.h, k)
+    phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ref.phases)]
+    rblock, refs = reference.build(ref, phases)
+    blocks, states = [rblock], []
+    if diff is not None:
+        z1, z2 = differentiator.states()
+        blocks.append(differentiator.build(Y[0], Y[1], diff.C, model.h, diff.scheme, z1, z2))
+        states += [ir.State("diff_z1", z1, 0.0, "differentiator z1 (3.16)"),
+                   ir.State("diff_z2", z2, 0.0, "differentiator z2 (3.16)")]
+
+    subs = {sp.sympify(x): sp.sympify(e) for x, e in model.state_map.items()}
+    z = [sp.sympify(e).xreplace(subs) for e in a.inputs]
+    for x in model.plant.states:
+        if any(x in e.free_symbols for e in z):
+            inputs.append(ir.Signal(str(x), x, f"measured plant state {x}"))
+    net = sigmoid_net.build(z, a.w_in, a.bias, a.sharpness, a.wo_0, a.wpo_0)
+    blocks.append(net)
+    F, Fp, S = (sym for sym, _ in net.sums)
+
+    L = model.law
+    lblock, u_raw = law.build_given(refs, ys, F, real("Fp_used"), rho, L.T,
+                                    f"LNOC law (4.15) solved for u, rho = {rho}, T = {L.T:g}, F' >= d0 = {a.d0:g}")
+    proj_cond = Fp < num(a.d0)
+    lblock.assigns.insert(0, (real("Fp_used"), sp.Piecewise((num(a.d0), proj_cond), (Fp, True))))
+    proj = lblock.assign(real("net_proj"), sp.Piecewise(((num(a.d0) - Fp) / S, proj_cond), (0, True)))
+    blocks.append(lblock)
+    if model.saturation is not None:
+        sblock, u = saturation.build(u_raw, model.saturation)
+    else:
+        sblock = ir.Block("saturation", "no saturation")
+        u = sblock.assign(real("u"), u_raw)
+    blocks.append(sblock)
+
+    order = rho
+    yhat = [real(f"aux_yhat{i}") for i in range(order)]
+    y0 = list(a.yhat0) if a.yhat0 is not None else [0.0] * order
+    states += [ir.State(str(s), s, float(v), f"auxiliary y^({i}) (4.13)") for i, (s, v) in enumerate(zip(yhat, y0))]
+    # the network's learning gain on s: d/dt (F + F' u) = -gamma ||sigma||^2 (1 + u^2) s
+    energy = num(a.gamma) * S * (1 + u * u)
+    ablock, s, s_learn = sliding_aux.build(ys, rho, order, [float(x) for x in a.alpha], a.lam, [], [], [], [], [], [],
+                                           [], [], u, model.h, yhat, a.scheme, f1=F, M=real("Fp_used"),
+                                           activation=a.activation, energy=energy)
+    ablock.doc = f"auxiliary system (4.13), lambda = {a.lam:g}, gamma = {a.gamma:g}, phi = {a.activation}, {a.scheme}"
+    blocks.append(ablock)
+    sigmoid_net.learning(net, s_learn, u, proj, model.h, a.gamma)
+
+    outputs = [ir.Signal("u", u, "applied input (saturated)"), ir.Signal("u_raw", u_raw, "law output")]
+    outputs += [ir.Signal(str(r), r, f"y_d^({j})") for j, r in enumerate(refs)]
+    outputs += [ir.Signal(f"dy{j}", Y[j], f"y^({j}) used by the law") for j in range(1, rho)]
+    outputs += [ir.Signal("s", s, "sliding variable"), ir.Signal("F_nn", F, "F_nn (4.16)"),
+                ir.Signal("Fp_nn", Fp, "F'_nn (4.16) before the projection"),
+                ir.Signal("Fp_used", real("Fp_used"), "input gain the law divides by (>= d0)"),
+                ir.Signal("sigma2", S, "||sigma||^2 of the hidden layer")]
+    prog = ir.StepProgram(
+        name=model.name, h=float(model.h), inputs=inputs, outputs=outputs, states=states, phases=phases,
+        blocks=blocks, tick=k, u_max=float(model.saturation or 0.0),
+        meta={"model": model.name, "hash": model.fingerprint(), "version": __version__, "rho": rho,
+              "law": "LnocLaw", "family": "model_free", "d0": a.d0},
+        sensors=_sensors(model, inputs),
+    )
+    prog.learning.append(("s (4.13)", model.h * energy, float(a.lam)))
+    discretise(prog)
+    for b in prog.blocks:
+        b.assigns = [(sym, nfloat(e)) for sym, e in b.assigns]
+        b.updates = [(sym, nfloat(e)) for sym, e in b.updates]
+    net.body = nfloat(net.body)
+    net.sums = [(sym, nfloat(e)) for sym, e in net.sums]
+    net.array_updates = [(name, nfloat(e)) for name, e in net.array_updates]
+    prog.validate()
+    return prog
