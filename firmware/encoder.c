@@ -41,7 +41,9 @@ static inline void decode(void)
 }
 
 ISR(INT0_vect) { decode(); }
-ISR(INT1_vect) { decode(); }
+/* the same handler for both channels: an alias, not a second ISR that calls the
+ * first (which cost 12 extra push/pop pairs on every B edge) */
+ISR(INT1_vect, ISR_ALIASOF(INT0_vect));
 
 void encoder_init(void)
 {

@@ -93,15 +93,16 @@ static float theta, u_applied;
 
 static void control_step(void)
 {
+    uart_tx_pause();
     uint16_t t0 = cycles_now();
 
     model_inputs_t in;
     theta = (float)encoder_count() * COUNTS_TO_RAD;
     in.theta = theta;
     /* One call.  The generated <model>_output / <model>_update pair would write the PWM
-     * before the learning (input-to-actuation delay 0.33 ms instead of 0.47 ms on
+     * before the learning (input-to-actuation delay ~0.3 ms instead of 0.46 ms on
      * dc_motor) but costs ~260 cycles a step more; against the 8,000-cycle budget the
-     * single step wins, and the SIL models the 0.47 ms (LnocModel.sil_latency). */
+     * single step wins, and the SIL models the 0.46 ms (LnocModel.sil_latency). */
     unsigned status = M_(_step)(&lnoc_ctrl_state, &in, &out);
 
     if (!is_finite(out.u) || (status & MU_(_NONFINITE))) flags |= TLM_FLAG_FAULT_NONFINITE;
@@ -116,11 +117,10 @@ static void control_step(void)
         flags |= TLM_FLAG_RUNNING;
         if (stalled()) flags |= TLM_FLAG_FAULT_STALL;
     }
-    uint16_t lat = cycles_since(t0, cycle_overhead);
-    if (lat > lnoc_stats.latency_max) lnoc_stats.latency_max = lat;
-    lnoc_stats.latency_sum += lat;
-
+    /* the PWM is written last, so the input-to-actuation delay is the step itself */
     uint16_t c = cycles_since(t0, cycle_overhead);
+    if (c > lnoc_stats.latency_max) lnoc_stats.latency_max = c;
+    lnoc_stats.latency_sum += c;
     lnoc_stats.cycles_last = c;
     if (c < lnoc_stats.cycles_min) lnoc_stats.cycles_min = c;
     if (c > lnoc_stats.cycles_max) lnoc_stats.cycles_max = c;
@@ -187,6 +187,7 @@ int main(void)
         uint16_t t_busy = cycles_now();
         wdt_reset();
         control_step();
+        uart_tx_resume();
         if (--until_telemetry == 0) {
             until_telemetry = TELEMETRY_EVERY;
             send_telemetry();

@@ -34,6 +34,20 @@ void uart_init(uint32_t baud)
 #endif
 }
 
+static volatile uint8_t tx_paused;
+
+void uart_tx_pause(void)
+{
+    tx_paused = 1;
+    UCSR0B &= (uint8_t)~_BV(UDRIE0);
+}
+
+void uart_tx_resume(void)
+{
+    tx_paused = 0;
+    if (tx_tail != tx_head) UCSR0B |= _BV(UDRIE0);
+}
+
 uint8_t uart_write(const uint8_t *data, size_t n)
 {
     uint8_t head = tx_head;
@@ -44,7 +58,7 @@ uint8_t uart_write(const uint8_t *data, size_t n)
     memcpy(tx_buf + head, data, first);
     memcpy(tx_buf, data + first, n - first);
     tx_head = (uint8_t)(head + n) & TX_MASK;
-    UCSR0B |= _BV(UDRIE0);
+    if (!tx_paused) UCSR0B |= _BV(UDRIE0);
     return 1;
 }
 

@@ -7,6 +7,11 @@
 void uart_init(uint32_t baud);
 /* Queues all n bytes or none; returns 1 if queued, 0 if they did not fit. */
 uint8_t uart_write(const uint8_t *data, size_t n);
+/* The control step runs with transmission paused: the byte in UDR0 and the one in the
+ * shift register still go out (two bytes of the ~5 a period needs), the rest between
+ * steps, so the step itself takes no UART interrupts. */
+void uart_tx_pause(void);
+void uart_tx_resume(void);
 /* Non-blocking receive (replay build): returns -1 when nothing is waiting. */
 int16_t uart_getc(void);
 

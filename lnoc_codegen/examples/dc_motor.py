@@ -13,7 +13,7 @@ the differentiator uses the thesis's explicit Euler (the implicit one costs
 it: mean |e| 0.153 explicit vs 0.158 implicit), and the law's regularisation
 is "floor" (|W2^ phi2| floored at nu) instead of tikhonov (~400 cycles less).
 
-The firmware writes the PWM when the step ends, 0.47 ms after it read the
+The firmware writes the PWM when the step ends, 0.46 ms after it read the
 encoder (measured in the PIL: `lnoc pil dc_motor`, latency mean); the SIL applies
 u with that delay (sil_latency), without which a relay-like loop like this one
 looks 1.5x better in the SIL than on the chip.
@@ -64,7 +64,7 @@ def build(seed: int = 0, scheme: str = "euler", **overrides) -> LnocModel:
                            W1_0=[0.0, 0.0], W2_0=[50.0], order=1),
         law=LnocLaw(T=0.001, Q=1000, regularisation="floor"), saturation=7.0,
         true_values={"W1_0_0": -C1, "W1_0_1": C3, "W2_0_0": C2},
-        sil_plant=sil_plant, sil_seconds=8.0, final_window=2.0, sil_latency=0.47e-3, doc=__doc__,
+        sil_plant=sil_plant, sil_seconds=8.0, final_window=2.0, sil_latency=0.46e-3, doc=__doc__,
     )
     args.update(overrides)
     return LnocModel(**args)
