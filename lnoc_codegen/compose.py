@@ -5,6 +5,8 @@ reference -> differentiator -> law -> saturation -> auxiliary system.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import sympy as sp
 
 from lnoc_codegen import __version__, ir
@@ -35,35 +37,10 @@ def compose_sliding_mode(model: LnocModel) -> ir.StepProgram:
     """Chapter 3 (and its PID baseline): output feedback, sliding-mode auxiliary system."""
     facts = validate(model)
     rho = facts["rho"]
-    inputs = [ir.Signal(model.output_name, Y[0], "measured output y")]
-    states: list[ir.State] = []
-    blocks: list[ir.Block] = []
-    outputs: list[ir.Signal] = []
-
-    # output derivatives the law and auxiliary system use
-    ys = [Y[0]]
-    diff = None
-    for j in range(1, rho):
-        src = model.derivatives[j]
-        if isinstance(src, Measured):
-            inputs.append(ir.Signal(f"dy{j}", Y[j], f"measured y^({j})"))
-        else:
-            diff = src
-        ys.append(Y[j])
-
-    # reference on phases
-    k = real("k")
-    ref = reference_derivatives(model.reference, rho, model.h, k)
-    phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ref.phases)]
-    rblock, refs = reference.build(ref, phases)
-    blocks.append(rblock)
-    outputs += [ir.Signal(str(r), r, f"y_d^({j})") for j, r in enumerate(refs)]
-
-    if diff is not None:
-        z1, z2 = differentiator.states()
-        blocks.append(differentiator.build(Y[0], Y[1], diff.C, model.h, diff.scheme, z1, z2))
-        states += [ir.State("diff_z1", z1, 0.0, "differentiator z1 (3.16)"),
-                   ir.State("diff_z2", z2, 0.0, "differentiator z2 (3.16)")]
+    front = output_front(model, rho)
+    inputs, states, blocks, ys, k, phases, refs = (front.inputs, front.states, front.blocks, front.ys, front.k,
+                                                   front.phases, front.refs)
+    outputs = [ir.Signal(str(r), r, f"y_d^({j})") for j, r in enumerate(refs)]
     outputs += [ir.Signal(f"dy{j}", Y[j], f"y^({j}) used by the law") for j in range(1, rho)]
 
     # states that basis functions need: mapped onto Y, or measured
@@ -131,10 +108,56 @@ def compose_sliding_mode(model: LnocModel) -> ir.StepProgram:
         energy = sum(k * p**2 for k, p, on in zip(aux.K1, raw_phi1, adapt1) if on)
         energy += sum(k * (p * u) ** 2 for k, p, on in zip(aux.K2, raw_phi2, adapt2) if on)
         prog.learning.append(("s (3.10)", model.h * energy, float(aux.lam)))
+    return finish(prog)
+
+
+@dataclass
+class Front:
+    """What every output-feedback family starts with: the measured output, its
+    derivatives (measured, or from the differentiator), and the reference."""
+
+    inputs: list
+    states: list
+    blocks: list
+    ys: list
+    k: sp.Symbol
+    phases: list
+    refs: list
+
+
+def output_front(model: LnocModel, rho: int) -> Front:
+    inputs = [ir.Signal(model.output_name, Y[0], "measured output y")]
+    ys, diff = [Y[0]], None
+    for j in range(1, rho):
+        src = model.derivatives[j]
+        if isinstance(src, Measured):
+            inputs.append(ir.Signal(f"dy{j}", Y[j], f"measured y^({j})"))
+        else:
+            diff = src
+        ys.append(Y[j])
+    k = real("k")
+    ref = reference_derivatives(model.reference, rho, model.h, k)
+    phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ref.phases)]
+    rblock, refs = reference.build(ref, phases)
+    blocks, states = [rblock], []
+    if diff is not None:
+        z1, z2 = differentiator.states()
+        blocks.append(differentiator.build(Y[0], Y[1], diff.C, model.h, diff.scheme, z1, z2))
+        states += [ir.State("diff_z1", z1, 0.0, "differentiator z1 (3.16)"),
+                   ir.State("diff_z2", z2, 0.0, "differentiator z2 (3.16)")]
+    return Front(inputs, states, blocks, ys, k, phases, refs)
+
+
+def finish(prog: ir.StepProgram) -> ir.StepProgram:
+    """Stage 3 and the common tail of every family: discretise, literals as floats, check."""
     discretise(prog)
     for b in prog.blocks:
         b.assigns = [(sym, nfloat(e)) for sym, e in b.assigns]
         b.updates = [(sym, nfloat(e)) for sym, e in b.updates]
+        if isinstance(b, ir.LayerBlock):
+            b.body = nfloat(b.body)
+            b.sums = [(sym, nfloat(e)) for sym, e in b.sums]
+            b.array_updates = [(name, nfloat(e)) for name, e in b.array_updates]
     prog.validate()
     return prog
 

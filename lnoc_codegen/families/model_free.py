@@ -17,12 +17,10 @@ import numpy as np
 import sympy as sp
 
 from lnoc_codegen import __version__, ir
-from lnoc_codegen.blocks import differentiator, law, reference, saturation, sigmoid_net, sliding_aux
-from lnoc_codegen.blocks.common import nfloat, num, real
-from lnoc_codegen.discretise import discretise
+from lnoc_codegen.blocks import law, saturation, sigmoid_net, sliding_aux
+from lnoc_codegen.blocks.common import num, real
 from lnoc_codegen.errors import ModelError
-from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, Measured, SigmoidNetworkAux, Y
-from lnoc_codegen.symbolic import reference_derivatives
+from lnoc_codegen.model import LnocLaw, LnocModel, SigmoidNetworkAux, Y
 
 
 def validate(model: LnocModel) -> None:
@@ -64,7 +62,7 @@ def initial_input_gain(model: LnocModel) -> float:
 
 
 def compose(model: LnocModel) -> ir.StepProgram:
-    from lnoc_codegen.compose import _sensors
+    from lnoc_codegen.compose import _sensors, finish, output_front
     from lnoc_codegen.validate import validate as validate_common
 
     validate(model)
@@ -78,25 +76,9 @@ def compose(model: LnocModel) -> ir.StepProgram:
         raise ModelError("aux.wpo_0", f"F'_nn(x(0)) = {fp0:.4g} is below d0 = {a.d0:g} (Theorem 1)",
                          "draw w'_o(0) so that w'_o(0) . sigma(x(0)) >= d0, e.g. all positive")
 
-    inputs = [ir.Signal(model.output_name, Y[0], "measured output y")]
-    ys, diff = [Y[0]], None
-    for j in range(1, rho):
-        src = model.derivatives[j]
-        if isinstance(src, Measured):
-            inputs.append(ir.Signal(f"dy{j}", Y[j], f"measured y^({j})"))
-        else:
-            diff = src
-        ys.append(Y[j])
-    k = real("k")
-    ref = reference_derivatives(model.reference, rho, model.h, k)
-    phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ref.phases)]
-    rblock, refs = reference.build(ref, phases)
-    blocks, states = [rblock], []
-    if diff is not None:
-        z1, z2 = differentiator.states()
-        blocks.append(differentiator.build(Y[0], Y[1], diff.C, model.h, diff.scheme, z1, z2))
-        states += [ir.State("diff_z1", z1, 0.0, "differentiator z1 (3.16)"),
-                   ir.State("diff_z2", z2, 0.0, "differentiator z2 (3.16)")]
+    front = output_front(model, rho)
+    inputs, states, blocks, ys, k, phases, refs = (front.inputs, front.states, front.blocks, front.ys, front.k,
+                                                   front.phases, front.refs)
 
     subs = {sp.sympify(x): sp.sympify(e) for x, e in model.state_map.items()}
     z = [sp.sympify(e).xreplace(subs) for e in a.inputs]
@@ -149,12 +131,4 @@ def compose(model: LnocModel) -> ir.StepProgram:
         sensors=_sensors(model, inputs),
     )
     prog.learning.append(("s (4.13)", model.h * energy, float(a.lam)))
-    discretise(prog)
-    for b in prog.blocks:
-        b.assigns = [(sym, nfloat(e)) for sym, e in b.assigns]
-        b.updates = [(sym, nfloat(e)) for sym, e in b.updates]
-    net.body = nfloat(net.body)
-    net.sums = [(sym, nfloat(e)) for sym, e in net.sums]
-    net.array_updates = [(name, nfloat(e)) for name, e in net.array_updates]
-    prog.validate()
-    return prog
+    return finish(prog)

@@ -15,8 +15,7 @@ import sympy as sp
 
 from lnoc_codegen import __version__, ir
 from lnoc_codegen.blocks import law, reference, saturation, state_aux
-from lnoc_codegen.blocks.common import nfloat, real
-from lnoc_codegen.discretise import discretise
+from lnoc_codegen.blocks.common import real
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.model import LnocLaw, LnocModel, StateAux
 from lnoc_codegen.symbolic import ReferenceError_, lie, reference_derivatives_multi, relative_degrees
@@ -173,12 +172,9 @@ def compose(model: LnocModel) -> ir.StepProgram:
         energy += sum(a.Kg[i] * psi[j] ** 2 for j in range(len(psi)) if Wg[i][j] in lg)
         if energy != 0:
             prog.learning.append((f"row {i} (x{i + 1})", model.h * energy, float(a.Kx[i])))
-    discretise(prog)
-    for b in prog.blocks:
-        b.assigns = [(sym, nfloat(e)) for sym, e in b.assigns]
-        b.updates = [(sym, nfloat(e)) for sym, e in b.updates]
-    prog.validate()
-    return prog
+    from lnoc_codegen.compose import finish
+
+    return finish(prog)
 
 
 def _per(value, m):
