@@ -67,13 +67,22 @@ def bench_example(name: str, steps: int) -> dict:
 def run(args) -> int:
     from lnoc_codegen.examples import NAMES
 
+    from lnoc_codegen.errors import ToolError
+
     names = args.examples or list(NAMES)
-    results = []
+    results, skipped = [], []
     for name in names:
         print(f"lnoc bench: {name} ...", file=sys.stderr)
-        results.append(bench_example(name, args.steps))
+        try:
+            results.append(bench_example(name, args.steps))
+        except ToolError as exc:
+            if "not within region" not in str(exc):
+                raise
+            # the linker says it does not fit the chip's RAM or flash: report it, go on
+            reason = next((ln.split(": ", 1)[-1] for ln in str(exc).splitlines() if "not within region" in ln), "")
+            skipped.append({"example": name, "fits_uno": False, "reason": reason.strip()})
     doc = {"target": "atmega328p @ 16 MHz (simavr)", "cycles": "Timer1, prescaler 1, hook cost excluded",
-           "results": results}
+           "results": results, "does_not_fit": skipped}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=2))
     if args.json:
@@ -92,5 +101,7 @@ def run(args) -> int:
               f"{r['static_ram_bytes']:>6}{r['stack_bytes']:>6}"
               + ("" if r["fits_uno"] else "  DOES NOT FIT")
               + (f"  OVERRUN RISK: {r['achievable_rate_hz']:.0f} Hz achievable" if r["overrun_risk"] else ""))
+    for r in skipped:
+        print(f"{r['example']:<14}DOES NOT FIT the ATmega328P (link: {r['reason']})")
     print(f"(cycles per block: mean over {args.steps} replayed steps; written to {args.out})")
     return 0
