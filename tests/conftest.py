@@ -20,7 +20,7 @@ def gen_cache(tmp_path_factory):
     cache = {}
 
     def get(name, seed=0, **overrides):
-        key = (name, seed, tuple(sorted(overrides.items())))
+        key = (name, seed, repr(sorted(overrides.items())))
         if key not in cache:
             model = load(name, seed=seed, **overrides)
             cache[key] = (model, generate(model, root / f"{name}_{seed}_{len(cache)}"))

@@ -52,3 +52,13 @@ def test_dc_motor_lnoc_and_pid_run_bounded_within_saturation(gen_cache):
     _, _, s = closed_loop_summary(model, 8.0, gen=gen)
     assert abs(s["tracking"]["mean_error"]) < 0.05
     assert s["saturation_fraction"] > 0.9  # T = h: the law is a relay (see the design check)
+
+
+def test_example1_with_the_implicit_learning_scheme(gen_cache):
+    """The backward-Euler-in-s learning (blocks/sliding_aux.py), offered for chapter 3 too."""
+    from lnoc_codegen.examples import example1
+
+    model, gen = gen_cache("example1", 0, aux=example1.aux(0, scheme="implicit"))
+    assert any(s == "s_next" for s in map(str, (sym for b in gen.program.blocks for sym, _ in b.assigns)))
+    _, _, s = closed_loop_summary(model, 20.0, gen=gen)
+    assert s["tracking"]["final_window_max_abs_error"] <= 0.01
