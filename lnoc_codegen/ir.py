@@ -18,6 +18,7 @@ periodic references stay accurate in float for as long as the chip runs.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -76,15 +77,12 @@ class Phase:
         return [math.sin(2.0 * math.pi * k / self.modulus) for k in range(self.modulus)]
 
     def sin_cos(self, count: int) -> tuple[float, float]:
-        tab = self._table()
+        tab = self._table
         return tab[count], tab[(count + self.modulus // 4) % self.modulus]
 
-    def _table(self):
-        cache = self.__dict__.get("_tab")
-        if cache is None:
-            cache = self.table()
-            object.__setattr__(self, "_tab", cache)
-        return cache
+    @functools.cached_property
+    def _table(self) -> list[float]:
+        return self.table()
 
     def angle(self, count: int) -> float:
         return phase_angle(count, self.modulus)
