@@ -55,7 +55,9 @@ def test_open_loop_equivalence(name, seconds, gen_cache):
     traj = run_closed_loop(model, seconds, gen=gen)
     eq = equivalence(model, gen, traj.inputs)
     assert eq["c_double_vs_ref_double_max_rel"] <= 1e-9, eq["c_double_worst_signal"]
-    assert eq["c_float_vs_ref_double_max_rel"] <= eq["float_tolerance"], eq["c_float_worst_signal"]
+    # 1e-3 of each signal's peak: measured 1.3e-4 (ch4_sim) and 1.1e-4 (dc_motor_nn).  The bound
+    # derived from the law's conditioning is vacuous for dc_motor_nn (F' touches d0 once).
+    assert eq["c_float_vs_ref_double_max_rel"] <= 1e-3, eq["c_float_worst_signal"]
     assert any(k.startswith("net_wpo_") for k in eq["c_float_per_signal"])  # the learnt arrays are compared too
 
 
