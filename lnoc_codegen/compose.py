@@ -12,7 +12,7 @@ import sympy as sp
 from lnoc_codegen import __version__, ir
 from lnoc_codegen.blocks import differentiator, law, pid, reference, saturation, sliding_aux
 from lnoc_codegen.blocks.common import nfloat, real
-from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, Measured, Pid, Y
+from lnoc_codegen.model import LnocLaw, LnocModel, Measured, Y
 from lnoc_codegen.discretise import discretise
 from lnoc_codegen.symbolic import reference_derivatives
 from lnoc_codegen.validate import validate

@@ -5,7 +5,6 @@ import math
 import pytest
 
 from host_tools.sil.build import CController
-from lnoc_codegen import ir
 
 
 @pytest.mark.parametrize("hours", [0.0, 1.0, 10.0])

@@ -1,7 +1,6 @@
 """Chapter 2 (issue 5): state-feedback LNOC, vessel (2.40)/(2.41) and the linear case (2.12)/(2.13)."""
 import dataclasses
 import json
-import math
 
 import pytest
 

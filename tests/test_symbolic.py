@@ -3,7 +3,7 @@ import math
 import sympy as sp
 
 from lnoc_codegen import ir
-from lnoc_codegen.examples import dc_motor, example1, vanderpol
+from lnoc_codegen.examples import example1
 from lnoc_codegen.symbolic import error_polynomial, law_weights, reference_derivatives, relative_degree
 from lnoc_codegen.model import t
 

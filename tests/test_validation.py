@@ -5,7 +5,7 @@ import sympy as sp
 from lnoc_codegen.compose import compose
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.examples import example1, load
-from lnoc_codegen.model import Differentiator, LnocLaw, Measured, SlidingModeAux, t
+from lnoc_codegen.model import Differentiator, LnocLaw, Measured, t
 
 
 def rejected(field, **overrides):

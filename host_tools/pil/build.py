@@ -8,7 +8,7 @@ import pathlib
 import subprocess
 import sys
 
-from lnoc_codegen.errors import CheckFailed, ModelError, ToolError
+from lnoc_codegen.errors import ModelError, ToolError
 
 from . import header, telemetry_files
 

@@ -80,10 +80,10 @@ def _slug(text: str) -> str:
 
 
 def format_report(r: dict) -> str:
-    eq, tm = r["equivalence"], r["tracking"]
+    eq = r["equivalence"]
     lines = [
         f"SIL {r['example']} (seed {r['seed']}): {r['steps']} steps of h = {r['h']:g} s ({r['seconds']:g} s)",
-        f"  open-loop replay, max error / signal peak:",
+        "  open-loop replay, max error / signal peak:",
         f"    C double vs Python double  {eq['c_double_vs_ref_double_max_rel']:.3e}  (worst: {eq['c_double_worst_signal']})",
         f"    C float  vs Python double  {eq['c_float_vs_ref_double_max_rel']:.3e}  (worst: {eq['c_float_worst_signal']}; "
         f"tolerance {eq['float_tolerance']:.3e}, derived from the law's conditioning {eq['float_tolerance_derived']:.3e})",

@@ -29,7 +29,7 @@ from __future__ import annotations
 import sympy as sp
 
 from lnoc_codegen import ir
-from lnoc_codegen.blocks.common import copysign, num, positive_part, real, sign
+from lnoc_codegen.blocks.common import copysign, num, positive_part, real
 
 SCHEMES = ("implicit", "euler")
 

@@ -17,7 +17,7 @@ from lnoc_codegen import __version__, ir
 from lnoc_codegen.blocks import law, reference, saturation, state_aux
 from lnoc_codegen.blocks.common import real
 from lnoc_codegen.errors import ModelError
-from lnoc_codegen.model import LnocLaw, LnocModel, StateAux
+from lnoc_codegen.model import LnocLaw, LnocModel
 from lnoc_codegen.symbolic import ReferenceError_, lie, reference_derivatives_multi, relative_degrees
 
 
