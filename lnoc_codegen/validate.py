@@ -118,10 +118,10 @@ def _validate_aux(model: LnocModel, rho: int) -> None:
     n1, n2 = len(a.phi1), len(a.phi2)
     if n1 < 1 or n2 < 1:
         raise ModelError("aux.phi1" if n1 < 1 else "aux.phi2", "is empty", "give at least one basis function")
-    for field, vals, nn in (("aux.W1_0", a.W1_0, n1), ("aux.W2_0", a.W2_0, n2),
-                            ("aux.K1", a.K1, n1), ("aux.K2", a.K2, n2)):
+    for field, vals, basis, nn in (("aux.W1_0", a.W1_0, "phi1", n1), ("aux.W2_0", a.W2_0, "phi2", n2),
+                                   ("aux.K1", a.K1, "phi1", n1), ("aux.K2", a.K2, "phi2", n2)):
         if len(vals) != nn:
-            raise ModelError(field, f"has {len(vals)} elements but phi{field[-2] if field[-2] in '12' else ''} has {nn}",
+            raise ModelError(field, f"has {len(vals)} elements but {basis} has {nn}",
                              f"give {nn} values, one per basis function")
     for field, vals, nn in (("aux.W1_adapt", a.W1_adapt, n1), ("aux.W2_adapt", a.W2_adapt, n2)):
         if vals is not None and len(vals) != nn:
