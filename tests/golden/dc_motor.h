@@ -34,7 +34,7 @@ typedef struct {
 
 typedef struct {
     uint32_t tick; /* samples since init */
-    uint32_t phase0; /* phase of omega = 12.566370614359172 rad/s; 2^32 = one turn */
+    uint32_t phase0; /* phase of omega = 12.566370614359172 rad/s; 500 = one turn, exact */
     LNOC_REAL diff_z1; /* differentiator z1 (3.16) */
     LNOC_REAL diff_z2; /* differentiator z2 (3.16) */
     LNOC_REAL aux_yhat1; /* auxiliary y^(1) (3.8) */

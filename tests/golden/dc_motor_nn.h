@@ -38,7 +38,7 @@ typedef struct {
 
 typedef struct {
     uint32_t tick; /* samples since init */
-    uint32_t phase0; /* phase of omega = 0.6283185307179586 rad/s; 2^32 = one turn */
+    uint32_t phase0; /* phase of omega = 0.6283185307179586 rad/s; 10000 = one turn, exact */
     LNOC_REAL diff_z1; /* differentiator z1 (3.16) */
     LNOC_REAL diff_z2; /* differentiator z2 (3.16) */
     LNOC_REAL aux_yhat0; /* auxiliary y^(0) (4.13) */
