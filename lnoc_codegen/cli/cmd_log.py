@@ -1,20 +1,11 @@
 """`lnoc log`: record telemetry frames from a serial port (or replay a raw capture) to CSV."""
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
+from lnoc_codegen.cli.common import positive
 from lnoc_codegen.errors import CheckFailed, ModelError
-
-
-def _positive(kind):
-    def parse(text: str):
-        value = kind(text)
-        if value <= 0:
-            raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
-        return value
-    return parse
 
 
 def register(subparsers) -> None:
@@ -26,11 +17,11 @@ def register(subparsers) -> None:
     src.add_argument("--port", help="device path or pyserial URL: /dev/ttyACM0, loop://, socket://HOST:PORT, "
                                     "rfc2217://HOST:PORT")
     src.add_argument("--replay", metavar="RUN.bin", help="re-decode a raw capture written by --raw instead")
-    p.add_argument("--baud", type=_positive(int), default=115200, help="baud rate (default 115200)")
+    p.add_argument("--baud", type=positive(int), default=115200, help="baud rate (default 115200)")
     p.add_argument("--out", required=True, metavar="RUN.csv", help="CSV file to write")
-    p.add_argument("--seconds", type=_positive(float), help="stop after this many wall-clock seconds "
+    p.add_argument("--seconds", type=positive(float), help="stop after this many wall-clock seconds "
                                                            "(default: run until stopped)")
-    p.add_argument("--frames", type=_positive(int), help="stop after this many frames (default: no limit)")
+    p.add_argument("--frames", type=positive(int), help="stop after this many frames (default: no limit)")
     p.add_argument("--raw", metavar="RUN.bin", help="also write every received byte to this file")
     p.add_argument("--schema", metavar="SCHEMA.json",
                    help="the <prefix>_telemetry.json generated with the firmware (default: built-in dc_motor)")

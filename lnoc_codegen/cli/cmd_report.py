@@ -1,16 +1,10 @@
 """`lnoc report`: Table 3.1 measures, J(t) of (3.3), saturation, status and plots of logged runs."""
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
-
-def _positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
-    return value
+from lnoc_codegen.cli.common import positive_float
 
 
 def register(subparsers) -> None:
@@ -21,12 +15,12 @@ def register(subparsers) -> None:
     p.add_argument("csv", nargs="+", metavar="RUN.csv", help="CSV logs (header `name [unit]`)")
     p.add_argument("--plot", metavar="RUN.png", help="write the panels of Figs. 3.11/3.14 to this PNG")
     p.add_argument("--json", action="store_true", help="print the measures as JSON on stdout instead of a table")
-    p.add_argument("--T", dest="T", type=_positive_float, default=0.001,
+    p.add_argument("--T", dest="T", type=positive_float, default=0.001,
                    help="window T of the performance index (3.3), seconds (default 0.001)")
-    p.add_argument("--Q", dest="Q", type=_positive_float, default=1000.0,
+    p.add_argument("--Q", dest="Q", type=positive_float, default=1000.0,
                    help="weight Q of the performance index (3.3) (default 1000)")
-    p.add_argument("--u-max", type=_positive_float, default=7.0, help="saturation limit, V (default 7)")
-    p.add_argument("--tick-period", type=_positive_float, default=0.001,
+    p.add_argument("--u-max", type=positive_float, default=7.0, help="saturation limit, V (default 7)")
+    p.add_argument("--tick-period", type=positive_float, default=0.001,
                    help="seconds per tick when a CSV has no t column (default 0.001)")
     p.set_defaults(func=run)
 
