@@ -15,4 +15,19 @@ def compose(model: LnocModel) -> ir.StepProgram:
     program = family.compose(model, family.validate(model))
     # the ranges the model declares for its inputs: outside them the step refuses the input
     program.input_ranges = model.declared_input_ranges([i.name for i in program.inputs])
+    program.meta["y"] = measured_outputs(model, program)
+    if model.io is not None:   # the I/O map is checked here, before anything is emitted or built
+        from lnoc_codegen.iomap import validate_io
+
+        validate_io(model.io, [i.name for i in program.inputs], program.u_names)
     return program
+
+
+def measured_outputs(model: LnocModel, program: ir.StepProgram) -> list:
+    """Per plant output (the reference's order), the controller input whose sensor is that
+    output, or None: what the firmware's telemetry and the report pair with y_d."""
+    import sympy as sp
+
+    outs = [sp.sympify(h) for h in model.plant.outputs]
+    sensed = {name: sp.sympify(expr) for name, expr in program.sensors.items()}
+    return [next((n for n, e in sensed.items() if sp.simplify(e - h) == 0), None) for h in outs]

@@ -297,6 +297,12 @@ class LnocModel:
     # input is checked for -- does not enter the state: the step holds its state, outputs u = 0
     # and returns the bad_input status bit (docs/generated-c.md).  None: the finite check only.
     input_ranges: Optional[dict] = None
+    # how the controller's inputs and outputs meet the Arduino UNO (lnoc_codegen.iomap.IoMap):
+    # sensors, actuators, pins, units, limits and safe values.  The firmware's adapter, the PIL's
+    # peripherals and the SIL's sensor and actuator models follow it.  None: the thesis's DC-motor
+    # rig for a one-input, one-output controller (iomap.dc_motor_rig).  Not part of the hash: the
+    # generated controller does not depend on it.
+    io: Any = field(default=None, compare=False)
     # where the model came from (lnoc_codegen.loader.ModelSource); not part of the hash
     source: Any = field(default=None, repr=False, compare=False)
 

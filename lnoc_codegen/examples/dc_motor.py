@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from lnoc_codegen.iomap import Encoder, HBridge, IoMap
 from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, Plant, Robust, SlidingModeAux, Y, t
 
 theta, omega, u = sp.symbols("theta omega u", real=True)
@@ -61,6 +62,13 @@ def plant() -> Plant:
                  units={theta: "rad", omega: "rad/s", u: "V"})
 
 
+# the rig of section 3.6: how the controller meets the UNO (lnoc_codegen/iomap.py), the one
+# place its pins, the encoder's counts and the bridge's supply are defined
+IO = IoMap(inputs={"theta": Encoder(cpr=1040, rate_name="omega_e")},   # D2/D3, rad
+           outputs={"u": HBridge(pwm="D6", direction=("D7", "D8"), v_supply=12.0)},
+           pwm_hz=976.5625, doc="section 3.6: 1040-count encoder, H-bridge from a 12 V supply")
+
+
 # what the SIL and PIL close the loop around (the host tools' Scenario): the reference
 # motor, the firmware's measured input-to-actuation delay, the true (3.18) terms
 SCENARIO = dict(plant="reference_dc_motor", latency=0.46e-3, seconds=8.0, final_window=2.0,
@@ -75,7 +83,7 @@ def build(seed: int = 0, scheme: str = "euler", **overrides) -> LnocModel:
         aux=SlidingModeAux(phi1=[omega, 1], phi2=[1], lam=0.1, alpha=[1], K1=[0.2, 0.4], K2=[0.1],
                            W1_0=[0.0, 0.0], W2_0=[50.0], order=1, robust=ROBUST),
         law=LnocLaw(T=0.001, Q=1000, regularisation="floor"), saturation=7.0,
-        doc=__doc__,
+        io=IO, doc=__doc__,
     )
     args.update(overrides)
     return LnocModel(**args)
