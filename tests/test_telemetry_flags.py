@@ -1,52 +1,51 @@
-"""The status-bit names have one source: the firmware's `TLM_FLAG_<NAME> = 1u << k` enumerators
-(firmware/telemetry.h).  host_tools.pil.frames reads them for every firmware schema; the generator's
-default (lnoc_codegen.telemetry.FLAG_BITS, which cannot read the firmware's sources) must be the same
-list, and so must what docs/telemetry.md shows."""
+"""The status bits have one definition, lnoc_codegen.telemetry.FLAG_BITS: the firmware's schema carries
+them, the generated packer defines their masks (<MODEL>_TELEMETRY_FLAGS_<NAME>), the firmware's runtime
+takes its LNOC_FLAG_<NAME> from those (firmware/telemetry.h defines no bit position of its own), the host
+tools (host_tools.pil.frames) read them from the same tuple, and docs/telemetry.md shows them."""
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
 from host_tools.pil import frames
-from lnoc_codegen.telemetry import FLAG_BITS, dc_motor_schema
+from lnoc_codegen.telemetry import FAULT_BITS, FLAG_BITS, dc_motor_schema, emit_telemetry
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def header_bits() -> dict[int, str]:
+def test_firmware_defines_no_bit_position():
     text = (ROOT / "firmware" / "telemetry.h").read_text()
-    pattern = r"TLM_FLAG_([A-Z0-9_]+)\s*(?:=\s*)?\(?1[uU]?\s*<<\s*(\d+)"
-    return {int(k): n.lower() for n, k in re.findall(pattern, text)}
+    assert not re.search(r"1[uU]?\s*<<\s*\d", text), "firmware/telemetry.h must take the bits from the packer"
+    used = re.findall(r"#define LNOC_FLAG_([A-Z0-9_]+) TLMU_\(_FLAGS_([A-Z0-9_]+)\)", text)
+    assert sorted(a.lower() for a, _ in used) == sorted(FLAG_BITS)
+    assert all(a == b for a, b in used)
+    faults = re.search(r"#define LNOC_FAULTS \(([^)]*)\)", text).group(1)
+    assert sorted(n.lower() for n in re.findall(r"LNOC_FLAG_([A-Z0-9_]+)", faults)) == sorted(FAULT_BITS)
 
 
-def test_firmware_header_is_the_source():
-    bits = header_bits()
-    assert bits and sorted(bits) == list(range(len(bits))), bits     # bit 0 .. n-1, no gap
-    assert frames.FLAG_BITS == tuple(bits[k] for k in range(len(bits)))
-    assert frames.FLAG == {n: 1 << k for k, n in bits.items()}
+def test_host_tools_use_the_same_tuple():
+    assert frames.FLAG_BITS is FLAG_BITS
+    assert frames.FLAG == {n: 1 << k for k, n in enumerate(FLAG_BITS)}
+    assert frames.FLAG_NAMES == dict(enumerate(FLAG_BITS))
+    assert dc_motor_schema().field("flags").bits == FLAG_BITS
 
 
-def test_generator_default_matches_the_firmware():
-    assert FLAG_BITS == frames.FLAG_BITS, (
-        "firmware/telemetry.h's TLM_FLAG_* bits changed: update lnoc_codegen/telemetry/dc_motor.py FLAG_BITS "
-        "(and the schema id in tests/test_telemetry.py and docs/telemetry.md)")
-    assert dc_motor_schema().field("flags").bits == frames.FLAG_BITS
+def test_generated_packer_defines_the_masks(tmp_path):
+    emit_telemetry(dc_motor_schema(), tmp_path, prefix="m", period_s=None)
+    text = (tmp_path / "m_telemetry.h").read_text()
+    got = {n.lower(): int(k) for n, k in re.findall(r"#define M_TELEMETRY_FLAGS_([A-Z0-9_]+) \(1u << (\d+)\)", text)}
+    assert got == {n: k for k, n in enumerate(FLAG_BITS)}
 
 
-def test_firmware_schema_carries_the_bits():
-    class Header:
-        estimates, name, h_seconds, u_max = ["W1_0_0", "W1_0_1", "W2_0_0"], "dc_motor", 0.001, 7.0
-    s = frames.schema_for(Header())
-    assert s.field("flags").bits == frames.FLAG_BITS
+def test_firmware_schema_carries_the_bits(tmp_path):
+    from host_tools.pil import header
+    from lnoc_codegen.api import generate
+    from lnoc_codegen.loader import load
+
+    gen = generate(load("dc_motor"), tmp_path)
+    s = frames.schema_for(header.parse(gen.h_file))
+    assert s.field("flags").bits == FLAG_BITS
     assert s.schema_id == dc_motor_schema().schema_id       # the built-in default is the firmware's frame
-
-
-def test_a_changed_header_changes_the_bits(tmp_path):
-    h = tmp_path / "telemetry.h"
-    h.write_text("enum { TLM_FLAG_A = 1u << 0, TLM_FLAG_B_C = 1u << 2 };\n#define TLM_FLAG_D (1U << 3)\n"
-                 "#define TLM_FAULTS (TLM_FLAG_A | TLM_FLAG_D)\n")
-    assert frames.firmware_flag_bits(h) == ("a", "bit1", "b_c", "d")
-    assert frames.firmware_flag_bits(tmp_path / "missing.h") == FLAG_BITS
 
 
 def test_docs_show_the_same_bits():

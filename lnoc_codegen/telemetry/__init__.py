@@ -12,5 +12,8 @@ from lnoc_codegen.telemetry.schema import (  # noqa: F401
 from lnoc_codegen.telemetry.dc_motor import (  # noqa: F401
     DEFAULT_ESTIMATES, FLAG_BITS, dc_motor_schema, schema_from_metadata,
 )
+from lnoc_codegen.telemetry.rig import (  # noqa: F401
+    FAULT_BITS, Signal, rig_schema, rig_signals, roles_from_names, roles_of,
+)
 from lnoc_codegen.telemetry.decoder import DecoderStats, StreamDecoder  # noqa: F401
 from lnoc_codegen.telemetry.emit import emit_telemetry, render_telemetry  # noqa: F401

@@ -4,15 +4,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from lnoc_codegen.errors import ModelError
+from lnoc_codegen.telemetry.rig import FLAG_BITS  # noqa: F401  (the one definition of the status bits)
 from lnoc_codegen.telemetry.schema import Field, Schema
 
 DEFAULT_ESTIMATES = ("W1_0_0", "W1_0_1", "W2_0_0")
-# The status byte of lnoc's firmware, bit 0 first.  The firmware defines the bits (firmware/telemetry.h,
-# `TLM_FLAG_<NAME> = 1u << k`) and the firmware build reads that header for each firmware's schema;
-# this tuple is the same list for the default schema (the generator does not read the firmware's
-# sources).  tests/test_telemetry_flags.py fails when the two differ.
-FLAG_BITS = ("running", "saturated", "fault_nonfinite", "fault_stall", "encoder_error", "tx_dropped", "wdt_reset",
-             "fault_overrun")
 
 
 def dc_motor_schema(estimates: Sequence[str] = DEFAULT_ESTIMATES, name: str = "dc_motor",
