@@ -6,12 +6,24 @@
 #   make GEN_DIR=... size [SIZE_JSON=1]                   # flash, .data+.bss, worst-case stack
 #   make GEN_DIR=... flash PORT=/dev/ttyACM0              # avrdude -c arduino -b 115200
 #
-# GEN_DIR holds MODEL.h and MODEL.c from `lnoc generate MODEL --out GEN_DIR`, and the
-# telemetry packer MODEL_telemetry.h/.c (made here from MODEL.h when missing).
+# GEN_DIR holds MODEL.h and MODEL.c from `lnoc generate MODEL --out GEN_DIR`, the adapter
+# lnoc_io.h/.c and the telemetry packer MODEL_telemetry.h/.c (both written by `lnoc build`
+# from the model's I/O map; made here from MODEL.h with the default rig when missing).
+# A relative GEN_DIR (or BUILD) is taken from where make was called: make -C firmware GEN_DIR=gen works.
 
 MODEL    ?= dc_motor
-GEN_DIR  ?= $(error GEN_DIR is not set: make GEN_DIR=<dir with $(MODEL).h/.c>)
 BUILD    ?= build/$(MODEL)
+# make -C changes directory first; $(PWD) is still the caller's (the shell's) directory
+CALLER_DIR := $(or $(PWD),$(CURDIR))
+from_caller = $(abspath $(if $(filter /%,$(1)),$(1),$(CALLER_DIR)/$(1)))
+ifeq ($(origin GEN_DIR),undefined)
+GEN_DIR   = $(error GEN_DIR is not set: make GEN_DIR=<dir with $(MODEL).h/.c>)
+else
+override GEN_DIR := $(call from_caller,$(GEN_DIR))
+endif
+ifneq ($(origin BUILD),file)
+override BUILD := $(call from_caller,$(BUILD))
+endif
 PORT     ?= /dev/ttyACM0
 MCU       = atmega328p
 F_CPU     = 16000000UL
@@ -31,7 +43,7 @@ CFLAGS_FW = $(CFLAGS_COMMON) -Wdouble-promotion -Wshadow
 LDFLAGS   = -mmcu=$(MCU) -Wl,--gc-sections
 LDLIBS    = -lm
 
-FW_SRC     = main.c encoder.c drive.c uart.c telemetry.c timing.c
+FW_SRC     = main.c encoder.c adc.c uart.c timing.c
 REPLAY_SRC = replay.c uart.c timing.c
 BENCH_SRC  = replay.c uart.c timing.c bench.c
 
@@ -47,8 +59,11 @@ $(BUILD)/fw/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD)/f
 	$(CC) $(CFLAGS_COMMON) -c $< -o $@
 $(BUILD)/fw/$(MODEL)_telemetry.o: $(GEN_DIR)/$(MODEL)_telemetry.c $(GEN_DIR)/$(MODEL)_telemetry.h | $(BUILD)/fw
 	$(CC) $(CFLAGS_COMMON) -c $< -o $@
-$(BUILD)/fw/telemetry.o $(BUILD)/fw/main.o: $(GEN_DIR)/$(MODEL)_telemetry.h
-$(BUILD)/lnoc_fw.elf: $(addprefix $(BUILD)/fw/,$(FW_SRC:.c=.o)) $(BUILD)/fw/$(MODEL).o $(BUILD)/fw/$(MODEL)_telemetry.o
+$(BUILD)/fw/lnoc_io.o: $(GEN_DIR)/lnoc_io.c $(GEN_DIR)/lnoc_io.h $(wildcard *.h) | $(BUILD)/fw
+	$(CC) $(CFLAGS_FW) -c $< -o $@
+$(addprefix $(BUILD)/fw/,$(FW_SRC:.c=.o)): $(GEN_DIR)/$(MODEL)_telemetry.h $(GEN_DIR)/lnoc_io.h
+$(BUILD)/lnoc_fw.elf: $(addprefix $(BUILD)/fw/,$(FW_SRC:.c=.o)) $(BUILD)/fw/$(MODEL).o $(BUILD)/fw/$(MODEL)_telemetry.o \
+                      $(BUILD)/fw/lnoc_io.o
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
 # --- replay build: inputs in over the UART, outputs back (1 Mbaud) ----------------
@@ -69,9 +84,10 @@ $(BUILD)/bench/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD
 $(BUILD)/bench.elf: $(addprefix $(BUILD)/bench/,$(BENCH_SRC:.c=.o)) $(BUILD)/bench/$(MODEL).o
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
-# The generated telemetry packer (docs/telemetry.md), with the firmware's flag bits.
-$(GEN_DIR)/$(MODEL)_telemetry.c $(GEN_DIR)/$(MODEL)_telemetry.h &: $(GEN_DIR)/$(MODEL).h
-	cd .. && $(PYTHON) -m host_tools.pil.telemetry_files $(abspath $(GEN_DIR)) $(MODEL)
+# The generated adapter and telemetry packer (docs/telemetry.md), only when missing (lnoc build
+# writes them from the model's I/O map): the model's map if it loads by name, else the default rig.
+$(GEN_DIR)/$(MODEL)_telemetry.c $(GEN_DIR)/$(MODEL)_telemetry.h $(GEN_DIR)/lnoc_io.c $(GEN_DIR)/lnoc_io.h &: | $(GEN_DIR)/$(MODEL).h
+	cd .. && $(PYTHON) -m host_tools.pil.telemetry_files $(GEN_DIR) $(MODEL)
 
 %.hex: %.elf
 	$(OBJCOPY) -O ihex -R .eeprom $< $@

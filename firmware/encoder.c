@@ -7,6 +7,10 @@
 
 #include "config.h"
 #include "encoder.h"
+#include "lnoc_io.h"   /* LNOC_ENC_A_BIT, LNOC_ENC_B_BIT: the I/O map's pins (generated) */
+#include "model.h"
+
+#if LNOC_IO_ENCODER   /* compiled in only when the I/O map has an encoder (its ISRs would stay linked) */
 
 static volatile int32_t count;
 volatile uint16_t encoder_illegal;   /* extern: the tick interrupt reads it (encoder.h) */
@@ -79,3 +83,38 @@ uint16_t encoder_edges(void)
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { e = edges; }
     return e;
 }
+
+/* Encoder error rate, a leaky bucket: each illegal transition adds ENC_WINDOW_TICKS, each
+ * tick drains LNOC_ENC_ERR_FAULT_N, and more than ENC_BUCKET_LIMIT latches the fault: a
+ * burst of more than N errors, or more than N per window sustained.  16-bit, so that the
+ * tick interrupt stays short. */
+#define ENC_WINDOW_TICKS ((uint16_t)(LNOC_ENC_ERR_WINDOW_MS * 1e-3 / MU_(_H_SECONDS) + 0.5))
+#define ENC_BUCKET_LIMIT ((uint16_t)(LNOC_ENC_ERR_FAULT_N * ENC_WINDOW_TICKS))
+_Static_assert((uint32_t)((LNOC_ENC_ERR_FAULT_N + 1.0) * (LNOC_ENC_ERR_WINDOW_MS * 1e-3 / MU_(_H_SECONDS) + 0.5))
+               < 65535u, "LNOC_ENC_ERR_FAULT_N x LNOC_ENC_ERR_WINDOW_MS in ticks must stay below 65,535");
+#if LNOC_ENC_ERR_FAULT_N < 1 || LNOC_ENC_ERR_WINDOW_MS < 1
+#error "LNOC_ENC_ERR_FAULT_N and LNOC_ENC_ERR_WINDOW_MS must be >= 1"
+#endif
+
+uint8_t encoder_tick(void)
+{
+    static uint16_t bucket, seen;
+    uint8_t latch = 0;
+    uint16_t e = encoder_illegal;
+    if (e != seen) {
+        uint16_t d = (uint16_t)(e - seen);
+        if (d > LNOC_ENC_ERR_FAULT_N) d = LNOC_ENC_ERR_FAULT_N + 1;   /* enough to latch */
+        uint16_t add = (uint16_t)(d * ENC_WINDOW_TICKS);
+        seen = e;
+        if (bucket > ENC_BUCKET_LIMIT || add > (uint16_t)(ENC_BUCKET_LIMIT - bucket)) {
+            bucket = ENC_BUCKET_LIMIT + 1;
+            latch = 1;
+        } else {
+            bucket += add;
+        }
+    }
+    if (bucket) bucket = bucket > LNOC_ENC_ERR_FAULT_N ? (uint16_t)(bucket - LNOC_ENC_ERR_FAULT_N) : 0;
+    return latch;
+}
+
+#endif

@@ -1,4 +1,5 @@
-/* Quadrature encoder on INT0/INT1 with 4x decoding. */
+/* Quadrature encoder on INT0/INT1 (D2/D3) with 4x decoding: a driver the generated adapter
+ * (lnoc_io.c) uses when the I/O map has an Encoder. */
 #ifndef LNOC_ENCODER_H
 #define LNOC_ENCODER_H
 #include <stdint.h>
@@ -13,5 +14,8 @@ uint16_t encoder_errors(void);
 extern volatile uint16_t encoder_illegal;
 /* Number of valid edges since boot, wraps; used by the stall detector. */
 uint16_t encoder_edges(void);
+/* From the tick interrupt, once a period: rates the illegal transitions (leaky bucket,
+ * config.h LNOC_ENC_ERR_*); returns 1 when the encoder fault must latch. */
+uint8_t encoder_tick(void);
 
 #endif
