@@ -64,7 +64,7 @@ def test_persistent_overrun_locks_the_drive_within_n_plus_1_periods(fw, slow, n)
     r = slow if n == OVERRUN_FAULT_N else run.run_pil(
         "dc_motor", 2.0, fw=fw, faults=run.Faults(slow_step=(SLOW_FROM, 0.010), defines=(f"LNOC_OVERRUN_FAULT_N={n}",)))
     k0 = round(SLOW_FROM / H)                      # the first slow step starts at tick k0
-    u = np.abs(r.plant_u_pwm)
+    u = np.abs(r.plant_applied[:, 0])
     first_off = _row(r, _tick_time(r, k0 + n + 1))
     # driven up to the n-th overrun (the slow step holds the previous step's voltage) ...
     assert np.all(u[_row(r, _tick_time(r, k0 - 1)):_row(r, _tick_time(r, k0 + n - 1)) + 1] > 0)
@@ -118,7 +118,7 @@ def test_transient_overruns_are_counted_not_latched(fw):
     assert st["overruns"] >= 10 * 2
     assert st["faults"] == []
     assert _flag(f, "running")[1:].all() and f.dropped[-1] == 0
-    assert np.abs(r.plant_u_pwm[r.plant_t > 2.4]).max() > 0
+    assert np.abs(r.plant_applied[r.plant_t > 2.4, 0]).max() > 0
 
 
 # --- encoder noise ------------------------------------------------------------------------
@@ -135,14 +135,14 @@ def test_encoder_noise_latches_the_encoder_fault(fw):
     assert first <= 2000 + FRAME_TICKS
     assert err[f.tick >= first].all()
     assert not _flag(f, "running")[f.tick >= first].any() and np.all(f.u[f.tick >= first] == 0.0)
-    u = np.abs(r.plant_u_pwm)
+    u = np.abs(r.plant_applied[:, 0])
     assert u[(r.plant_t > 1.9) & (r.plant_t < 2.0)].max() > 0
     assert np.all(u[r.plant_t >= 2.005] == 0.0)
     # the motor is not driven against the corrupted count: it coasts to a stop, no farther
     # than its viscous decay alone would carry it (omega / c1, c1 = 5 1/s)
     k = _row(r, 2.005)
-    assert abs(r.plant_theta[-1] - r.plant_theta[k]) <= abs(r.plant_omega[k]) / 5.0 + 0.01
-    assert abs(r.harness["omega"]) < 0.05           # rad/s: at rest (driven, it turns at ~100)
+    assert abs(r.plant_output[-1] - r.plant_output[k]) <= abs(r.plant_x[k, 1]) / 5.0 + 0.01
+    assert abs(r.harness["x"][1]) < 0.05           # rad/s: at rest (driven, it turns at ~100)
     assert r.stats["faults"] == ["encoder_error"] and r.stats["encoder_errors"] > ENC_ERR_FAULT_N
 
 
@@ -175,7 +175,7 @@ def test_watchdog_reset_the_plant_keeps_running(wdt):
     assert SLOW_FROM + 0.02 < t_reset < SLOW_FROM + 0.05      # WDTO_30MS after the last kick
     # the plant log goes on to the end, and the motor is driven again after the reboot
     assert r.plant_t[-1] > 3.99 and np.all(np.diff(r.plant_t) < 1.1e-3)
-    u = np.abs(r.plant_u_pwm)
+    u = np.abs(r.plant_applied[:, 0])
     assert u[(r.plant_t > t_reset + 0.005) & (r.plant_t < t_reset + 0.1)].max() > 0
     # the hang itself was safe before the watchdog fired: the overrun fault locked the drive
     hang = _row(r, _tick_time(r, round(SLOW_FROM / H) + OVERRUN_FAULT_N + 1))
@@ -197,13 +197,13 @@ def test_watchdog_reset_is_reported_and_the_run_continues(wdt):
     # the encoder reads the live plant after the reboot (its count starts at 0 there)
     # (the plant log keeps the first boot's tick grid: interpolate at the second boot's ticks)
     t = np.array([_tick_time(r, int(k), boot=1) for k in fa])
-    true = np.interp(t, r.plant_t, r.plant_theta)
-    offset = f.theta[after][0] - true[0]
-    speed = np.abs(np.interp(t, r.plant_t, r.plant_omega))
-    assert np.all(np.abs(f.theta[after] - true - offset) <= 2 * COUNT + speed * 30e-6)
+    true = np.interp(t, r.plant_t, r.plant_output)
+    offset = f.y[after][0] - true[0]
+    speed = np.abs(np.interp(t, r.plant_t, r.plant_x[:, 1]))
+    assert np.all(np.abs(f.y[after] - true - offset) <= 2 * COUNT + speed * 30e-6)
     assert np.ptp(true) > 1.0                      # and the plant really moves
     # and the controller tracks again
-    assert np.mean(np.abs(f.theta_d[after] - f.theta[after])[fa >= 500]) < 0.5
+    assert np.mean(np.abs(f.y_d[after] - f.y[after])[fa >= 500]) < 0.5
 
 
 def test_watchdog_resets_are_counted_across_resets(fw):

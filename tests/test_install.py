@@ -119,7 +119,7 @@ def test_installed_lnoc_build_and_pil_outside_the_repository(installed):
     p = json.loads(_run([lnoc, "pil", "dc_motor", "--seconds", "2", "--json", "--no-sil"], wd, "lnoc pil dc_motor"))
     assert abs(p["steps"] - 2000) <= 1, p["steps"]
     assert p["overruns"] == 0
-    assert (wd / "build" / "pil" / "pil").is_file()        # the harness, built from the package's sources
+    assert len(list((wd / "build" / "pil").glob("*/pil"))) == 1   # the harness (one per plant), from the package's sources
     assert 0 < p["cycles_per_step"]["mean"] < p["period_cycles"]
     # the builds went to ./build, nothing into the installed package
     for pkg in venv.glob("lib/python*/site-packages/host_tools"):

@@ -69,10 +69,10 @@ def test_measured_theta_is_the_encoder_of_the_true_theta(nominal):
     on_time = np.concatenate([[True], np.diff(f.overruns.astype(int)) == 0])  # steps not delayed
     assert on_time.sum() >= 20, "too few steps on time to compare: see the overrun tests"
     idx = np.rint(f.tick[on_time]).astype(int)
-    true = nominal.plant_theta[idx]
-    speed = np.abs(nominal.plant_omega[idx])
+    true = nominal.plant_output[idx]
+    speed = np.abs(nominal.plant_x[idx, 1])
     count = 2 * np.pi / 1040
-    assert np.all(np.abs(f.theta[on_time] - true) <= count + speed * 20e-6)
+    assert np.all(np.abs(f.y[on_time] - true) <= count + speed * 20e-6)
 
 
 def test_nominal_zero_overruns(nominal):
@@ -114,7 +114,7 @@ def test_stuck_encoder_latches_stall_and_stops_the_motor(fw):
     assert np.all(r.frames.u[t > first] == 0.0)
     # the bridge really is off: the stall latches at the end of a step, the next step
     # (one period on, plus its latency) switches the bridge off
-    assert np.abs(r.plant_u_pwm[r.plant_t > first + 0.002]).max() == 0.0
+    assert np.abs(r.plant_applied[r.plant_t > first + 0.002, 0]).max() == 0.0
 
 
 def test_noise_burst_is_flagged_and_output_stays_bounded(fw):
@@ -140,7 +140,7 @@ def test_nan_in_state_latches_fault_and_zero_volts(fw):
     assert np.all(r.frames.u[t >= first] == 0.0)
     assert np.abs(r.frames.u).max() <= U_MAX
     assert np.isnan(r.frames.estimates[-1, 2])    # the NaN really is in the controller state
-    assert np.abs(r.plant_u_pwm[r.plant_t > first + 0.001]).max() == 0.0
+    assert np.abs(r.plant_applied[r.plant_t > first + 0.001, 0]).max() == 0.0
 
 
 def test_cli_pil_json_has_the_issue_keys(capsys):

@@ -117,7 +117,7 @@ def test_pwm_and_direction_reach_the_motor(open_loop):
     sees step j's output."""
     r = open_loop
     ticks = np.arange(0, NAN_AT_TICK - 1)
-    seen = r.plant_u_pwm[ticks + 1]
+    seen = r.plant_applied[ticks + 1, 0]
     expected = pwm_voltage(commanded(ticks))
     np.testing.assert_allclose(seen, expected, rtol=0, atol=1e-12)
     assert seen.max() == pytest.approx(12 * 148 / 255) and seen.min() == pytest.approx(-12 * 148 / 255)
@@ -130,10 +130,10 @@ def test_encoder_gives_the_motor_angle(open_loop):
     r = open_loop
     f = r.frames
     idx = f.tick.astype(int)
-    true, speed = r.plant_theta[idx], np.abs(r.plant_omega[idx])
+    true, speed = r.plant_output[idx], np.abs(r.plant_x[idx, 1])
     count = 2 * math.pi / 1040
     assert np.abs(true).max() > 5                       # the motor really turned
-    assert np.all(np.abs(f.theta - true) <= count + speed * 20e-6)
+    assert np.all(np.abs(f.y - true) <= count + speed * 20e-6)
     assert not ((f.flags.astype(int) & frames.FLAG["encoder_error"]) != 0).any()
 
 
@@ -143,6 +143,6 @@ def test_nan_output_latches_fault_and_cuts_the_motor(open_loop):
     fault = (f.flags.astype(int) & frames.FLAG["fault_nonfinite"]) != 0
     assert not fault[f.tick < NAN_AT_TICK].any() and fault[f.tick >= NAN_AT_TICK].all()
     assert np.all(f.u[f.tick >= NAN_AT_TICK] == 0.0)
-    assert np.all(r.plant_u_pwm[NAN_AT_TICK + 1:] == 0.0)
+    assert np.all(r.plant_applied[NAN_AT_TICK + 1:, 0] == 0.0)
     running = (f.flags.astype(int) & frames.FLAG["running"]) != 0
     assert running[f.tick < NAN_AT_TICK][1:].all() and not running[f.tick >= NAN_AT_TICK].any()

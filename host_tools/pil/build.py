@@ -51,6 +51,8 @@ class FirmwareBuild:
     baud: int
     schema: object = None      # lnoc_codegen.telemetry.Schema of the control firmware's frames
     model: object = None       # the LnocModel, when the firmware was built from one
+    io: object = None          # the validated lnoc_codegen.iomap.IoMap the adapter was made from
+    io_note: str | None = None # set when the I/O map is the default rig (the model has none)
 
     @property
     def replay_elf(self) -> pathlib.Path:
@@ -144,51 +146,14 @@ def build_firmware(model, gen_dir: pathlib.Path | None = None, build_dir: pathli
         raise ModelError("--telemetry-period-ms", f"{telemetry_period_ms} ms is {every:.0f} control periods of "
                          f"{hdr.h_seconds * 1e3:g} ms; the firmware counts up to 65,535",
                          f"give 1 .. {int(65535 * hdr.h_seconds * 1e3)} ms")
-    schema = None
+    schema = io = io_note = None
     if "all" in targets:
-        write_rig_adapter(gen_dir, hdr)
-        schema = telemetry_files.emit(gen_dir, example)
+        schema, io, io_note = telemetry_files.emit(gen_dir, example, model)
     cflags = f"-DLNOC_TELEMETRY_PERIOD_MS={int(telemetry_period_ms)} -DLNOC_BAUD={int(baud)}UL"
     _run(["make", "-s", "-C", str(FIRMWARE_DIR), f"GEN_DIR={gen_dir}", f"MODEL={example}", f"PYTHON={sys.executable}",
           f"BUILD={build_dir}", f"CFLAGS_EXTRA={cflags}", *targets], f"firmware build of {example}")
     return FirmwareBuild(example, gen_dir, build_dir, hdr, build_dir / "lnoc_fw.elf", build_dir / "fw",
-                         telemetry_period_ms, baud, schema, model)
-
-
-RIG = "quadrature encoder on D2/D3 (one angle), H-bridge PWM on D9/D10 with direction (one voltage)"
-
-
-def rig_problem(hdr) -> str | None:
-    """Why the control firmware's rig cannot serve this controller, or None."""
-    ins = [f.name for f in hdr.inputs]
-    if len(ins) != 1 or len(hdr.u_names) != 1:
-        return (f"{hdr.name} has controller inputs {ins} and outputs {list(hdr.u_names)}, but the firmware's rig "
-                f"({RIG}) gives one measured angle and takes one voltage")
-    return None
-
-
-def write_rig_adapter(gen_dir: pathlib.Path, hdr) -> pathlib.Path:
-    """<gen_dir>/lnoc_rig.h: the controller's fields the firmware's rig reads and writes."""
-    problem = rig_problem(hdr)
-    if problem:
-        raise ModelError("plant.input/plant.output", problem,
-                         "build a model with one measured output (y from the encoder) and one input (u), e.g. "
-                         "output_name='theta' with the derivatives from Differentiator(C=...); lnoc sil, replay "
-                         "and bench work for any model")
-    outs = {f.name for f in hdr.outputs}
-    rate = "(out).dy1" if "dy1" in outs else "0.0f"
-    text = (f"/* lnoc_rig.h: how the firmware's rig meets controller {hdr.name}.  Written by lnoc build; DO NOT EDIT.\n"
-            f" * Rig: {RIG}. */\n"
-            "#ifndef LNOC_RIG_H\n#define LNOC_RIG_H\n"
-            f"#define LNOC_RIG_SET_INPUT(in, angle) ((in).{hdr.inputs[0].name} = (angle))\n"
-            f"#define LNOC_RIG_U(out) ((out).{hdr.u_names[0]})\n"
-            f"#define LNOC_RIG_REFERENCE(out) ((out).{hdr.ref0_names[0]})\n"
-            f"#define LNOC_RIG_RATE(out) ({rate})  /* the output's derivative the law used, for telemetry */\n"
-            "#endif\n")
-    path = gen_dir / "lnoc_rig.h"
-    if not path.exists() or path.read_text() != text:
-        path.write_text(text)
-    return path
+                         telemetry_period_ms, baud, schema, model, io, io_note)
 
 
 def _size_report_module():
@@ -219,10 +184,55 @@ def check_budgets(report: dict, flash_budget: int | None = None, sram_budget: in
     return problems
 
 
-def build_harness(build_dir: pathlib.Path | None = None) -> pathlib.Path:
-    build_dir = pathlib.Path(build_dir or DEFAULT_BUILD / "pil").resolve()
-    _run(["make", "-s", "-C", str(PIL_DIR), f"BUILD={build_dir}"], "PIL harness build (gcc + libsimavr)")
+def build_harness(build_dir: pathlib.Path | None = None, model=None, io=None) -> pathlib.Path:
+    """The PIL harness for `model`'s plant (its scenario's: the sympy plant as C, or a registered
+    plant) behind the peripherals of `io` (default: the model's I/O map, validated); with no
+    model, the reference DC motor of docs/reference-motor.md on the thesis's rig (the replay
+    and open-loop uses).  One binary per plant, in build_dir (default build/pil/<plant hash>)."""
+    from host_tools.pil import plant as pil_plant
+
+    cp, io, ins, outs = harness_plant(model, io)
+    stage = DEFAULT_BUILD.resolve() / "pil" / "plants"
+    c_file, tag = pil_plant.write(cp, io, ins, outs, stage / "tmp")
+    build_dir = pathlib.Path(build_dir or DEFAULT_BUILD / "pil" / tag).resolve()
+    build_dir.mkdir(parents=True, exist_ok=True)
+    final = build_dir / "pil_plant.c"
+    if not final.exists() or final.read_text() != c_file.read_text():
+        final.write_text(c_file.read_text())
+    extra = " ".join(str(src) for src, _ in cp.sources)
+    inc = " ".join(str(d) for d in cp.include_dirs)
+    _run(["make", "-s", "-C", str(PIL_DIR), f"BUILD={build_dir}", f"PLANT_C={final}", f"EXTRA_SRC={extra}",
+          f"EXTRA_INC={inc}"], "PIL harness build (gcc + libsimavr)")
     return build_dir / "pil"
+
+
+def harness_plant(model=None, io=None):
+    """(C plant, validated I/O map, controller inputs, controller outputs) the PIL couples."""
+    from host_tools.pil import plant as pil_plant
+    from host_tools.scenario import Scenario, scenario_of
+    from host_tools.sil.cloop_plant import C_PLANTS
+    from lnoc_codegen.backends.uno import resolve_io
+    from lnoc_codegen.compose import compose
+
+    if model is None:
+        from lnoc_codegen.iomap import dc_motor_rig, validate_io
+
+        class _Program:
+            inputs = [type("I", (), {"name": "theta"})()]
+        io = validate_io(io or dc_motor_rig(), ["theta"], ["u"])
+        return C_PLANTS["reference_dc_motor"](None, _Program()), io, ["theta"], ["u"]
+    program = compose(model)
+    ins, outs = [i.name for i in program.inputs], list(program.u_names)
+    if io is None:
+        iface = {"prefix": model.name, "structs": {"inputs": {"fields": [{"name": n} for n in ins]}},
+                 "signals": {"u": outs}}
+        io, _ = resolve_io(model, iface)
+    sc = scenario_of(model)
+    cp = pil_plant.c_plant_for(model, program, sc if isinstance(sc, Scenario) else Scenario())
+    if cp.n_u != len(outs):
+        raise ModelError("scenario.plant", f"the plant takes {cp.n_u} inputs but the controller has outputs {outs}",
+                         "give the plant one input per controller output")
+    return cp, io, ins, outs
 
 
 def symbol_address(elf: pathlib.Path, name: str) -> tuple[int, int]:

@@ -1,4 +1,5 @@
-"""The SIL side of `lnoc pil`: the same example closed around the same reference motor.
+"""The SIL side of `lnoc pil`: the same model closed around the same plant (its scenario's, with
+the I/O map's sensors and actuators when it declares one).
 
 The SIL models the target's input-to-actuation delay (its scenario's latency); it can
 also run with the delay the PIL measured, which separates "the chip computes the same
@@ -9,7 +10,7 @@ import numpy as np
 
 
 def sil_mean_abs_error(example, seconds: float, delay_s: float | None = None) -> float:
-    """mean |theta_d - theta| of the SIL (float build of the generated C).  The SIL models
+    """mean |y_d - y| of the SIL (float build of the generated C).  The SIL models
     the target's input-to-actuation delay (the scenario's latency); delay_s overrides it
     (e.g. with the delay the PIL measured)."""
     from host_tools.scenario import scenario_of

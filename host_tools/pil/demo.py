@@ -1,5 +1,5 @@
-"""The firmware + PIL stage of `lnoc demo`: build the DC-motor firmware, run 8 s of PIL in
-simavr with UART0 on a pseudo-terminal, log it through pyserial like a real board
+"""The firmware + PIL stage of `lnoc demo`: build the model's firmware, run its PIL in simavr
+against the model's own plant (--seconds, default the scenario's) with UART0 on a pseudo-terminal, log it through pyserial like a real board
 (`host_tools.logger.log_run`), and report on the log (`host_tools.report`).
 
 One PIL run gives everything: the harness runs with `--pty` (paced to real time, so 8 s
@@ -21,12 +21,11 @@ import sys
 import tempfile
 import time
 
-import numpy as np
 
 from lnoc_codegen.errors import ToolError
 
-PIL_EXAMPLE = "dc_motor"   # the firmware reads an encoder: only encoder-and-motor models run on the rig
-PIL_SECONDS = 8.0
+PIL_EXAMPLE = "dc_motor"
+PIL_SECONDS = 8.0          # logged_pil's default
 PTY_WAIT_S = 30.0          # for the harness to create the pty link
 END_MARGIN_S = 60.0        # beyond the run's own length before we give up on the harness
 
@@ -84,7 +83,10 @@ def logged_pil(example: str = PIL_EXAMPLE, seconds: float = PIL_SECONDS, out_dir
     if why:
         raise ToolError(f"logged PIL run not possible: {why}")
     fw = fw or build.build_firmware(example)
-    harness = build.build_harness()
+    if fw.model is None:
+        raise ToolError(f"logged PIL run of {fw.example}: the firmware was built from generated C alone, and the PIL "
+                        "simulates the model's own plant; give the model (a shipped name or a model file)")
+    harness = build.build_harness(model=fw.model, io=fw.io)
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     name = name or f"pil_{fw.example}"
@@ -124,9 +126,9 @@ def logged_pil(example: str = PIL_EXAMPLE, seconds: float = PIL_SECONDS, out_dir
         summary = json.loads(out_path.read_text().strip().splitlines()[-1])
         uart_bytes = uart.read_bytes()
         fr = frames.decode(uart_bytes, fw.schema)
-        pl = np.fromfile(plant, dtype="<f8").reshape(-1, 5)
+        plant_log = plant.read_bytes()
     stats = _firmware_stats(summary["dumps"][0], period_cycles)
-    r = pil_run.PilRun(fw, seconds, fr, pl[:, 0], pl[:, 1], pl[:, 2], pl[:, 3], stats, summary)
+    r = pil_run.make_run(fw, seconds, fr, plant_log, stats, summary)
 
     expected = [f["seq"] for f in StreamDecoder(fw.schema).feed(uart_bytes)]
     rows = csv.read_text().splitlines()[1:]
@@ -140,18 +142,17 @@ def logged_pil(example: str = PIL_EXAMPLE, seconds: float = PIL_SECONDS, out_dir
     return LoggedPil(r, log, csv, raw, png if rep is not None and plot else None, rep, len(expected), matches)
 
 
-def rig_mismatch(model) -> str | None:
-    """Why the firmware's rig (encoder on D2/D3 -> `theta`, one PWM output, the reference
-    DC motor in the PIL) cannot run this model, or None."""
-    from lnoc_codegen.api import compose
+def pil_problem(model) -> str | None:
+    """Why the firmware and the PIL cannot run this model (its I/O map, its plant), or None."""
+    from lnoc_codegen.errors import ModelError
     from lnoc_codegen.loader import load
 
-    m = load(model)
-    names = [i.name for i in compose(m).inputs]
-    if names != ["theta"]:
-        return (f"{m.name}'s controller inputs are {names}; the firmware's rig measures one encoder angle "
-                f"`theta` and drives the reference DC motor, so only encoder-and-motor models run on it "
-                f"(output_name='theta', one output derivative from the differentiator)")
+    from . import build
+
+    try:
+        build.harness_plant(load(model))
+    except ModelError as exc:
+        return str(exc)
     return None
 
 
@@ -167,7 +168,7 @@ def demo_stage(args) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     files: dict[str, pathlib.Path] = {}
     pil_model = getattr(args, "model", None) or PIL_EXAMPLE
-    why_not = rig_mismatch(pil_model)
+    why_not = pil_problem(pil_model)
     if why_not:
         print("\n=== firmware and PIL: skipped " + "=" * 40)
         print(f"  {why_not}")
@@ -185,28 +186,40 @@ def demo_stage(args) -> dict:
     print(f"  telemetry {uart['frame_bytes']} B / {fw.telemetry_period_ms} ms at {fw.baud} baud "
           f"(budget {uart['byte_budget_per_period']} B)")
 
+    if fw.io_note:
+        print(f"  {fw.io_note}")
+    print(f"  I/O: {fw.io.describe()}")
+    seconds = getattr(args, "seconds", None)
+    if seconds is None:
+        from host_tools.scenario import scenario_of
+
+        seconds = float(scenario_of(fw.model).seconds)
+    plant_name = build.harness_plant(fw.model, fw.io)[0].kind
+    plant_name = "its own sympy plant" if plant_name == "symbolic" else f"the {plant_name} plant"
     why = _pty_supported()
     logged = None
     if why is None:
-        print(f"\n=== PIL: {PIL_SECONDS:g} s in simavr against the reference motor, UART0 on a pty "
+        print(f"\n=== PIL: {seconds:g} s in simavr against {plant_name}, UART0 on a pty "
               f"read by `lnoc log` (real time) " + "=" * 2)
         sys.stdout.flush()
-        logged = logged_pil(pil_model, PIL_SECONDS, out, fw=fw, status_stream=sys.stdout)
+        logged = logged_pil(pil_model, seconds, out, fw=fw, status_stream=sys.stdout)
         r = logged.run
     else:
-        print(f"\n=== PIL: {PIL_SECONDS:g} s in simavr against the reference motor " + "=" * 22)
+        print(f"\n=== PIL: {seconds:g} s in simavr against {plant_name} " + "=" * 22)
         print(f"  (no logged run: {why}; PIL without the logger)")
         sys.stdout.flush()
-        r = pil_run.run_pil(pil_model, PIL_SECONDS, fw=fw)
+        r = pil_run.run_pil(pil_model, seconds, fw=fw)
 
-    s = pil_run.summarise(r, sizes, compare.sil_mean_abs_error(pil_model, PIL_SECONDS))
+    s = pil_run.summarise(r, sizes, compare.sil_mean_abs_error(pil_model, seconds))
     c = s["cycles_per_step"]
     print(f"  cycles/step min {c['min']} mean {c['mean']:.0f} max {c['max']} of {r.stats['period_cycles']} "
           f"(CPU load {s['cpu_load']:.1%}); overruns {s['overruns']}")
     if s["overrun_risk"]:
         print(f"  OVERRUN RISK: achievable rate {s['achievable_rate_hz']:.0f} Hz")
     tr = s["tracking"]
-    print(f"  tracking max|e| {tr['max_abs_error']:.4f} mean|e| {tr['mean_abs_error']:.4f} rad; "
+    unit = (fw.schema.field(fw.schema.meta["roles"]["tracking"][0][0]).unit
+            if fw.schema.meta.get("roles", {}).get("tracking") else "")
+    print(f"  tracking max|e| {tr['max_abs_error']:.4f} mean|e| {tr['mean_abs_error']:.4f} {unit}; "
           f"PIL/SIL mean|e| ratio {s['pil_vs_sil']['mean_abs_error_ratio']:.3f}")
     js = out / f"pil_{fw.example}.json"
     if logged is not None:

@@ -2,11 +2,6 @@
 
 #include "motor.h"
 
-const motor_params_t motor_reference_params = {
-    .c1 = 5.0, .c2 = 100.0, .c3 = -2.0, .tau_c = 15.0, .omega_s = 0.05,
-    .u_dz = 0.3, .v_supply = 12.0, .cpr = 1040,
-};
-
 double motor_pwm_voltage(const motor_params_t *p, int value, int sign)
 {
     return sign * p->v_supply * value / 255.0;

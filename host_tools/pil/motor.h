@@ -9,6 +9,8 @@ typedef struct {
 
 typedef struct { double theta, omega; } motor_state_t;
 
+/* Defined by the C plant code host_tools/sil/cloop_plant.py writes, from the Python
+ * ReferenceDCMotor (host_tools/sil/plants.py), where each constant is written once. */
 extern const motor_params_t motor_reference_params;
 
 /* Average voltage of an 8-bit PWM value with direction sign (+1, -1 or 0). */

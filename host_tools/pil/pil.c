@@ -1,26 +1,31 @@
 /* lnoc PIL harness: the unmodified firmware ELF on a simulated ATmega328P (simavr)
- * against the reference DC motor (motor.c).
+ * against the model's own plant (pil_plant.c, written per model by host_tools/pil/plant.py:
+ * the sympy plant as C, or a registered plant such as the reference DC motor, motor.c).
  *
- * Every MOTOR_STEP_CYCLES (160 cycles = 10 us) a cycle timer reads the H-bridge
- * outputs (OCR0A/COM0A1 of Timer0 and the direction pins), integrates the motor one
- * RK4 step with that voltage held, and moves the encoder A/B pins by at most one
- * quadrature transition toward floor(theta * CPR / 2 pi).  UART0 bytes go to a file.
+ * Every MOTOR_STEP_CYCLES (160 cycles = 10 us) a cycle timer reads the actuators the I/O
+ * map declares (Timer0's OCR0A/OCR0B while COM0x1 is set, else the PWM pin; H-bridge
+ * direction pins), integrates the plant one RK4 step with those values held, and drives
+ * the sensors: an encoder's A/B pins move by at most one quadrature transition toward its
+ * count, an analog sensor's voltage goes to its ADC channel's input IRQ (millivolts), a
+ * digital sensor's level to its pin.  UART0 bytes go to a file.
  * No wall-clock sleeping: the sleep callback is replaced and the UART's poll-sleep
  * flag cleared, so a run is deterministic and faster than real time.
  *
  *   pil --elf FW.elf --seconds S [--uart OUT.bin] [--plant OUT.bin] [--period-cycles N]
  *       [--stuck T] [--noise T,DUR,SEED] [--nan T,ADDR] [--dump ADDR,LEN]...
  *   pil --elf REPLAY.elf --replay REQUESTS.bin --resp-len N --uart OUT.bin
- *   pil --openloop   (stdin: one voltage per 1 ms line; stdout: t theta omega count)
+ *   pil --openloop   (stdin: per 1 ms line one value per actuator, PWM-quantised as the firmware's
+ *                    H-bridge / unipolar output would; stdout: t x... [count of an encoder input 0])
  *   ... --pty LINK   UART0 output also to a pseudo-terminal whose slave LINK symlinks to;
  *                    waits for a reader to open LINK, then runs paced to real time and
  *                    closes the pty at the end (a serial logger sees the device go away).
  *
  * The plant log has one row per control period of the firmware (N cycles, default
- * 16000), from its first tick: Timer2's start is seen when TCCR2B gets a clock.
+ * 16000), from its first tick: Timer2's start is seen when TCCR2B gets a clock.  A row is
+ * t, y[ny], x[nx], applied[nu], PWM value[nu] (doubles); the summary gives nx, ny, nu.
  * A reset of the MCU (the watchdog's) does not stop the plant: simavr's reset drops every
  * cycle timer and zeroes the I/O registers, so a hook on it re-arms the motor timer on its
- * 10 us grid and puts the encoder pins' levels back into PIND.  The plant log goes on in
+ * 10 us grid and puts the sensor pins' levels back into the PIN registers.  The plant log goes on in
  * the harness's time; the summary lists the cycle of every reset ("resets") and of every
  * start of Timer2 ("timer_starts"; the firmware's tick k after start i comes at
  * timer_starts[i] + (k + 1) periods).
@@ -39,32 +44,28 @@
 #include <string.h>
 #include <time.h>
 
+#include <avr_adc.h>
 #include <avr_ioport.h>
 #include <avr_uart.h>
 #include <sim_avr.h>
 #include <sim_elf.h>
 #include <sim_irq.h>
 
-#include "motor.h"
+#include "pil_plant.h"
 
 #define F_CPU 16000000UL
 #define MOTOR_STEP_CYCLES 160
 #define MOTOR_DT (MOTOR_STEP_CYCLES / (double)F_CPU)
 #define CYCLES_PER_MS (F_CPU / 1000)
 
-/* ATmega328P data-space addresses (I/O address + 0x20). */
-#define ADDR_PORTB 0x25
+/* ATmega328P data-space addresses (I/O address + 0x20); the peripherals' own are in pil_plant.c. */
 #define ADDR_PIND 0x29
-#define ADDR_PORTD 0x2B
 #define ADDR_TCCR0A 0x44
-#define ADDR_OCR0A 0x47
 #define ADDR_TCCR2B 0xB1   /* Timer2 clock select: the firmware's control tick starts */
-#define COM0A1_BIT 7
-#define PWM_BIT 6   /* PD6 = OC0A */
-#define DIR1_BIT 7  /* PD7 */
-#define DIR2_BIT 0  /* PB0 */
-#define ENC_A_PIN 2 /* PD2 */
+#define ENC_A_PIN 2 /* PD2 = INT0: every encoder is on D2/D3 */
 #define ENC_B_PIN 3 /* PD3 */
+#define MAX_X 64
+#define MAX_IO 16
 
 #define MAX_DUMPS 8
 #define MAX_EVENTS 64   /* resets and Timer2 starts listed in the summary */
@@ -72,8 +73,11 @@
 
 static struct {
     avr_t *avr;
-    motor_state_t x;
-    const motor_params_t *p;
+    double x[MAX_X], applied[MAX_IO], value[MAX_IO], truth[MAX_IO];
+    int enc;                     /* index of the encoder input, or -1 */
+    int level[MAX_IO];           /* digital inputs: the level driven (-1: none yet) */
+    uint32_t mv[MAX_IO];         /* analog inputs: the millivolts last raised */
+    avr_irq_t *irq_in[MAX_IO];
     long driven_count;           /* count the A/B pins currently encode */
     int pin_a, pin_b, in_burst;
     avr_cycle_count_t tick0, next_log;   /* cycle Timer2 was started at, next plant row */
@@ -124,30 +128,61 @@ static void drive_count(long c)
     set_pins(gray_a[q], gray_b[q]);
 }
 
+static long encoder_target(void)
+{
+    const pil_input_t *e = &pil_inputs[g.enc];
+    return (long)floor((g.truth[g.enc] - e->offset) * e->a / e->b);
+}
+
 static uint32_t lcg(void)
 {
     g.noise_seed = g.noise_seed * 1664525u + 1013904223u;
     return g.noise_seed >> 8;
 }
 
-/* The H-bridge as the motor sees it: PWM value 0..255 and a sign. */
-static void read_bridge(int *value, int *sign)
+/* Each actuator as the plant sees it: PWM value 0..255 (and an H-bridge's sign) -> applied. */
+static void read_actuators(void)
 {
     const uint8_t *d = g.avr->data;
-    int dir1 = (d[ADDR_PORTD] >> DIR1_BIT) & 1, dir2 = (d[ADDR_PORTB] >> DIR2_BIT) & 1;
-    if ((d[ADDR_TCCR0A] >> COM0A1_BIT) & 1) *value = d[ADDR_OCR0A];
-    else *value = ((d[ADDR_PORTD] >> PWM_BIT) & 1) ? 255 : 0;
-    *sign = dir1 == dir2 ? 0 : (dir1 ? 1 : -1);
+    for (int k = 0; k < pil_nu; k++) {
+        const pil_output_t *o = &pil_outputs[k];
+        int value = ((d[ADDR_TCCR0A] >> o->com_bit) & 1) ? d[o->ocr] : (((d[o->pwm_port] >> o->pwm_bit) & 1) ? 255 : 0);
+        g.value[k] = value;
+        if (o->kind == PIL_HBRIDGE) {
+            int dir1 = (d[o->dir1_port] >> o->dir1_bit) & 1, dir2 = (d[o->dir2_port] >> o->dir2_bit) & 1;
+            int sign = dir1 == dir2 ? 0 : (dir1 ? 1 : -1);
+            g.applied[k] = sign * o->full * value / 255.0;
+        } else {
+            g.applied[k] = o->full * value / 255.0;
+        }
+    }
 }
 
-static avr_cycle_count_t motor_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+/* The analog and digital sensors from the plant's truth (the encoder moves in plant_tick). */
+static void drive_sensors(void)
+{
+    for (int i = 0; i < pil_ns; i++) {
+        const pil_input_t *in = &pil_inputs[i];
+        if (in->kind == PIL_ANALOG) {
+            /* The code silicon gives, floor(1024 V / Vref) up to 1023, raised as the millivolts for
+             * which simavr 1.6's floor(1023 mV / Vref_mV) is that code (it scales by 1023). */
+            double volts = (g.truth[i] - in->offset) / in->a;
+            double c = volts != volts || volts <= 0.0 ? 0.0 : floor(volts / in->b * 1024.0);
+            uint32_t code = c > 1023.0 ? 1023u : (uint32_t)c;
+            uint32_t mv = (uint32_t)ceil(code * (in->b * 1000.0) / 1023.0);
+            if (mv != g.mv[i]) { g.mv[i] = mv; avr_raise_irq(g.irq_in[i], mv); }
+        } else if (in->kind == PIL_DIGITAL) {
+            int level = g.truth[i] >= 0.5 * (in->low + in->high);
+            if (level != g.level[i]) { g.level[i] = level; avr_raise_irq(g.irq_in[i], (uint32_t)level); }
+        }
+    }
+}
+
+static avr_cycle_count_t plant_tick(avr_t *avr, avr_cycle_count_t when, void *param)
 {
     (void)param;
     double t = when / (double)F_CPU;
-    int value, sign;
-    read_bridge(&value, &sign);
-    double u_pwm = motor_pwm_voltage(g.p, value, sign);
-    double u_eff = motor_dead_zone(g.p, u_pwm);
+    read_actuators();
     /* The plant log follows the firmware's clock: row j is the first 10 us grid point at
      * or after tick j, i.e. (j + 1) periods after Timer2 started. */
     int timer_on = (avr->data[ADDR_TCCR2B] & 7) != 0;
@@ -158,14 +193,23 @@ static avr_cycle_count_t motor_tick(avr_t *avr, avr_cycle_count_t when, void *pa
         g.next_log = when + g.period_cycles;
     }
     if (g.plant_out && g.tick0 && when >= g.next_log) {
-        double rec[5] = {t, g.x.theta, g.x.omega, u_pwm, (double)value};
-        fwrite(rec, sizeof rec, 1, g.plant_out);
+        double y[MAX_IO];
+        pil_plant_output(g.x, y);
+        fwrite(&t, sizeof t, 1, g.plant_out);
+        fwrite(y, sizeof(double), (size_t)pil_ny, g.plant_out);
+        fwrite(g.x, sizeof(double), (size_t)pil_nx, g.plant_out);
+        fwrite(g.applied, sizeof(double), (size_t)pil_nu, g.plant_out);
+        fwrite(g.value, sizeof(double), (size_t)pil_nu, g.plant_out);
         g.next_log = g.tick0 + (++g.logged + 1) * (avr_cycle_count_t)g.period_cycles;
     }
-    motor_rk4(g.p, &g.x, u_eff, MOTOR_DT);
+    pil_plant_advance(g.x, g.applied, MOTOR_DT);
+    pil_plant_truth(g.x, g.truth);
+    drive_sensors();
 
     int in_noise = t >= g.noise_t && t < g.noise_t + g.noise_dur;
-    if (in_noise) {
+    if (g.enc < 0) {
+        /* no encoder: nothing to move */
+    } else if (in_noise) {
         uint32_t r = lcg();
         if ((r & 3u) == 0) {            /* an edge on one or both channels, 1 in 4 steps */
             int which = (int)((r >> 2) % 3u);
@@ -173,7 +217,7 @@ static avr_cycle_count_t motor_tick(avr_t *avr, avr_cycle_count_t when, void *pa
         }
         g.in_burst = 1;
     } else if (t < g.stuck_t) {
-        long target = motor_count(g.p, &g.x);
+        long target = encoder_target();
         if (g.in_burst) {                 /* burst over: the pins show the true position again */
             g.in_burst = 0;
             g.driven_count = target;
@@ -204,11 +248,20 @@ static void on_reset(avr_t *avr)
     g.timer_on = 0;
     if (g.replay) return;
     avr_cycle_count_t now = avr->cycle;
-    avr_cycle_timer_register(avr, g.next_motor > now ? g.next_motor - now : 1, motor_tick, NULL);
-    uint8_t pins = avr->data[ADDR_PIND] & (uint8_t)~((1u << ENC_A_PIN) | (1u << ENC_B_PIN));
-    if (g.pin_a > 0) pins |= 1u << ENC_A_PIN;
-    if (g.pin_b > 0) pins |= 1u << ENC_B_PIN;
-    avr->data[ADDR_PIND] = pins;
+    avr_cycle_timer_register(avr, g.next_motor > now ? g.next_motor - now : 1, plant_tick, NULL);
+    if (g.enc >= 0) {
+        uint8_t pins = avr->data[ADDR_PIND] & (uint8_t)~((1u << ENC_A_PIN) | (1u << ENC_B_PIN));
+        if (g.pin_a > 0) pins |= 1u << ENC_A_PIN;
+        if (g.pin_b > 0) pins |= 1u << ENC_B_PIN;
+        avr->data[ADDR_PIND] = pins;
+    }
+    for (int i = 0; i < pil_ns; i++) {
+        const pil_input_t *in = &pil_inputs[i];
+        if (in->kind == PIL_DIGITAL && g.level[i] >= 0) {
+            uint8_t v = avr->data[in->pin_addr] & (uint8_t)~(1u << in->bit);
+            avr->data[in->pin_addr] = (uint8_t)(v | (g.level[i] ? 1u << in->bit : 0u));
+        }
+    }
 }
 
 static void print_cycles(const char *name, const avr_cycle_count_t *c, unsigned n)
@@ -301,24 +354,43 @@ static uint8_t *read_file(const char *path, size_t *len)
     return buf;
 }
 
+/* Per 1 ms line, one value per actuator, PWM-quantised as the firmware writes it
+ * (value = min(floor(255 |u| / full), 255), sign for an H-bridge) and held for 1 ms. */
 static int openloop(void)
 {
-    motor_state_t x = {0.0, 0.0};
-    double u;
+    double x[MAX_X], applied[MAX_IO], truth[MAX_IO];
+    for (int i = 0; i < pil_nx; i++) x[i] = pil_x0[i];
     long k = 0;
-    while (scanf("%lf", &u) == 1) {
-        double mag = fabs(u);
-        int value = (int)floor(255.0 * mag / motor_reference_params.v_supply);
-        if (value > 255) value = 255;
-        int sign = u > 0 ? 1 : (u < 0 ? -1 : 0);
-        double u_eff = motor_dead_zone(&motor_reference_params,
-                                       motor_pwm_voltage(&motor_reference_params, value, sign));
-        printf("%.6f %.17g %.17g %ld\n", k * 1e-3, x.theta, x.omega, motor_count(&motor_reference_params, &x));
-        for (int i = 0; i < (int)(CYCLES_PER_MS / MOTOR_STEP_CYCLES); i++)
-            motor_rk4(&motor_reference_params, &x, u_eff, MOTOR_DT);
+    int enc = -1;
+    for (int i = 0; i < pil_ns; i++) if (pil_inputs[i].kind == PIL_ENCODER && enc < 0) enc = i;
+    for (;;) {
+        pil_plant_truth(x, truth);
+        printf("%.6f", k * 1e-3);
+        for (int i = 0; i < pil_nx; i++) printf(" %.17g", x[i]);
+        if (enc >= 0) {
+            const pil_input_t *e = &pil_inputs[enc];
+            printf(" %ld", (long)floor((truth[enc] - e->offset) * e->a / e->b));
+        }
+        printf("\n");
+        int got = 0;
+        for (int j = 0; j < pil_nu; j++) {
+            double u;
+            if (scanf("%lf", &u) != 1) break;
+            got++;
+            const pil_output_t *o = &pil_outputs[j];
+            int value = (int)floor(255.0 * fabs(u) / o->full);
+            if (value > 255) value = 255;
+            if (o->kind == PIL_HBRIDGE) {
+                int sign = u > 0 ? 1 : (u < 0 ? -1 : 0);
+                applied[j] = sign * o->full * value / 255.0;
+            } else {
+                applied[j] = u > 0 ? o->full * value / 255.0 : 0.0;
+            }
+        }
+        if (got < pil_nu) break;
+        for (int i = 0; i < (int)(CYCLES_PER_MS / MOTOR_STEP_CYCLES); i++) pil_plant_advance(x, applied, MOTOR_DT);
         k++;
     }
-    printf("%.6f %.17g %.17g %ld\n", k * 1e-3, x.theta, x.omega, motor_count(&motor_reference_params, &x));
     return 0;
 }
 
@@ -382,15 +454,29 @@ int main(int argc, char **argv)
     g.irq_uart_in = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
     g.irq_a = avr_io_getirq(g.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), ENC_A_PIN);
     g.irq_b = avr_io_getirq(g.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), ENC_B_PIN);
+    g.avr->vcc = g.avr->avcc = g.avr->aref = 5000;   /* mV: the UNO's 5 V, AVcc the ADC's reference */
+    if (pil_nx > MAX_X || pil_nu > MAX_IO || pil_ns > MAX_IO || pil_ny > MAX_IO) fail("plant too large for the harness");
+    g.enc = -1;
+    for (int i = 0; i < pil_ns; i++) {
+        const pil_input_t *in = &pil_inputs[i];
+        g.level[i] = -1;
+        g.mv[i] = 0xFFFFFFFFu;
+        if (in->kind == PIL_ENCODER && g.enc < 0) g.enc = i;
+        else if (in->kind == PIL_ANALOG) g.irq_in[i] = avr_io_getirq(g.avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + in->channel);
+        else if (in->kind == PIL_DIGITAL) g.irq_in[i] = avr_io_getirq(g.avr, AVR_IOCTL_IOPORT_GETIRQ(in->port), in->bit);
+    }
+    for (int i = 0; i < pil_nx; i++) g.x[i] = pil_x0[i];
+    pil_plant_truth(g.x, g.truth);
+    read_actuators();
+    drive_sensors();
 
     if (uart_path && !(g.uart_out = fopen(uart_path, "wb"))) fail("cannot open --uart file");
     if (plant_path && !(g.plant_out = fopen(plant_path, "wb"))) fail("cannot open --plant file");
 
     if (!g.period_cycles) g.period_cycles = CYCLES_PER_MS;
-    g.p = &motor_reference_params;
     g.pin_a = g.pin_b = -1;
-    drive_count(0);
-    g.driven_count = 0;
+    g.driven_count = g.enc >= 0 ? encoder_target() : 0;
+    drive_count(g.driven_count);
 
     if (replay_path) {
         g.replay = 1;
@@ -399,7 +485,7 @@ int main(int argc, char **argv)
         if (g.req_len > 60) fail("a request longer than simavr's 64-byte UART FIFO");
     } else {
         g.next_motor = g.avr->cycle + MOTOR_STEP_CYCLES;
-        avr_cycle_timer_register(g.avr, MOTOR_STEP_CYCLES, motor_tick, NULL);
+        avr_cycle_timer_register(g.avr, MOTOR_STEP_CYCLES, plant_tick, NULL);
     }
 
     if (pty_link) g.pty = pty_open(pty_link);
@@ -432,9 +518,13 @@ int main(int argc, char **argv)
     if (g.plant_out) fclose(g.plant_out);
 
     printf("{\"cycles\": %llu, \"sim_seconds\": %.6f, \"wall_seconds\": %.3f, \"uart_bytes\": %llu, "
-           "\"tick0_cycle\": %llu, \"state\": %d, \"theta\": %.9g, \"omega\": %.9g, \"responses\": %zu, \"dumps\": [",
+           "\"tick0_cycle\": %llu, \"state\": %d, \"plant\": \"%s\", \"nx\": %d, \"ny\": %d, \"nu\": %d, "
+           "\"responses\": %zu, \"x\": [",
            (unsigned long long)g.avr->cycle, g.avr->cycle / (double)F_CPU, wall,
-           (unsigned long long)g.uart_bytes, (unsigned long long)g.tick0, state, g.x.theta, g.x.omega, g.responses);
+           (unsigned long long)g.uart_bytes, (unsigned long long)g.tick0, state, pil_kind, pil_nx, pil_ny, pil_nu,
+           g.responses);
+    for (int i = 0; i < pil_nx; i++) printf("%s%.17g", i ? ", " : "", g.x[i]);
+    printf("], \"dumps\": [");
     for (int k = 0; k < n_dumps; k++) {
         printf("%s\"", k ? ", " : "");
         for (unsigned j = 0; j < dump_len[k]; j++) printf("%02x", g.avr->data[dump_addr[k] + j]);

@@ -1,4 +1,6 @@
-"""Build and run the PIL: the firmware ELF in simavr against the reference motor.
+"""Build and run the PIL: the firmware ELF in simavr against the model's own plant (its
+scenario's: the sympy plant as C, or a registered plant such as the reference DC motor),
+coupled through the peripherals of the model's I/O map.
 
     python -m host_tools.pil.run dc_motor --seconds 8 [--gen-dir DIR] [--json]
 
@@ -99,22 +101,28 @@ class PilRun:
     fw: build.FirmwareBuild
     seconds: float
     frames: frames.Frames
-    plant_t: np.ndarray        # at every tick of the firmware: time, true theta, omega, PWM voltage
-    plant_theta: np.ndarray
-    plant_omega: np.ndarray
-    plant_u_pwm: np.ndarray
+    plant_t: np.ndarray        # at every tick of the firmware: time,
+    plant_y: np.ndarray        # (n, ny) the plant's true outputs,
+    plant_x: np.ndarray        # (n, nx) its state,
+    plant_applied: np.ndarray  # (n, nu) the actuator values the plant got (PWM-quantised),
+    plant_value: np.ndarray    # (n, nu) and the 8-bit PWM values behind them
     stats: dict                # firmware's own cycle statistics over the whole run
-    harness: dict              # the harness's summary (cycles, wall time)
+    harness: dict              # the harness's summary (cycles, wall time, plant)
 
-    def theta_true_at_ticks(self, ticks: np.ndarray) -> np.ndarray:
-        """True motor angle when step `tick` read the encoder: the harness logs the
-        plant once per period, row j at tick j (from Timer2's start, within 10 us)."""
-        return self.plant_theta[np.minimum(ticks.astype(int), len(self.plant_theta) - 1)]
+    @property
+    def plant_output(self) -> np.ndarray:
+        """the plant's first output y_0 (the first reference's), at every tick"""
+        return self.plant_y[:, 0]
+
+    def y_true_at_ticks(self, ticks: np.ndarray, k: int = 0) -> np.ndarray:
+        """True output k when step `tick` read its sensors: the harness logs the plant once
+        per period, row j at tick j (from Timer2's start, within 10 us)."""
+        return self.plant_y[np.minimum(ticks.astype(int), len(self.plant_y) - 1), k]
 
 
 def tracking_measures(t: np.ndarray, e: np.ndarray, final_window_seconds: float = FINAL_WINDOW_SECONDS) -> dict:
     """The SIL's tracking keys (but J_final, which needs every sample), on
-    e = theta_d - theta at the telemetry's sample times t."""
+    e = y_d - y at the telemetry's sample times t."""
     a = np.abs(e)
     final = a[t >= t[-1] - final_window_seconds + 1e-9] if len(t) else a
     return {"max_abs_error": float(a.max()), "min_abs_error": float(a.min()), "mean_abs_error": float(a.mean()),
@@ -127,7 +135,12 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
             gen_dir: pathlib.Path | None = None, faults: Faults | None = None,
             workdir: pathlib.Path | None = None) -> PilRun:
     fw = fw or build.build_firmware(example, gen_dir=gen_dir)
-    pil = build.build_harness()
+    if fw.model is None:
+        from lnoc_codegen.errors import ModelError
+
+        raise ModelError("model", f"the firmware of {fw.example} was built from generated C alone, and the PIL "
+                                  "simulates the model's own plant", "give the model (a shipped name or a model file)")
+    pil = build.build_harness(model=fw.model, io=fw.io)
     faults = faults or Faults()
     fw = fault_build(fw, faults.build_defines(fw.header.h_seconds))
     stats_addr, stats_size = build.symbol_address(fw.elf, "lnoc_stats")
@@ -152,10 +165,18 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
     raw = bytes.fromhex(summary["dumps"][0])
     stats = parse_stats(raw, round(build.F_CPU * fw.header.h_seconds))
     fr = frames.decode(uart.read_bytes(), fw.schema)
-    pl = np.fromfile(plant, dtype="<f8").reshape(-1, 5)
+    run = make_run(fw, seconds, fr, plant.read_bytes(), stats, summary)
     if tmp is not None:
         tmp.cleanup()
-    return PilRun(fw, seconds, fr, pl[:, 0], pl[:, 1], pl[:, 2], pl[:, 3], stats, summary)
+    return run
+
+
+def make_run(fw, seconds: float, fr, plant_log: bytes, stats: dict, summary: dict) -> PilRun:
+    """A PilRun from the harness's plant log (rows t, y[ny], x[nx], applied[nu], value[nu]) and summary."""
+    nx, ny, nu = summary["nx"], summary["ny"], summary["nu"]
+    pl = np.frombuffer(plant_log, dtype="<f8").reshape(-1, 1 + ny + nx + 2 * nu)
+    return PilRun(fw, seconds, fr, pl[:, 0], pl[:, 1:1 + ny], pl[:, 1 + ny:1 + ny + nx],
+                  pl[:, 1 + ny + nx:1 + ny + nx + nu], pl[:, 1 + ny + nx + nu:], stats, summary)
 
 
 def _final_window(fw) -> float:
@@ -167,16 +188,28 @@ def _final_window(fw) -> float:
     return float(scenario_of(model).final_window) if model is not None else FINAL_WINDOW_SECONDS
 
 
+def tracking_error(r: PilRun) -> np.ndarray:
+    """e = y_d - y at the telemetry's samples, y the plant's true output (not the sensor's):
+    for several outputs, the Euclidean norm of the error vector."""
+    refs = r.frames.references()
+    if refs.shape[1] == 0:
+        return np.zeros(len(r.frames))
+    e = np.stack([refs[:, k] - r.y_true_at_ticks(r.frames.tick, k) for k in range(refs.shape[1])], axis=1)
+    return e[:, 0] if e.shape[1] == 1 else np.linalg.norm(e, axis=1)
+
+
 def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | None = None,
               sil_delayed_mean_abs_error: float | None = None) -> dict:
     h = r.fw.header.h_seconds
     t = r.frames.tick * h
-    e = r.frames.theta_d - r.theta_true_at_ticks(r.frames.tick)
+    e = tracking_error(r)
     st = r.stats
     period = st["period_cycles"]
     out = {
         "example": r.fw.example,
         "seconds": r.seconds,
+        "plant": r.harness.get("plant"),
+        "io": r.fw.io.describe() if r.fw.io is not None else None,
         "steps": st["steps"],
         "cycles_per_step": {"min": st["cycles_min"], "mean": round(st["cycles_mean"], 1), "max": st["cycles_max"]},
         "period_cycles": period,

@@ -1,17 +1,18 @@
-"""Emit the generated telemetry packer next to a generated controller, with the
-firmware's flag bits:  python -m host_tools.pil.telemetry_files GEN_DIR MODEL
+"""Emit the firmware's generated adapter (lnoc_io.h/.c/.json, from the model's I/O map) and
+telemetry packer (MODEL_telemetry.h/.c/.json, the frame of the controller's own signals)
+next to a generated controller:  python -m host_tools.pil.telemetry_files GEN_DIR MODEL
 
-The firmware Makefile runs this when GEN_DIR has no MODEL_telemetry.c yet;
-`lnoc build` runs it after generating the controller.  The schema also goes into the
-schema registry by its id (host_tools.logger.registry: build/telemetry/ and
-~/.cache/lnoc/telemetry/), where `lnoc log` finds it without --schema."""
+`lnoc build` runs this after generating the controller; the firmware Makefile runs it when
+GEN_DIR has no adapter yet (the model by name if it loads, else the default rig).  The
+schema also goes into the schema registry by its id (host_tools.logger.registry:
+build/telemetry/ and ~/.cache/lnoc/telemetry/), where `lnoc log` finds it without --schema."""
 from __future__ import annotations
 
 import json
 import pathlib
 import sys
 
-from . import frames, header
+from . import header
 
 
 def model_hash(gen_dir: pathlib.Path, model: str) -> str:
@@ -22,20 +23,35 @@ def model_hash(gen_dir: pathlib.Path, model: str) -> str:
     return str((d.get("meta") or {}).get("hash", d.get("model_hash", "")))
 
 
-def emit(gen_dir: pathlib.Path, model: str):
-    """Writes MODEL_telemetry.h/.c/.json into gen_dir; returns the schema."""
-    from lnoc_codegen.telemetry import emit_telemetry
+def emit(gen_dir: pathlib.Path, name: str, model=None):
+    """Writes the adapter and the packer into gen_dir; returns (schema, I/O map, note): the
+    note says when the map is the default rig because the model has none."""
+    from lnoc_codegen.backends import uno
 
     gen_dir = pathlib.Path(gen_dir)
-    schema = frames.schema_for(header.parse(gen_dir / f"{model}.h"), model_hash(gen_dir, model))
-    emit_telemetry(schema, gen_dir, prefix=model, period_s=None)   # the budget is lnoc build's check
+    hdr = header.parse(gen_dir / f"{name}.h")
+    io, note = uno.resolve_io(model, hdr.interface)
+    schema, _ = uno.emit(gen_dir, hdr.interface, io, model_hash(gen_dir, name))
     from host_tools.logger.registry import register
 
     register(schema)
-    return schema
+    return schema, io, note
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2:
+        sys.exit(__doc__.splitlines()[0])
+    gen_dir, name = pathlib.Path(argv[0]), argv[1]
+    model = None
+    try:
+        from lnoc_codegen.loader import load
+
+        model = load(name)
+    except Exception:   # generated C alone (no model by that name): the default rig
+        model = None
+    emit(gen_dir, name, model)
+    return 0
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
-        sys.exit(__doc__.splitlines()[0])
-    emit(pathlib.Path(sys.argv[1]), sys.argv[2])
+    sys.exit(main(sys.argv[1:]))
