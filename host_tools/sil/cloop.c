@@ -12,6 +12,7 @@
  *   cl_x0[], cl_load_inputs, cl_read_u, cl_read_ref0, cl_read_outputs,
  *   cl_read_states, cl_read_estimates
  *   cl_plant_apply, cl_plant_advance, cl_plant_sense, cl_plant_output
+ *   (and, with CL_PLANT_SENSORS defined, cl_plant_sensors: the I/O map's sensors after the noise)
  *
  * One sample k, as host_tools/sil/run.py `run_closed_loop` does it:
  *   meas = sense(x) (+ noise); status = step(meas); y = output(x); e = ref0 - y;
@@ -165,6 +166,9 @@ int64_t cloop_run(cloop_t *c, int64_t n, int32_t flush, double *win, int64_t max
         cl_plant_sense(c->x, meas);
         if (CL_PLANT_NOISY && c->noise > 0.0)
             for (int i = 0; i < CL_N_IN; ++i) meas[i] += c->noise * gauss(c);
+#ifdef CL_PLANT_SENSORS
+        cl_plant_sensors(meas);   /* the I/O map's sensors (host_tools/sil/io_models.py) quantise */
+#endif
         cl_load_inputs(&in, meas);
         const unsigned status = cl_ctrl_step(&c->s, &in, &out);
         cl_plant_output(c->x, y);

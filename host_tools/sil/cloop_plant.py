@@ -8,6 +8,8 @@ same four things a Python plant of host_tools/sil/plants.py does:
                                  double span, int n);                       rk4(plant.rhs, x, applied, span, n)
     static void cl_plant_sense(const double *x, double *meas);            plant.measure (controller inputs, in order)
     static void cl_plant_output(const double *x, double *y);              plant.output
+    static void cl_plant_truth(const double *x, double *meas);            what the sensors measure, unquantised
+                                                                          (the PIL harness's peripherals quantise it)
 
 Two kinds exist:
 
@@ -144,6 +146,12 @@ def symbolic_plant(model, program) -> CPlant:
             text += "".join(f"    const double {n} = cl_u[{i}];\n" for i, n in enumerate(unames) if uses(n, body))
         return text
 
+    from host_tools.sil.io_models import io_models_for
+
+    io = io_models_for(model, program)
+    apply_body = io.c_apply() if io else f"    for (int i = 0; i < {nu}; ++i) applied[i] = u[i];"
+    sensors_fn = ("\n/* the I/O map's sensors: encoder counts, ADC codes (io_models.py) */\n#define CL_PLANT_SENSORS 1\n"
+                  "static void cl_plant_sensors(double *cl_meas)\n{\n" + io.c_sense() + "\n}\n") if io else ""
     code = f"""/* The model's own plant (SymbolicPlant): x' = f(x) + g(x) u, y = h(x), the sensors. */
 static void cl_rhs(const double *cl_x, const double *cl_u, double *cl_dx)
 {{
@@ -152,8 +160,9 @@ static void cl_rhs(const double *cl_x, const double *cl_u, double *cl_dx)
 
 static void cl_plant_apply(const double *u, double *applied)
 {{
-    for (int i = 0; i < {nu}; ++i) applied[i] = u[i];
+{apply_body}
 }}
+{sensors_fn}
 
 /* RK4 over `span` seconds in n sub-steps with the input held: plants.rk4, operation for operation. */
 static void cl_plant_advance(double *x, const double *u, double span, int n)
@@ -176,6 +185,12 @@ static void cl_plant_sense(const double *cl_x, double *cl_meas)
 {{
 {locals_for(sense_body, "cl_x", xnames, False)}    (void)cl_x;
 {sense_body}}}
+
+/* What each sensor measures, before the sensor (the PIL's peripherals quantise it). */
+__attribute__((unused)) static void cl_plant_truth(const double *cl_x, double *cl_meas)
+{{
+    cl_plant_sense(cl_x, cl_meas);
+}}
 
 static void cl_plant_output(const double *cl_x, double *cl_y)
 {{
@@ -205,8 +220,16 @@ def reference_dc_motor(model, program) -> CPlant:
     for name in ("motor.c", "motor.h"):
         if not (pil / name).is_file():
             raise ModelError("scenario.plant", f"{pil / name} is missing", "reinstall lnoc (host_tools.pil data)")
-    code = """/* The reference DC motor of docs/reference-motor.md: host_tools/pil/motor.c. */
+    from host_tools.sil.plants import ReferenceDCMotor as M
+
+    params = (f"const motor_params_t motor_reference_params = {{\n    .c1 = {float(M.c1)!r}, .c2 = {float(M.c2)!r}, "
+              f".c3 = {float(M.c3)!r}, .tau_c = {float(M.tau_c)!r}, .omega_s = {float(M.omega_s)!r},\n"
+              f"    .u_dz = {float(M.u_dz)!r}, .v_supply = {float(M.v_supply)!r}, .cpr = {int(M.cpr)},\n}};\n")
+    code = """/* The reference DC motor of docs/reference-motor.md: host_tools/pil/motor.c, with the
+ * constants of host_tools.sil.plants.ReferenceDCMotor. */
 #include "motor.h"
+
+""" + params + """
 
 /* ReferenceDCMotor.pwm: value = min(floor(255 |u| / 12), 255), u_pwm = sign(u) 12 value / 255 */
 static void cl_plant_apply(const double *u, double *applied)
@@ -244,6 +267,12 @@ static void cl_plant_sense(const double *x, double *meas)
 static void cl_plant_output(const double *x, double *y)
 {
     y[0] = x[0];
+}
+
+/* The angle before the encoder (the PIL's encoder peripheral quantises it). */
+__attribute__((unused)) static void cl_plant_truth(const double *x, double *meas)
+{
+    meas[0] = x[0];
 }
 """
     from host_tools.sil.plants import ReferenceDCMotor

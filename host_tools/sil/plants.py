@@ -40,18 +40,22 @@ class SymbolicPlant:
         self._out = sp.lambdify([xs], [sp.sympify(h) for h in p.outputs], "math")
         self.noise = float(noise)
         self._rng = random.Random(1000 + seed)
+        from host_tools.sil.io_models import io_models_for
+
+        self.io = io_models_for(model, program)   # the I/O map's sensors and actuators, if declared
 
     def rhs(self, x, u):
         return self._rhs(x, u)
 
     def apply(self, u: list) -> list:
-        return list(u)
+        return self.io.apply(u) if self.io else list(u)
 
     def measure(self, x) -> dict:
         vals = self._sense(x)
         if self.noise:
             vals = [v + self._rng.gauss(0.0, self.noise) for v in vals]
-        return dict(zip(self._names, vals))
+        m = dict(zip(self._names, vals))
+        return self.io.sense(m) if self.io else m
 
     def output(self, x) -> list:
         return [float(v) for v in self._out(x)]
@@ -62,9 +66,17 @@ class ReferenceDCMotor:
     friction, 8-bit PWM and a 1040-count encoder."""
 
     substeps = 10
-    c1, c2, c3 = 5.0, 100.0, -2.0
+    # Each constant is written once.  The (3.18) terms c1, c2, c3 are the dc_motor example's
+    # (its nominal model); the encoder's counts and the bridge's supply are its I/O map's (the
+    # rig); the friction and the driver's dead-zone are this plant's own.  The C motor
+    # (host_tools/pil/motor.c, for the C closed loop and the PIL) gets all of them from here
+    # (host_tools/sil/cloop_plant.py writes motor_reference_params).
+    from lnoc_codegen.examples.dc_motor import C1 as c1, C2 as c2, C3 as c3, IO as _rig
     tau_c, omega_s = 15.0, 0.05
-    u_dz, v_supply, cpr = 0.3, 12.0, 1040
+    u_dz = 0.3
+    v_supply = _rig.outputs["u"].v_supply
+    cpr = _rig.inputs["theta"].cpr
+    del _rig
 
     def __init__(self, *_args):
         self.x0 = [0.0, 0.0]
