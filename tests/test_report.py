@@ -115,7 +115,7 @@ def test_report_bad_input_names_the_column(tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("t [s],theta [rad]\n0,1\n")
     assert main(["report", str(bad)]) == 2
-    assert "column theta_d" in capsys.readouterr().err
+    assert "columns: no output and reference pair" in capsys.readouterr().err
     empty = tmp_path / "empty.csv"
     empty.write_text(HEADER + "\n")
     assert main(["report", str(empty)]) == 2

@@ -23,18 +23,18 @@ ROWS = [
     ("segments", "segments (restarts)", "segments"),
     ("duration_s", "duration [s]", "{:.3f}"),
     ("sample_period_s", "sample period [s]", "{:.4g}"),
-    ("max_abs_error", "max |e| [rad]", "{:.4f}"),
-    ("min_abs_error", "min |e| [rad]", "{:.4f}"),
-    ("mean_error", "average e, signed [rad]", "{:.4f}"),
-    ("mean_abs_error", "average |e| [rad]", "{:.4f}"),
-    ("std_error", "std of e [rad]", "{:.4f}"),
-    ("rms_error", "rms of e [rad]", "{:.4f}"),
+    ("max_abs_error", "max |e| [{y}]", "{:.4f}"),
+    ("min_abs_error", "min |e| [{y}]", "{:.4f}"),
+    ("mean_error", "average e, signed [{y}]", "{:.4f}"),
+    ("mean_abs_error", "average |e| [{y}]", "{:.4f}"),
+    ("std_error", "std of e [{y}]", "{:.4f}"),
+    ("rms_error", "rms of e [{y}]", "{:.4f}"),
     ("J_mean", "J mean", "{:.4g}"),
     ("J_max", "J max", "{:.4g}"),
     ("J_final", "J final", "{:.4g}"),
     ("saturation_fraction", "saturated samples [%]", "pct"),
     ("saturation_time_s", "saturation time [s]", "{:.3f}"),
-    ("max_abs_u", "max |u| [V]", "{:.3f}"),
+    ("max_abs_u", "max |u| [{u}]", "{:.3f}"),
     ("overruns", "overruns (since boot)", "{:d}"),
     ("device_dropped_frames", "frames dropped on the device", "{:d}"),
     ("log_dropped_frames", "frames missing in the log", "{:d}"),
@@ -75,7 +75,10 @@ def format_table(result: dict) -> str:
     runs = result["runs"]
     width = max(12, *(len(r["name"]) for r in runs))
     lines = [f"{'measure':<32}" + "".join(f"{r['name']:>{width + 2}}" for r in runs)]
+    sig = runs[0]["measures"].get("signals") or {}
+    units = {"y": sig.get("y_unit", "1"), "u": sig.get("u_unit", "1")}
     for key, label, fmt in ROWS:
+        label = label.replace("{y}", units["y"]).replace("{u}", units["u"])
         if not any(key in r["measures"] for r in runs):
             continue
         if key == "segments" and not any(r["measures"].get("segments", 1) > 1 for r in runs):
@@ -93,8 +96,9 @@ def format_table(result: dict) -> str:
     if any(r["measures"].get("segments", 1) > 1 for r in runs):
         lines.append("a new segment starts where seq or tick goes back (a device restart) or the tick wraps: J is "
                      "computed within segments, duration is their sum, restarts are not missing frames")
-    lines.append(f"e = θ_d − θ; average e is signed, average |e| absolute; std with ddof = 0; "
-                 f"J of (3.3) with T = {result['T']:g} s, Q = {result['Q']:g}; u_max = {result['u_max']:g} V")
+    y, yd = sig.get("y", "y"), sig.get("y_d", "y_d")
+    lines.append(f"e = {yd} − {y}; average e is signed, average |e| absolute; std with ddof = 0; "
+                 f"J of (3.3) with T = {result['T']:g} s, Q = {result['Q']:g}; u_max = {result['u_max']:g} {units['u']}")
     if "plot" in result:
         lines.append(f"plot: {result['plot']}")
     return "\n".join(lines)

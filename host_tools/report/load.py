@@ -9,11 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from lnoc_codegen.errors import ModelError
-from lnoc_codegen.telemetry import FLAG_BITS
+from lnoc_codegen.telemetry import FLAG_BITS, roles_from_names
 from lnoc_codegen.telemetry.decoder import NEW_SEGMENT, SEQ_MOD, classify_step
 
-KNOWN = {"t", "seq", "segment", "tick", "theta", "theta_d", "omega_e", "u", "cycles_last", "cycles_max", "overruns",
-         "dropped_frames", "flags"}
 _HEADER = re.compile(r"^\s*([^\[\]]+?)\s*(?:\[(.*)\])?\s*$")
 
 
@@ -86,15 +84,39 @@ class Run:
     flag_bits: tuple[str, ...] = FLAG_BITS
     estimates: list[str] = field(default_factory=list)
     segments: Segments | None = None
+    # what the columns are, by the telemetry's naming (lnoc_codegen.telemetry.roles_from_names):
+    # the tracked output y and its reference y_d, the rate estimate, the actuator u
+    roles: dict = field(default_factory=dict)
+
+    @property
+    def y(self) -> str:
+        return self.roles["tracking"][0][0]
+
+    @property
+    def y_d(self) -> str:
+        return self.roles["tracking"][0][1]
+
+    @property
+    def u(self) -> str | None:
+        return (self.roles.get("actuators") or [None])[0]
+
+    @property
+    def rate(self) -> str | None:
+        return (self.roles.get("rates") or [None])[0]
+
+    def unit(self, name: str | None) -> str:
+        return (self.units.get(name) or "1") if name else "1"
 
     def __post_init__(self):
+        if not self.roles:
+            self.roles = roles_from_names(list(self.cols))
         if self.segments is None:
             self.segments = find_segments(self.t, self.cols.get("seq"), self.cols.get("tick"), self.cols.get("segment"))
 
     @property
     def e(self) -> np.ndarray:
-        """Tracking error e = theta_d - theta (the thesis's sign, section 3.6)."""
-        return self.cols["theta_d"] - self.cols["theta"]
+        """Tracking error e = y_d - y (the thesis's sign, section 3.6), of the first tracked output."""
+        return self.cols[self.y_d] - self.cols[self.y]
 
     def continuous_time(self) -> np.ndarray:
         """Time with the segments laid end to end (one sample period apart), for plots: a restarted
@@ -141,9 +163,10 @@ def load_run(path: str | Path, tick_period_s: float = 0.001) -> Run:
     except ValueError as exc:
         raise ModelError(str(path), f"a cell is not a number ({exc})", "pass a CSV written by lnoc log") from exc
     cols = {n: data[:, i] for i, n in enumerate(names)}
-    for need in ("theta", "theta_d"):
-        if need not in cols:
-            raise ModelError(f"{path}: column {need}", "missing", "the report needs theta and theta_d (and u)")
+    roles = roles_from_names(names)
+    if not roles["tracking"]:
+        raise ModelError(f"{path}: columns", f"no output and reference pair (a column X and X_d) in {names}",
+                         "log the firmware's telemetry (it has y and y_d), or name the columns so")
     if "t" in cols:
         t = cols["t"]
     elif "tick" in cols:
@@ -153,5 +176,5 @@ def load_run(path: str | Path, tick_period_s: float = 0.001) -> Run:
     bits = FLAG_BITS
     if units.get("flags", "").startswith("bits:"):
         bits = tuple(units["flags"][5:].split("|"))
-    estimates = [n for n in names if n not in KNOWN]
-    return Run(name=path.stem, path=str(path), t=t, cols=cols, units=units, flag_bits=bits, estimates=estimates)
+    return Run(name=path.stem, path=str(path), t=t, cols=cols, units=units, flag_bits=bits,
+               estimates=list(roles["estimates"]), roles=roles)

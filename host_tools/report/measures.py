@@ -8,7 +8,7 @@ import numpy as np
 from host_tools.report.load import Run
 
 CONVENTIONS = {
-    "error": "e = theta_d - theta, rad",
+    "error": "e = y_d - y of the first tracked output (the log's X_d and X columns), in its unit",
     "max_abs_error / min_abs_error": "max and min of |e| over the run (Table 3.1's maximum and minimum)",
     "mean_error": "signed average of e",
     "mean_abs_error": "average of |e|",
@@ -110,11 +110,14 @@ def measures(run: Run, T: float = 0.001, Q: float = 1000.0, u_max: float = 7.0) 
         "T": T, "Q": Q, "u_max": u_max,
     }
     sat = None
-    if "u" in run.cols:
-        sat = (np.abs(run.cols["u"]) >= u_max - 1e-6) | _bit(run, "saturated")
+    m["signals"] = {"y": run.y, "y_d": run.y_d, "u": run.u, "rate": run.rate,
+                    "y_unit": run.unit(run.y), "u_unit": run.unit(run.u)}
+    if run.u in run.cols:
+        u = run.cols[run.u]
+        sat = (np.abs(u) >= u_max - 1e-6) | _bit(run, "saturated")
         m["saturation_fraction"] = float(np.mean(sat))
         m["saturation_time_s"] = float(np.mean(sat) * m["duration_s"])
-        m["max_abs_u"] = float(np.max(np.abs(run.cols["u"])))
+        m["max_abs_u"] = float(np.max(np.abs(u)))
     for name in ("overruns", "dropped_frames"):
         if name in run.cols:
             key = "overruns" if name == "overruns" else "device_dropped_frames"

@@ -22,15 +22,15 @@ def plot_runs(runs: list[Run], path: str | Path, T: float = 0.001, Q: float = 10
         label = run.name if len(runs) > 1 else None
         color = f"C{k}"
         x = run.continuous_time()         # segments (device restarts) laid end to end
-        a.plot(x, run.cols["theta"], color=color, label=f"θ {run.name}" if label else "θ")
-        a.plot(x, run.cols["theta_d"], "--", color="k" if k == 0 else color, lw=1,
-               label=f"θ_d {run.name}" if label else "θ_d")
-        if "u" in run.cols:
-            b.plot(x, run.cols["u"], color=color, label=label)
+        a.plot(x, run.cols[run.y], color=color, label=f"{run.y} {run.name}" if label else run.y)
+        a.plot(x, run.cols[run.y_d], "--", color="k" if k == 0 else color, lw=1,
+               label=f"{run.y_d} {run.name}" if label else run.y_d)
+        if run.u in run.cols:
+            b.plot(x, run.cols[run.u], color=color, label=label)
         for j, name in enumerate(run.estimates):
             c.plot(x, run.cols[name], color=f"C{(k * 4 + j) % 10}", label=f"{name} {run.name}" if label else name)
-        if "omega_e" in run.cols:
-            d.plot(x, run.cols["omega_e"], color=color, label=label)
+        if run.rate in run.cols:
+            d.plot(x, run.cols[run.rate], color=color, label=label)
         e = run.e
         J, rows = performance_index_segments(run, T, Q)
         e_ax.plot(x[rows], J, color=color, label=label)
@@ -39,8 +39,11 @@ def plot_runs(runs: list[Run], path: str | Path, T: float = 0.001, Q: float = 10
             restarted = True
             for ax in axes.flat:
                 ax.axvline(x[start], color=color, ls=":", lw=1)
-    titles = ["(a) θ and θ_d [rad]", "(b) u [V]", "(c) parameter estimates", "(d) ω_e [rad/s]",
-              f"(e) J(t), T = {T:g} s, Q = {Q:g}", "(f) |θ − θ_d| [rad]"]
+    r0 = runs[0]
+    titles = [f"(a) {r0.y} and {r0.y_d} [{r0.unit(r0.y)}]", f"(b) {r0.u or 'u'} [{r0.unit(r0.u)}]",
+              "(c) parameter estimates",
+              f"(d) {r0.rate} [{r0.unit(r0.rate)}]" if r0.rate else "(d) rate estimate (none logged)",
+              f"(e) J(t), T = {T:g} s, Q = {Q:g}", f"(f) |{r0.y} − {r0.y_d}| [{r0.unit(r0.y)}]"]
     for ax, title in zip(axes.flat, titles):
         ax.set_title(title, fontsize=10)
         ax.grid(True, alpha=0.3)
