@@ -62,14 +62,23 @@ def replay(model, inputs: list[dict], target: str = "host-float", seed: int = 0,
 
 
 def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int = 10, baud: int = 115200,
-                   seed: int = 0, sets=()) -> dict:
-    """The UNO firmware: flash, static RAM, stack against the budgets, the telemetry's line load."""
+                   seed: int = 0, sets=(), allow_overrun: bool = False) -> dict:
+    """The UNO firmware: flash, static RAM, stack against the budgets, the telemetry's line load,
+    and the controller step's cycles against the control period (`budget`, see step_budget):
+    StepOverrun (exit 2) before avr-gcc runs when the step does not fit, unless allow_overrun."""
     from host_tools.pil import build, frames, header
 
     fw_model, name, gen_dir = _generated(model, gen_dir, build_dir, seed, sets)
     hdr = header.parse(gen_dir / f"{name}.h")
-    # the UART check needs only the header: before spending time on avr-gcc
-    uart = build.check_uart(frames.schema_for(hdr).wire_len, telemetry_period_ms, baud)
+    # the cycle and UART checks need only the generated code: before spending time on avr-gcc;
+    # the step's cycles first, a property of the model whatever the I/O and the telemetry
+    budget = step_budget(fw_model, hdr, gen_dir, build_dir, allow_overrun)
+    # the I/O map (the model's, else the thesis's rig for a one-input, one-output controller), checked
+    # before anything is built; the frame is made from it
+    from lnoc_codegen.backends import uno
+
+    io, io_note = uno.resolve_io(fw_model, hdr.interface)
+    uart = build.check_uart(frames.schema_for(hdr, io=io).wire_len, telemetry_period_ms, baud)
     fw = build.build_firmware(fw_model if fw_model is not None else name, gen_dir=gen_dir, build_dir=build_dir,
                               telemetry_period_ms=telemetry_period_ms, baud=baud)
     sizes = build.sizes(fw.elf, fw.obj_dir)
@@ -79,13 +88,153 @@ def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int
             "static_ram_bytes": sizes["static_ram_bytes"], "stack_bytes": sizes["stack_bytes"],
             "sram_budget": build.SRAM_BUDGET, "stack_path": sizes["main_path"],
             "stack_isr_path": sizes["isr_path"], "stack_is_lower_bound": sizes["lower_bound"],
-            "telemetry": uart, "fits": not problems, "problems": problems}
+            "telemetry": uart, "budget": budget, "io": io.describe(), "io_note": io_note,
+            "fits": not problems, "problems": problems}
+
+
+# --- the controller step against the control period ------------------------------------------
+
+BENCH_STORE = "bench_cycles.json"  # in a firmware build directory: `lnoc bench`'s results by model hash
+OVERRUN_FIX = "raise h, simplify the model (the costliest block first), or pass --allow-overrun"
+NEAR_SHARE = 0.8  # above this share of the period (and within the limit) lnoc build warns
+
+
+class StepOverrun(ModelError):
+    """The controller step does not fit the control period (exit 2, before anything is built);
+    `budget` is the figures, as build_firmware's report has them."""
+
+    def __init__(self, name: str, budget: dict):
+        self.budget = budget
+        super().__init__(name, _budget_sentence(budget), OVERRUN_FIX)
+
+
+def _code_sha256(gen_dir: pathlib.Path, name: str) -> str:
+    """The digest of the generated step's code, <name>.h and <name>.c (what `lnoc bench` timed)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for suffix in (".h", ".c"):
+        path = pathlib.Path(gen_dir) / f"{name}{suffix}"
+        digest.update(path.read_bytes() if path.exists() else b"")
+        digest.update(b"\0")
+    return digest.hexdigest()
+
+
+def record_bench(fw, result: dict) -> pathlib.Path:
+    """Keep `lnoc bench`'s result for fw's generated code (a pil.build.FirmwareBuild) in
+    <fw.build_dir>/bench_cycles.json, keyed by the model hash of the header, with the digest
+    of the code, so that `lnoc build` uses the measurement for exactly that code."""
+    import json
+    import os
+
+    path = pathlib.Path(fw.build_dir) / BENCH_STORE
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        doc = {}
+    if not isinstance(doc, dict):
+        doc = {}
+    doc[fw.header.model_hash or "-"] = {
+        "example": fw.example, "code_sha256": _code_sha256(fw.gen_dir, fw.example),
+        "h_seconds": result["h_seconds"], "period_cycles": result["period_cycles"], "steps": result["steps"],
+        "step": result["step"], "blocks": result["blocks"]}
+    tmp = path.with_name(f".{path.name}.{os.getpid()}")
+    tmp.write_text(json.dumps(doc, indent=2))
+    os.replace(tmp, path)
+    return path
+
+
+def _measurement(hdr, gen_dir: pathlib.Path, build_dir) -> tuple[dict, pathlib.Path] | None:
+    """`lnoc bench`'s stored result for this exact generated code: in the build directory, or in
+    the default one (build/firmware/<name>, where `lnoc bench` builds)."""
+    import json
+
+    from host_tools.pil import build
+
+    dirs = [pathlib.Path(build_dir or build.DEFAULT_BUILD / "firmware" / hdr.name).resolve(),
+            (build.DEFAULT_BUILD / "firmware" / hdr.name).resolve()]
+    digest = None
+    for d in dict.fromkeys(dirs):
+        path = d / BENCH_STORE
+        try:
+            entry = json.loads(path.read_text()).get(hdr.model_hash or "-")
+        except (OSError, ValueError, AttributeError):
+            continue
+        digest = digest or _code_sha256(gen_dir, hdr.name)
+        try:
+            if entry["code_sha256"] == digest and int(entry["step"]["max"]) > 0 and entry["blocks"]:
+                return entry, path
+        except (KeyError, TypeError, ValueError):
+            continue
+    return None
+
+
+def step_budget(fw_model, hdr, gen_dir: pathlib.Path, build_dir=None, allow_overrun: bool = False) -> dict:
+    """The step's cycles against the period 16e6 h (lnoc_codegen.budget.step_budget: at most
+    STEP_SHARE_MAX of it): `lnoc bench`'s worst step when it measured this exact code, else the
+    generation-time estimate.  Raises StepOverrun when it does not fit, unless allow_overrun.
+    Returns {"source": "measured"|"estimate"|None, "cycles_max" or "cycles_estimate",
+    "period_cycles", "share", "share_max", "fits", "costliest_block": {"name", "cycles"},
+    "allowed_overrun", "warning"} (source None, nothing checked: generated files whose model
+    is not at hand, never benched)."""
+    from lnoc_codegen import budget as cycle_budget
+
+    period = round(cycle_budget.F_CPU * hdr.h_seconds)
+    out = {"source": None, "period_cycles": period, "h_seconds": hdr.h_seconds}
+    found = _measurement(hdr, gen_dir, build_dir)
+    if found is not None:
+        entry, path = found
+        cycles = int(entry["step"]["max"])
+        blocks = {b: int(c["max"]) for b, c in entry["blocks"].items()}
+        out.update(source="measured", cycles_max=cycles, bench_steps=entry.get("steps"), measurement=str(path))
+    elif fw_model is not None and fw_model.fingerprint() == hdr.model_hash:
+        from lnoc_codegen.compose import compose
+
+        est = cycle_budget.estimate_cycles(compose(fw_model))
+        cycles = int(est["step"])
+        blocks = dict(est["blocks"])
+        out.update(source="estimate", cycles_estimate=cycles)
+    else:
+        out.update(share=None, fits=None, costliest_block=None, allowed_overrun=False,
+                   warning=f"{hdr.name}: step cycles not checked against the period: the model of these generated "
+                           f"files is not at hand and `lnoc bench` has not measured them")
+        return out
+    decision = cycle_budget.step_budget(cycles, period)
+    costliest = max(blocks, key=blocks.get) if blocks else None
+    out.update(share=round(decision["share"], 4), share_max=decision["share_max"], fits=decision["fits"],
+               costliest_block={"name": costliest, "cycles": blocks[costliest]} if costliest else None,
+               allowed_overrun=bool(not decision["fits"] and allow_overrun), warning=None)
+    if not decision["fits"]:
+        if not allow_overrun:
+            raise StepOverrun(hdr.name, out)
+        out["warning"] = (f"{hdr.name}: {_budget_sentence(out)}; built anyway (--allow-overrun): on the chip the "
+                          f"loop overruns, about {cycle_budget.F_CPU / cycles:.0f} Hz are achievable, and "
+                          f"overruns in a row latch the overrun fault (drive off)")
+    elif decision["share"] > NEAR_SHARE:
+        out["warning"] = (f"{hdr.name}: the step takes {decision['share']:.0%} of the period, "
+                          f"{_cycles_phrase(out)}: little room left for I/O and telemetry; check with lnoc pil")
+    return out
+
+
+def _cycles_phrase(b: dict) -> str:
+    if b["source"] == "measured":
+        return f"{b['cycles_max']:,} cycles (the worst of {b.get('bench_steps') or '?'} steps lnoc bench measured)"
+    return f"{b['cycles_estimate']:,} cycles (estimated; lnoc bench measures it)"
+
+
+def _budget_sentence(b: dict) -> str:
+    cb = b["costliest_block"]
+    return (f"the step needs {_cycles_phrase(b)}, but the period is {b['period_cycles']:,} cycles "
+            f"(16 MHz x h, h = {b['h_seconds'] * 1e3:g} ms): {b['share']:.0%} of it, above the "
+            f"{b['share_max']:.0%} the step may use (the rest is the firmware's I/O and telemetry)"
+            + (f"; the costliest block is {cb['name']} with {cb['cycles']:,} cycles" if cb else ""))
 
 
 def pil(model, seconds: float = 8.0, gen_dir=None, compare_sil: bool = True, seed: int = 0, sets=(),
         telemetry_period_ms: int = 10) -> dict:
-    """The firmware on a simulated ATmega328P against the rig's motor: cycles per step,
-    overruns, sizes, tracking, and the SIL beside it."""
+    """The firmware on a simulated ATmega328P against the model's own plant (its scenario's),
+    through the peripherals of its I/O map: cycles per step, overruns, sizes, tracking, and the
+    SIL beside it."""
     from host_tools.pil import build, compare
     from host_tools.pil import run as pil_run
 

@@ -167,3 +167,29 @@ def budget_findings(program: ir.StepProgram, counts: dict | None = None, fractio
            f"{_breakdown(counts['ops'][name], est['detail'][name])}); "
            f"this step needs h >= {h_min:.3g} s, or a cheaper {name} (divisions and math calls cost most)")
     return [Finding("warning", "budget.cycles", msg)]
+
+
+# The share of the control period the controller step may take: `lnoc build` refuses more
+# (unless --allow-overrun); the rest is for the firmware's own work in each period:
+# encoder read, finite and saturation checks, PWM write, statistics, the interrupts (tick,
+# encoder, UART), and every LNOC_TELEMETRY_PERIOD_MS a telemetry frame.  Measured in the PIL
+# (dc_motor, h = 1 ms, against `lnoc bench`): the timed window from encoder read to PWM write
+# is ~870 cycles longer than the step on average (5 % of the period), ~1,270 at worst, and a
+# telemetry frame adds ~4,600 cycles to its tick.  A step at the limit therefore makes some
+# ticks late -- above all the telemetry ticks -- which the firmware absorbs (the next step
+# starts at once; only LNOC_OVERRUN_FAULT_N overruns in a row latch the fault); `lnoc pil`
+# shows how late.  95 % refuses what cannot work (every shipped example that overruns is at
+# 107 % or more) and keeps the ones that fit (example2, the tightest, at 92 % measured).
+# The same share applies to a measured worst step (`lnoc bench`) and to this module's
+# estimate: on the shipped examples the estimate is within -2 % .. +3 % of the measured worst
+# step, and above it for a network's loop (+19 % on dc_motor_nn), so it needs no extra margin.
+STEP_SHARE_MAX = 0.95
+
+
+def step_budget(cycles: float, period_cycles: float, share_max: float = STEP_SHARE_MAX) -> dict:
+    """Whether a step of `cycles` (a measured worst case or an estimate) fits a control period
+    of `period_cycles` (16e6 h): {"share": cycles / period, "share_max", "limit_cycles":
+    round(share_max * period), "fits": cycles <= limit_cycles}.  A step of exactly the limit fits."""
+    limit = round(share_max * period_cycles)
+    share = cycles / period_cycles if period_cycles > 0 else float("inf")
+    return {"share": share, "share_max": share_max, "limit_cycles": limit, "fits": cycles <= limit}

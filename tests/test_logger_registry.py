@@ -134,7 +134,8 @@ def test_lnoc_build_emits_the_schema_into_the_registry(isolated, tmp_path):
     path = user_models.write(tmp_path, "motor")
     gen = tmp_path / "gen"
     generate(load(str(path)), gen)
-    schema = telemetry_files.emit(gen, "my_motor")
+    schema, io, note = telemetry_files.emit(gen, "my_motor")
+    assert note and "thesis's DC-motor rig" in note      # the file's model has no I/O map: the default rig
     assert [f.name for f in schema.fields][5:9] == ["W1_0_0", "W1_0_1", "W1_0_2", "W2_0_0"]
     assert schema.field("flags").bits == frames.FLAG_BITS
     reg = tmp_path / "build" / "telemetry" / registry.file_name(schema)

@@ -104,8 +104,11 @@ def test_replay_host_and_avr_sim_agree(user_model, tmp_path, capsys):
 def test_build_and_bench(user_model, tmp_path, capsys, monkeypatch):
     which, path = user_model
     monkeypatch.chdir(tmp_path)
-    code, r = run_json(capsys, "build", path)
+    # the network's step (~37,000 cycles) does not fit 1 ms: lnoc build refuses it without the flag
+    extra = ["--allow-overrun"] if which == "network" else []
+    code, r = run_json(capsys, "build", path, *extra)
     assert code == 0 and r["fits"]
+    assert r["budget"]["fits"] == (which != "network") and r["budget"]["allowed_overrun"] == (which == "network")
     assert 1000 < r["flash_bytes"] <= r["flash_budget"]
     assert (tmp_path / "build" / "firmware").is_dir()
     code, b = run_json(capsys, "bench", path, "--steps", "50", "--out", tmp_path / "bench.json")

@@ -30,6 +30,7 @@ def register(subparsers) -> None:
 def bench_example(ref, steps: int) -> dict:
     import numpy as np
 
+    from host_tools.api import record_bench
     from host_tools.pil import build
     from host_tools.pil.replay import replay_avr
     from host_tools.sil.equivalence import as_float32
@@ -54,7 +55,7 @@ def bench_example(ref, steps: int) -> dict:
     inside = np.sum([[r["block_cycles"][b] for b in blocks] for r in rows], axis=1).astype(np.int64)
     total = inside + np.mod(total - inside, 65536)
     problems = build.check_budgets(sizes)
-    return {
+    result = {
         "example": name, "steps": len(rows), "h_seconds": fw.header.h_seconds, "period_cycles": period,
         "blocks": blocks,
         "step": {"min": int(total.min()), "mean": round(float(total.mean()), 1), "max": int(total.max())},
@@ -67,6 +68,8 @@ def bench_example(ref, steps: int) -> dict:
         "flash_bytes": sizes["flash_bytes"], "static_ram_bytes": sizes["static_ram_bytes"],
         "stack_bytes": sizes["stack_bytes"], "fits_uno": not problems,
     }
+    record_bench(fw, result)  # for `lnoc build`'s cycle check of exactly this generated code
+    return result
 
 
 def run(args) -> int:

@@ -14,8 +14,11 @@ def register(subparsers) -> None:
         "build", help="generate the controller and build the Arduino UNO firmware",
         description="Generate EXAMPLE's C, build firmware/ with avr-gcc (ELF + HEX) and report flash, "
                     "static RAM and worst-case stack against the UNO's 32,256 B flash and 2,048 B SRAM. "
-                    "Exit 1 when a budget is exceeded; exit 2 when the telemetry period/baud cannot carry "
-                    "the frame.")
+                    "Before avr-gcc runs, the controller step's cycles (lnoc bench's worst step when it "
+                    "measured this exact generated code, else the generation-time estimate) are checked "
+                    "against the control period, 16 MHz x h: a step above 95 % of it "
+                    "(lnoc_codegen.budget.STEP_SHARE_MAX) is refused unless --allow-overrun.  Exit 1 when a flash/RAM budget is exceeded; exit 2 when the step does "
+                    "not fit the period or the telemetry period/baud cannot carry the frame.")
     add_example(p)
     p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
                    help="one telemetry frame every this many ms (default 10, section 3.6)")
@@ -23,6 +26,8 @@ def register(subparsers) -> None:
     p.add_argument("--gen-dir", type=pathlib.Path,
                    help="use already generated MODEL.h/.c from this directory instead of generating")
     p.add_argument("--build-dir", type=pathlib.Path, help="where the firmware goes (default build/firmware/EXAMPLE)")
+    p.add_argument("--allow-overrun", action="store_true",
+                   help="build even when the step does not fit the control period (a warning instead of exit 2)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON on stdout")
     p.set_defaults(func=run)
 
@@ -32,12 +37,26 @@ def build_and_report(args) -> tuple[dict, list[str]]:
 
     report = build_firmware(args.example, gen_dir=args.gen_dir, build_dir=args.build_dir,
                             telemetry_period_ms=args.telemetry_period_ms, baud=args.baud, seed=args.seed,
-                            sets=args.sets)
+                            sets=args.sets, allow_overrun=args.allow_overrun)
     return report, report.pop("problems")
+
+
+def _step_line(b: dict) -> str:
+    if b["source"] is None:
+        return "  step        not checked (no model, no lnoc bench measurement)"
+    cycles = b.get("cycles_max", b.get("cycles_estimate"))
+    how = "measured max" if b["source"] == "measured" else "estimated"
+    cb = b["costliest_block"]
+    return (f"  step        {cycles:6,d} / {b['period_cycles']:,} cycles ({b['share']:.0%} of the period, {how}; "
+            f"limit {b['share_max']:.0%}" + (f"; costliest {cb['name']} {cb['cycles']:,}" if cb else "") + ")"
+            + ("  OVERRUN ALLOWED" if b["allowed_overrun"] else ""))
 
 
 def run(args) -> int:
     report, problems = build_and_report(args)
+    budget = report["budget"]
+    if budget.get("warning"):
+        print(f"lnoc build: warning: {budget['warning']}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, indent=2))
     else:
@@ -52,6 +71,10 @@ def run(args) -> int:
         print(f"  SRAM total  {ram:6d} / {report['sram_budget']} B ({ram / report['sram_budget']:.1%})")
         print(f"  telemetry   {t['frame_bytes']} B every {t['period_ms']} ms at {t['baud']} baud: "
               f"{t['byte_budget_per_period']} B per period ({t['line_load']:.0%} of the line)")
+        print(_step_line(budget))
+        print(f"  I/O         {report['io']}")
+        if report["io_note"]:
+            print(f"  note        {report['io_note']}")
     if problems:
         print(f"lnoc build: over budget: {'; '.join(problems)}", file=sys.stderr)
         raise CheckFailed("; ".join(problems))

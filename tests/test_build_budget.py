@@ -1,0 +1,183 @@
+"""`lnoc build` refuses, before avr-gcc runs, a controller step that does not fit the control
+period (lnoc_codegen.budget.STEP_SHARE_MAX of 16 MHz x h), unless --allow-overrun; the cost is
+`lnoc bench`'s worst step when it measured this exact generated code, else the estimate."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from host_tools.api import BENCH_STORE, _code_sha256
+from host_tools.cli import main
+from host_tools.pil import build
+from lnoc_codegen.budget import STEP_SHARE_MAX, estimate_cycles, step_budget
+from lnoc_codegen.compose import compose
+from lnoc_codegen.examples import load
+
+FIX = "raise h, simplify the model (the costliest block first), or pass --allow-overrun"
+needs_avr = pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="needs avr-gcc")
+
+
+@pytest.fixture(autouse=True)
+def _own_default_build(tmp_path, monkeypatch):
+    """No measurement from the repository's build/ (where `lnoc bench` writes by default)."""
+    monkeypatch.setattr(build, "DEFAULT_BUILD", tmp_path / "default-build")
+
+
+@pytest.fixture(scope="module")
+def dirs(tmp_path_factory):
+    """One build directory per model for the module: the second build of a model is make's no-op."""
+    root = tmp_path_factory.mktemp("fw")
+    return lambda name: root / name
+
+
+def _build(capsys, name, bdir, *extra):
+    rc = main(["build", name, "--build-dir", str(bdir), *extra])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+# --- the decision on constructed numbers ------------------------------------------------------
+
+def test_decision_boundary():
+    assert STEP_SHARE_MAX == 0.95
+    at = step_budget(15_200, 16_000)  # exactly 95 % of h = 1 ms: fits
+    assert at == {"share": 0.95, "share_max": 0.95, "limit_cycles": 15_200, "fits": True}
+    assert not step_budget(15_201, 16_000)["fits"]
+    assert step_budget(0, 16_000)["fits"] and step_budget(1, 16_000)["share"] == pytest.approx(1 / 16_000)
+    assert step_budget(45_000, 80_000)["fits"]  # the same step at h = 5 ms
+    assert not step_budget(10, 0)["fits"]  # no period at all
+    assert step_budget(9_000, 10_000, share_max=0.9)["fits"] and not step_budget(9_001, 10_000, 0.9)["fits"]
+
+
+@pytest.mark.parametrize("name, fits", [("dc_motor", True), ("example1", True), ("example2", True),
+                                        ("vanderpol", True), ("dc_motor_pid", True),
+                                        ("vessel", False), ("dc_motor_nn", False), ("linear", False)])
+def test_shipped_examples_against_the_period(name, fits):
+    est = estimate_cycles(compose(load(name)))
+    assert est["period_cycles"] == 16_000
+    assert step_budget(est["step"], est["period_cycles"])["fits"] is fits
+
+
+# --- lnoc build ---------------------------------------------------------------------------------
+
+def test_vessel_is_refused_before_building(capsys, dirs):
+    bdir = dirs("vessel")
+    rc, out, err = _build(capsys, "vessel", bdir)
+    assert rc == 2 and out == ""
+    line = err.strip()
+    assert "\n" not in line and line.startswith("lnoc build: error: vessel: ")
+    # ~45,300 cycles estimated (lnoc bench: ~45,400 mean, ~46,200 worst), 16,000 cycles, ~283 %
+    est = int(line.split("the step needs ")[1].split(" cycles")[0].replace(",", ""))
+    assert est == pytest.approx(45_300, rel=0.1)
+    assert "(estimated" in line and "16,000 cycles" in line and "h = 1 ms" in line
+    assert f"{est / 16_000:.0%}" in line and "above the 95%" in line
+    law = int(line.split("the costliest block is law with ")[1].split(" cycles")[0].replace(",", ""))
+    assert law == pytest.approx(21_500, rel=0.1)
+    assert line.endswith(FIX)
+    assert not (bdir / "lnoc_fw.elf").exists() and not (bdir / "fw").exists()  # avr-gcc never ran
+
+
+@needs_avr
+def test_vessel_builds_with_the_flag(capsys, dirs):
+    rc, out, err = _build(capsys, "vessel", dirs("vessel"), "--allow-overrun")
+    assert FIX not in err  # the cycles do not stop it
+    if rc != 0:  # what still can: the firmware's default I/O (one encoder, one H-bridge) vs vessel's 8 in, 2 out
+        assert rc == 2 and "lnoc build: error: io" in err, err
+        pytest.xfail(f"vessel has no I/O map for the firmware: {err.strip()[:160]}")
+    assert rc == 0, err
+    assert "lnoc build: warning: vessel: " in err and "built anyway (--allow-overrun)" in err
+    assert "OVERRUN ALLOWED" in out
+
+
+@needs_avr
+def test_dc_motor_nn_refused_then_built_with_the_flag(capsys, dirs):
+    bdir = dirs("dc_motor_nn")
+    rc, out, err = _build(capsys, "dc_motor_nn", bdir)
+    assert rc == 2 and "dc_motor_nn: " in err and "the costliest block is network" in err and FIX in err
+    rc, out, err = _build(capsys, "dc_motor_nn", bdir, "--allow-overrun", "--json")
+    assert rc == 0, err
+    warnings = [ln for ln in err.splitlines() if ln.startswith("lnoc build: warning: dc_motor_nn: ")]
+    assert len(warnings) == 1 and "built anyway (--allow-overrun)" in warnings[0]
+    b = json.loads(out)["budget"]
+    assert b["source"] == "estimate" and b["allowed_overrun"] is True and b["fits"] is False
+    # ~84,500 estimated; lnoc bench measures ~70,000 mean, ~71,000 worst (the estimate leans high on a loop)
+    assert b["cycles_estimate"] == pytest.approx(84_500, rel=0.1) and b["period_cycles"] == 16_000
+    assert b["share"] == pytest.approx(b["cycles_estimate"] / 16_000, abs=1e-4)
+    assert b["costliest_block"]["name"] == "network"
+    assert b["costliest_block"]["cycles"] == pytest.approx(67_600, rel=0.1)
+    assert (bdir / "lnoc_fw.hex").exists()
+
+
+@needs_avr
+def test_dc_motor_builds_within_the_period(capsys, dirs):
+    rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"), "--json")
+    assert rc == 0, err
+    assert "warning" not in err
+    b = json.loads(out)["budget"]
+    assert b["source"] == "estimate" and b["fits"] is True and b["allowed_overrun"] is False
+    assert b["cycles_estimate"] == pytest.approx(7_000, rel=0.1)  # lnoc bench: ~6,900 mean, ~7,100 worst
+    assert b["share"] == pytest.approx(0.44, abs=0.05) and b["period_cycles"] == 16_000
+    assert b["costliest_block"]["name"] == "aux"
+    rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"))
+    assert rc == 0 and "step " in out and "/ 16,000 cycles" in out and "estimated" in out
+
+
+@needs_avr
+@pytest.mark.parametrize("name", ["vanderpol", "dc_motor_pid"])
+def test_other_fitting_examples_build(capsys, dirs, name):
+    rc, out, err = _build(capsys, name, dirs(name))
+    assert rc == 0, err
+    assert "lnoc build: warning" not in err
+
+
+# --- a measurement by lnoc bench ----------------------------------------------------------------
+
+def _store(bdir, name, max_cycles, blocks):
+    """A bench_cycles.json as `lnoc bench` writes it, for the code generated in bdir/gen."""
+    hdr = build.header.parse(bdir / "gen" / f"{name}.h")
+    entry = {"example": name, "code_sha256": _code_sha256(bdir / "gen", name), "h_seconds": hdr.h_seconds,
+             "period_cycles": 16_000, "steps": 50, "step": {"min": 1, "mean": max_cycles - 10, "max": max_cycles},
+             "blocks": {b: {"mean": c, "max": c} for b, c in blocks.items()}}
+    (bdir / BENCH_STORE).write_text(json.dumps({hdr.model_hash: entry}))
+
+
+@needs_avr
+def test_a_measurement_of_the_same_code_decides_at_the_boundary(capsys, dirs):
+    bdir = dirs("dc_motor")
+    assert _build(capsys, "dc_motor", bdir)[0] == 0  # generates bdir/gen
+    _store(bdir, "dc_motor", 15_201, {"law": 9_000, "aux": 5_000})  # 1 cycle over 95 % of 16,000
+    rc, out, err = _build(capsys, "dc_motor", bdir)
+    assert rc == 2 and "15,201 cycles (the worst of 50 steps lnoc bench measured)" in err
+    assert "the costliest block is law with 9,000 cycles" in err and "95%" in err
+    _store(bdir, "dc_motor", 15_200, {"law": 9_000, "aux": 5_000})  # exactly at it: builds, near the limit
+    rc, out, err = _build(capsys, "dc_motor", bdir, "--json")
+    assert rc == 0, err
+    b = json.loads(out)["budget"]
+    assert b["source"] == "measured" and b["cycles_max"] == 15_200 and b["share"] == 0.95
+    assert b["costliest_block"] == {"name": "law", "cycles": 9_000} and not b["allowed_overrun"]
+    assert "little room left for I/O and telemetry" in err
+    # other code (a stale digest): the measurement is not this code's, the estimate decides
+    (bdir / BENCH_STORE).write_text((bdir / BENCH_STORE).read_text().replace('"code_sha256": "', '"code_sha256": "0'))
+    rc, out, err = _build(capsys, "dc_motor", bdir, "--json")
+    assert rc == 0 and json.loads(out)["budget"]["source"] == "estimate"
+    (bdir / BENCH_STORE).unlink()
+
+
+@needs_avr
+@pytest.mark.skipif(shutil.which("simavr") is None and shutil.which("run_avr") is None, reason="needs simavr")
+def test_bench_stores_what_build_uses(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(build, "DEFAULT_BUILD", tmp_path / "build")  # where bench builds and build looks
+    assert main(["bench", "dc_motor", "--steps", "50", "--out", str(tmp_path / "bench.json"), "--json"]) == 0
+    measured = json.loads(capsys.readouterr().out)["results"][0]
+    assert (tmp_path / "build" / "firmware" / "dc_motor" / BENCH_STORE).exists()
+    rc = main(["build", "dc_motor", "--json"])
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    b = json.loads(out.out)["budget"]
+    assert b["source"] == "measured" and b["cycles_max"] == measured["step"]["max"]
+    # the estimate of the same step is within a few per cent of the measured worst step
+    assert b["cycles_max"] == pytest.approx(estimate_cycles(compose(load("dc_motor")))["step"], rel=0.05)
+    assert b["costliest_block"]["name"] == "aux"
