@@ -13,7 +13,7 @@
 
 MODEL    ?= dc_motor
 BUILD    ?= build/$(MODEL)
-# make -C changes directory first; $(PWD) is still the caller's (the shell's) directory
+# make -C changes directory first; $(PWD), which the calling shell sets, is still the caller's directory
 CALLER_DIR := $(or $(PWD),$(CURDIR))
 from_caller = $(abspath $(if $(filter /%,$(1)),$(1),$(CALLER_DIR)/$(1)))
 ifeq ($(origin GEN_DIR),undefined)

@@ -30,26 +30,32 @@ SATURATED = 1 << FLAG_BITS.index("saturated")
 
 
 def sil_frames(example: str = "dc_motor", seconds: float = 8.0, every: int = 10) -> tuple[bytes, object]:
-    """Frames of a SIL closed-loop run of `example` (one per `every` steps), and the schema."""
+    """Frames of a SIL closed-loop run of `example` (one per `every` steps), in the firmware's frame
+    for that controller (lnoc_codegen.telemetry.rig_schema: its own signals), and the schema."""
+    from host_tools.pil.header import parse
     from host_tools.sil.build import generate
     from host_tools.sil.run import run_closed_loop
+    from lnoc_codegen.backends.uno import rate_names
     from lnoc_codegen.examples import load
+    from lnoc_codegen.telemetry import rig_schema, rig_signals
 
     model = load(example)
     gen = generate(model)
     traj = run_closed_loop(model, seconds, gen=gen)
     prog = gen.program
+    interface = parse(gen.h_file).interface
+    names = rate_names(model.io) if model.io is not None else {"theta": "omega_e"}
+    schema = rig_schema(interface, names)
     est = [s.name for s in prog.estimates()]
-    schema = dc_motor_schema(est, name=example, tick_period_s=float(model.h), u_max=float(prog.u_max))
-    y = traj.y if traj.y.ndim == 1 else traj.y[:, 0]
     out = bytearray()
     umax = float(prog.u_max)
+    u0 = prog.u_names[0]
     for seq, k in enumerate(range(0, len(traj.t), every)):
-        u = float(traj.outputs["u"][k])
+        u = float(traj.outputs[u0][k])
         raw = {f.name: 0 for f in schema.fields}
-        raw.update(tick=k, theta=float(y[k]), theta_d=float(traj.outputs[prog.ref0_names[0]][k]),
-                   omega_e=float(traj.outputs.get("dy1", traj.outputs["u"] * 0)[k]), u=u,
-                   flags=RUNNING | (SATURATED if umax and abs(u) >= umax - 1e-6 else 0))
+        raw.update(tick=k, flags=RUNNING | (SATURATED if umax and abs(u) >= umax - 1e-6 else 0))
+        for sig in rig_signals(interface, names):
+            raw[sig.name] = float(traj.inputs[k][sig.source] if sig.role == "input" else traj.outputs[sig.source][k])
         raw.update({name: float(traj.states[name][k]) for name in est})
         out += encode_frame(schema, seq & 0xFFFF, raw)
     return bytes(out), schema
