@@ -34,7 +34,7 @@ def main() -> int:
                 command, _, expected = chunk.partition("\n")
                 p = subprocess.run(command, shell=True, cwd=tmp, env=env, stdout=subprocess.PIPE,
                                    stderr=subprocess.STDOUT, text=True, timeout=600)
-                got = p.stdout.replace(tmp, "…")
+                got = re.sub(r"\(\d+(\.\d+)? s wall\)", "(… s wall)", p.stdout.replace(tmp, "…"))
                 if matches(expected.rstrip("\n"), p.stdout):
                     new_body += "$ " + chunk
                 else:

@@ -198,6 +198,14 @@ def tracking_error(r: PilRun) -> np.ndarray:
     return e[:, 0] if e.shape[1] == 1 else np.linalg.norm(e, axis=1)
 
 
+def _units(fw) -> dict:
+    """{"y": unit of the tracked output, "u": unit of the first actuator}, from the frame."""
+    roles = (fw.schema.meta.get("roles") or {}) if fw.schema is not None else {}
+    pairs, acts = roles.get("tracking") or [], roles.get("actuators") or []
+    return {"y": fw.schema.field(pairs[0][0]).unit if pairs else "1",
+            "u": fw.schema.field(acts[0]).unit if acts else "1"}
+
+
 def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | None = None,
               sil_delayed_mean_abs_error: float | None = None) -> dict:
     h = r.fw.header.h_seconds
@@ -210,6 +218,7 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
         "seconds": r.seconds,
         "plant": r.harness.get("plant"),
         "io": r.fw.io.describe() if r.fw.io is not None else None,
+        "units": _units(r.fw),
         "steps": st["steps"],
         "cycles_per_step": {"min": st["cycles_min"], "mean": round(st["cycles_mean"], 1), "max": st["cycles_max"]},
         "period_cycles": period,
