@@ -31,3 +31,4 @@ def measured_outputs(model: LnocModel, program: ir.StepProgram) -> list:
     outs = [sp.sympify(h) for h in model.plant.outputs]
     sensed = {name: sp.sympify(expr) for name, expr in program.sensors.items()}
     return [next((n for n, e in sensed.items() if sp.simplify(e - h) == 0), None) for h in outs]
+

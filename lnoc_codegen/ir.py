@@ -133,6 +133,23 @@ class Phase:
         return (count + self.increment) % self.modulus
 
 
+@dataclass(frozen=True)
+class Tunable:
+    """A parameter that can change while the controller runs (LnocModel.tunable): kept in the
+    state as `name` (everything not tunable stays a folded constant), set only through
+    <model>_tune, which checks it is finite and within [lo, hi] and recomputes the derived
+    constants; `id` addresses it in parameter-write frames (its index)."""
+
+    path: str        # the model field, e.g. "law.T"
+    name: str        # its state field, e.g. "tune_law_T"
+    symbol: sp.Symbol
+    default: float
+    lo: float
+    hi: float
+    unit: str = ""
+    doc: str = ""
+
+
 @dataclass
 class Block:
     name: str  # reference, differentiator, law, saturation, aux, pid
@@ -143,6 +160,9 @@ class Block:
     # discrete time: (state, next value); a block with its own scheme fills these directly
     updates: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
     scheme: str = "euler"  # how `rates` become `updates`
+    # (symbol, expression in the tunable parameters): a constant of this block that depends on
+    # tunables, kept in the state and recomputed only when a tunable changes (<model>_tune)
+    derived: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
 
     def assign(self, symbol: sp.Symbol, expr) -> sp.Symbol:
         self.assigns.append((symbol, sp.sympify(expr)))
@@ -168,6 +188,9 @@ class StepProgram:
     # input name -> (lower, upper) the model declares (LnocModel.input_ranges); an input outside
     # it, like a non-finite one, is refused by the step (status bad_input)
     input_ranges: dict = field(default_factory=dict)
+    # parameters that can change at run time (Tunable), in id order; their derived constants are
+    # the blocks' `derived`; both are states (stored), neither has an update
+    tunables: list = field(default_factory=list)
 
     def __post_init__(self):
         # the units of the input and output fields, by name, for the header's comments
@@ -215,6 +238,10 @@ class StepProgram:
 
     def layers(self) -> list:
         return [b for b in self.blocks if isinstance(b, LayerBlock)]
+
+    def derived(self) -> list:
+        """(symbol, expression in the tunables) of every block, in block order."""
+        return [d for b in self.blocks for d in b.derived]
 
     def validate(self) -> None:
         """Every expression only uses symbols that exist at that point."""

@@ -303,6 +303,12 @@ class LnocModel:
     # rig for a one-input, one-output controller (iomap.dc_motor_rig).  Not part of the hash: the
     # generated controller does not depend on it.
     io: Any = field(default=None, compare=False)
+    # field -> (lo, hi): parameters that can change while the controller runs ("law.T", "law.Q",
+    # "law.nu", "saturation"; lnoc_codegen.families.common.TUNABLE).  They become fields of the
+    # state (everything else stays a folded constant), set by <model>_tune, which refuses a value
+    # that is not finite or outside [lo, hi]; constants derived from them (the law's gains) are
+    # recomputed there, not in the step.  None: nothing is tunable.
+    tunable: Optional[dict] = None
     # where the model came from (lnoc_codegen.loader.ModelSource); not part of the hash
     source: Any = field(default=None, repr=False, compare=False)
 
@@ -331,6 +337,8 @@ class LnocModel:
             # optional fields left at None do not change the hash of models without them
             + ((("input_ranges", sorted((str(k), repr(v)) for k, v in self.input_ranges.items())),)
                if isinstance(self.input_ranges, dict) and self.input_ranges else ())
+            + ((("tunable", sorted((str(k), repr(v)) for k, v in self.tunable.items())),)
+               if isinstance(self.tunable, dict) and self.tunable else ())
         )
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 

@@ -53,10 +53,34 @@ class ReferenceStep:
             by_name = {s.name: s.symbol for s in self.program.states}
             for k, v in init.items():
                 self.state[by_name[k]] = float(v)
+        self._retune()
         self.phase = {p.name: 0 for p in self.program.phases}
         self.tick = 0
         self.arrays = {a.name: np.array(a.init, dtype=float) for lb in self.program.layers() for a in lb.arrays}
         self.status = 0
+
+    def _retune(self) -> None:
+        """The constants derived from the tunables, from their values in the state (<model>_retune_)."""
+        for sym, expr in self.program.derived():
+            self.state[sym] = float(expr.xreplace(self.state))
+
+    def tune(self, values: dict) -> int:
+        """Sets tunables by path or state field ({"law.T": 0.02}); as <model>_tune: 0, or 1 + the id
+        of the first value refused (not finite or outside its range), nothing changed then."""
+        tun = self.program.tunables
+        by = {t.path: t for t in tun} | {t.name: t for t in tun}
+        new = {}
+        for key, v in values.items():
+            if key not in by:
+                raise KeyError(f"{key!r} is not tunable; tunable: {[t.path for t in tun]}")
+            new[by[key].symbol] = float(v)
+        for k, t in enumerate(tun):
+            v = new.get(t.symbol, self.state[t.symbol])
+            if not (t.lo <= v <= t.hi):
+                return k + 1
+        self.state.update(new)
+        self._retune()
+        return 0
 
     def step(self, inputs: dict) -> dict:
         """inputs: name -> value.  Returns outputs, then advances the state; `status` holds

@@ -74,7 +74,24 @@ class CController:
         self._init.argtypes = [ctypes.POINTER(self.State), ctypes.c_void_p]
         self._in, self._out, self.state_struct = self.Inputs(), self.Outputs(), self.State()
         self.status = 0
+        if p.tunables:
+            self.Tunables = struct("Tunables", [(t.name, ct) for t in p.tunables])
+            self._tune = getattr(self._lib, f"{p.name}_tune")
+            self._tune.restype = ctypes.c_uint
+            self._tune.argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Tunables)]
         self.reset()
+
+    def tune(self, values: dict) -> int:
+        """<model>_tune with the current tunables changed by `values` (path or field -> value):
+        0, or 1 + the id of the first refused (pyref.ReferenceStep.tune)."""
+        tun = self.program.tunables
+        by = {t.path: t for t in tun} | {t.name: t for t in tun}
+        t_struct = self.Tunables(**{t.name: getattr(self.state_struct, t.name) for t in tun})
+        for key, v in values.items():
+            if key not in by:
+                raise KeyError(f"{key!r} is not tunable; tunable: {[t.path for t in tun]}")
+            setattr(t_struct, by[key].name, float(v))
+        return int(self._tune(ctypes.byref(self.state_struct), ctypes.byref(t_struct)))
 
     def reset(self, init: dict | None = None) -> None:
         self._init(ctypes.byref(self.state_struct), None)

@@ -27,6 +27,25 @@ def clamp(x, limit: float):
     return sp.Piecewise((limit, x > limit), (-limit, x < -limit), (x, True))
 
 
+def param(block, name: str, expr):
+    """A constant of `block`: a literal (num) when it is a number; when it depends on tunable
+    parameters (sympy symbols), a derived constant `<block>_<name>` of the block, computed from
+    them when they change (ir.Block.derived), never in the step."""
+    expr = sp.sympify(expr)
+    if not expr.free_symbols:
+        return num(expr)
+    if isinstance(expr, sp.Symbol):     # the tunable itself: read from the state as it is
+        return expr
+    sym = real(f"{block.name}_{name}")
+    block.derived.append((sym, expr))
+    return sym
+
+
+def fmt(value) -> str:
+    """A number for a block's description (`T = 0.01`), or the tunable's name."""
+    return f"{value:g}" if isinstance(value, (int, float)) else f"{value} (tunable)"
+
+
 def num(value):
     """A numeric constant: an exact Integer when integral (so 1*x is x), else a float."""
     value = float(value)

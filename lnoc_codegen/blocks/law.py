@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from lnoc_codegen import ir
-from lnoc_codegen.blocks.common import copysign, num, real
+from lnoc_codegen.blocks.common import copysign, fmt, num, param, real
 from lnoc_codegen.symbolic import law_weights
 
 REGULARISATIONS = ("tikhonov", "shift", "floor")
@@ -74,7 +74,7 @@ def build(spec: LawSpec, *, ref, ys, W1, phi1, W2, phi2):
     Returns (block, u_raw, f1, M, phi1, phi2): f1 = W1^ phi1, M = W2^ phi2 and the
     basis as the signals."""
     rho, T, Q, nu, regularisation = spec.rho, spec.T, spec.Q, spec.nu, spec.regularisation
-    block = ir.Block("law", f"LNOC law (3.13), rho = {rho}, T = {T:g}, Q = {Q:g}, nu = {nu:g} ({regularisation})")
+    block = ir.Block("law", f"LNOC law (3.13), rho = {rho}, T = {fmt(T)}, Q = {fmt(Q)}, nu = {fmt(nu)} ({regularisation})")
     phi1 = [e if e.is_Atom else block.assign(real(f"phi1_{i}"), e) for i, e in enumerate(map(sp.sympify, phi1))]
     phi2 = [e if e.is_Atom else block.assign(real(f"phi2_{i}"), e) for i, e in enumerate(map(sp.sympify, phi2))]
     f1 = block.assign(real("W1phi1"), sum(w * p for w, p in zip(W1, phi1)))
@@ -98,17 +98,19 @@ def _near_optimal(block, spec: LawSpec, ref, ys, f1, M):
     # errors first, gains after: in float, 3.3e6 * (y_d - y) keeps the error's
     # digits where 3.3e6 * y_d - 3.3e6 * y would cancel them away
     e = [block.assign(real(f"law_e{j}"), ref[j] - yhat[j]) for j in range(rho + 1)]
-    n = sum(num(v[j] / kappa) * e[j] for j in range(rho + 1))
+    # the gains v_j / kappa: literals, or derived constants when T is tunable
+    n = sum(param(block, f"g{j}", v[j] / kappa) * e[j] for j in range(rho + 1))
     n = block.assign(real("law_n"), n)
     if regularisation == "tikhonov":
-        u_raw = M * n / (M * M + num(nu / Q))  # = Q M n / (Q M^2 + nu), two multiplications fewer
+        u_raw = M * n / (M * M + param(block, "nu_over_Q", sp.sympify(nu) / Q))  # = Q M n / (Q M^2 + nu)
     elif regularisation == "floor":
-        Mf = block.assign(real("law_M_floored"), sp.Piecewise((copysign(num(nu), M), sp.Abs(M) < num(nu)), (M, True)))
+        nu_ = param(block, "nu", nu)
+        Mf = block.assign(real("law_M_floored"), sp.Piecewise((copysign(nu_, M), sp.Abs(M) < nu_), (M, True)))
         u_raw = n / Mf
     elif regularisation == "none":
         u_raw = n / M
     else:
-        u_raw = n / (M + num(nu))
+        u_raw = n / (M + param(block, "nu", nu))
     return block.assign(real("u_raw"), u_raw)
 
 

@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 from lnoc_codegen import ir
-from lnoc_codegen.blocks.common import clamp, real
+from lnoc_codegen.blocks.common import clamp, fmt, param, real
 
 
-def build(u_raw, u_max: float):
-    block = ir.Block("saturation", f"saturation (3.19), |u| <= {u_max:g}")
-    u = block.assign(real("u"), clamp(u_raw, float(u_max)))
+def build(u_raw, u_max):
+    """u_max: a number, or a tunable's symbol (the bound then read from the state)."""
+    block = ir.Block("saturation", f"saturation (3.19), |u| <= {fmt(u_max)}")
+    limit = float(u_max) if isinstance(u_max, (int, float)) else param(block, "limit", u_max)
+    u = block.assign(real("u"), clamp(u_raw, limit))
     return block, u
 
 

@@ -63,12 +63,16 @@ def output_front(model: LnocModel, rho: int) -> Front:
                  units.get(str(model.plant.inputs[0]), ""))
 
 
-def finish(prog: ir.StepProgram) -> ir.StepProgram:
-    """Stage 3 and the common tail of every family: discretise, literals as floats, check."""
+def finish(prog: ir.StepProgram, model: LnocModel | None = None) -> ir.StepProgram:
+    """Stage 3 and the common tail of every family: the model's tunables, discretise, literals
+    as floats, check."""
+    if model is not None and model.tunable:
+        add_tunables(model, prog)
     discretise(prog)
     for b in prog.blocks:
         b.assigns = [(sym, nfloat(e)) for sym, e in b.assigns]
         b.updates = [(sym, nfloat(e)) for sym, e in b.updates]
+        b.derived = [(sym, nfloat(e)) for sym, e in b.derived]
         if isinstance(b, ir.LayerBlock):
             b.body = nfloat(b.body)
             b.sums = [(sym, nfloat(e)) for sym, e in b.sums]
@@ -91,3 +95,85 @@ def sensors(model: LnocModel, inputs) -> dict:
     for i in inputs:
         sensors.setdefault(i.name, i.symbol)  # a measured plant state
     return sensors
+
+
+# -- tunable parameters (LnocModel.tunable) -------------------------------------------------
+
+# model field -> (what it is, its unit given the model's units); the families that read each
+TUNABLE = {
+    "law.T": "the law's prediction horizon T (3.3), s",
+    "law.Q": "the law's output weight Q (3.3)",
+    "law.nu": "the law's regularisation nu (Remark 1)",
+    "saturation": "the saturation bound u_max (3.19)",
+}
+TUNABLE_FAMILIES = {"sliding_mode": ("law.T", "law.Q", "law.nu", "saturation"),
+                    "model_free": ("law.T", "saturation")}
+
+
+def tunable_name(path: str) -> str:
+    return "tune_" + path.replace(".", "_")
+
+
+def tunable(model, path: str, value):
+    """The value a block builds with: the number, or the tunable's symbol when the model
+    declares `path` tunable (the block then reads it, or constants derived from it, from the state)."""
+    if path in (getattr(model, "tunable", None) or {}):
+        from lnoc_codegen.blocks.common import real
+
+        return real(tunable_name(path))
+    return value
+
+
+def _default(model: LnocModel, path: str) -> float:
+    obj = model
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return float(obj)
+
+
+def add_tunables(model: LnocModel, program: ir.StepProgram) -> None:
+    """The model's tunables (checked: a field the family can tune, a finite range that holds the
+    model's own value) and the constants derived from them, as states of the program."""
+    import math
+
+    import sympy as sp
+
+    from lnoc_codegen.errors import ModelError
+
+    family = program.meta.get("family", "")
+    allowed = TUNABLE_FAMILIES.get(family, ())
+    if not isinstance(model.tunable, dict):
+        raise ModelError("tunable", f"{model.tunable!r} is not a dict", 'give {"law.T": (lo, hi), ...}')
+    tunables = []
+    for path, rng in model.tunable.items():
+        where = f"tunable.{path}"
+        if path not in allowed:
+            fix = f"tunable fields of the {family} family: {', '.join(allowed)}" if allowed else \
+                f"the {family} family has no tunable fields yet; remove tunable"
+            raise ModelError(where, "is not a tunable field" if path not in TUNABLE else f"is not tunable in the "
+                             f"{family} family", fix)
+        ok = isinstance(rng, (tuple, list)) and len(rng) == 2 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in rng)
+        if not ok or not rng[0] < rng[1]:
+            raise ModelError(where, f"{rng!r} is not (lo, hi) with finite lo < hi", "give (lo, hi), e.g. (0.002, 0.05)")
+        lo, hi = float(rng[0]), float(rng[1])
+        if path != "law.nu" and lo <= 0:
+            raise ModelError(where, f"lo = {lo:g} must be > 0 ({TUNABLE[path]})", "give a positive lower bound")
+        if lo < 0:
+            raise ModelError(where, f"lo = {lo:g} must be >= 0", "give a non-negative lower bound")
+        try:
+            default = _default(model, path)
+        except (AttributeError, TypeError) as exc:
+            raise ModelError(where, f"the model has no number at {path} ({exc})", "give the field a value") from exc
+        if not lo <= default <= hi:
+            raise ModelError(where, f"the model's own {path} = {default:g} is outside [{lo:g}, {hi:g}]",
+                             "widen the range to hold the model's value")
+        name = tunable_name(path)
+        sym = sp.Symbol(name, real=True)
+        tunables.append(ir.Tunable(path, name, sym, default, lo, hi, doc=TUNABLE[path]))
+    values = {t.symbol: t.default for t in tunables}
+    states = [ir.State(t.name, t.symbol, t.default, f"tunable: {t.doc}, in [{t.lo:g}, {t.hi:g}]") for t in tunables]
+    for sym, expr in program.derived():
+        states.append(ir.State(str(sym), sym, float(expr.xreplace(values)), f"derived from tunables: {expr}"))
+    program.states = list(program.states) + states
+    program.tunables = tunables

@@ -21,7 +21,7 @@ from lnoc_codegen import __version__, design, ir
 from lnoc_codegen.blocks import law, saturation, sigmoid_net, sliding_aux
 from lnoc_codegen.blocks.common import num, real
 from lnoc_codegen.errors import ModelError
-from lnoc_codegen.families.common import finish, output_front, sensors
+from lnoc_codegen.families.common import finish, output_front, sensors, tunable
 from lnoc_codegen.model import LnocLaw, LnocModel, SigmoidNetworkAux, Y
 from lnoc_codegen.validate import Facts, is_number, number, numbers, output_feedback, validate_robust
 
@@ -128,7 +128,7 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
     F, Fp, S = (sym for sym, _ in net.sums)
 
     L = model.law
-    lspec = law.LawSpec(rho=rho, T=L.T, regularisation="none")  # F' is kept >= d0 below, no regularisation
+    lspec = law.LawSpec(rho=rho, T=tunable(model, "law.T", L.T), regularisation="none")  # F' is kept >= d0 below, no regularisation
     lblock, u_raw = law.build_given(lspec, ref=refs, ys=ys, f1=F, M=real("Fp_used"),
                                     doc=f"LNOC law (4.15) solved for u, rho = {rho}, T = {L.T:g}, F' >= d0 = {a.d0:g}")
     d0 = num(float_floor_safe(a.d0))  # >= d0 in the float build too (the chip's arithmetic)
@@ -137,7 +137,7 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
     proj = lblock.assign(real("net_proj"), sp.Piecewise(((d0 - Fp) / S, proj_cond), (0, True)))
     blocks.append(lblock)
     if model.saturation is not None:
-        sblock, u = saturation.build(u_raw, model.saturation)
+        sblock, u = saturation.build(u_raw, tunable(model, "saturation", model.saturation))
     else:
         sblock = ir.Block("saturation", "no saturation")
         u = sblock.assign(real("u"), u_raw)
@@ -182,4 +182,4 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
     prog.meta["regressors"] = [{"loop": "s (4.13)", "damping": float(a.lam),
                                 "estimates": [["net_wo", float(a.gamma), str(net.sigma)],
                                               ["net_wpo", float(a.gamma), str(net.sigma * u)]]}]
-    return finish(prog)
+    return finish(prog, model)

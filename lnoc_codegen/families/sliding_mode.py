@@ -10,7 +10,7 @@ import sympy as sp
 from lnoc_codegen import __version__, design, ir
 from lnoc_codegen.blocks import law, pid, saturation, sliding_aux
 from lnoc_codegen.blocks.common import real
-from lnoc_codegen.families.common import finish, order_states, output_front, sensors
+from lnoc_codegen.families.common import finish, order_states, output_front, sensors, tunable
 from lnoc_codegen.model import LnocLaw, LnocModel, SlidingModeAux, Y
 from lnoc_codegen.validate import Facts, output_feedback, validate_robust
 
@@ -94,7 +94,8 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
         for w, v, a in zip(W2, aux.W2_0, adapt2):
             states.append(ir.State(str(w), w, float(v), "estimate of W2 (3.8)" if a else "known element of W2", estimate=a))
         L = model.law
-        lspec = law.LawSpec(rho=rho, T=L.T, Q=L.Q, nu=L.nu, regularisation=L.regularisation)
+        lspec = law.LawSpec(rho=rho, T=tunable(model, "law.T", L.T), Q=tunable(model, "law.Q", L.Q),
+                            nu=tunable(model, "law.nu", L.nu), regularisation=L.regularisation)
         lblock, u_raw, f1, M, phi1, phi2 = law.build(lspec, ref=refs, ys=ys, W1=W1, phi1=phi1, W2=W2, phi2=phi2)
         blocks.append(lblock)
     else:
@@ -104,7 +105,7 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
         states.append(integ)
 
     if model.saturation is not None:
-        sblock, u = saturation.build(u_raw, model.saturation)
+        sblock, u = saturation.build(u_raw, tunable(model, "saturation", model.saturation))
         blocks.append(sblock)
     else:
         sblock = ir.Block("saturation", "no saturation")
@@ -151,4 +152,4 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
         basis += [(w, k, p * u) for w, k, p, on in zip(W2, aux.K2, raw_phi2, adapt2) if on]
         prog.meta["regressors"] = [{"loop": "s (3.10)", "damping": float(aux.lam),
                                     "estimates": [[str(w), float(k), str(p)] for w, k, p in basis]}]
-    return finish(prog)
+    return finish(prog, model)

@@ -256,7 +256,7 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
          "estimates": [[str(w), float(a.Kf[i]), str(phi_f[j])] for j, w in enumerate(Wf[i]) if w in lf]
          + [[str(w), float(a.Kg[i]), str(psi[j])] for j, w in enumerate(Wg[i]) if w in lg]}
         for i in range(n) if any(w in lf for w in Wf[i]) or any(w in lg for w in Wg[i])]
-    return finish(prog)
+    return finish(prog, model)
 
 
 def _names(base: str, m: int) -> list[str]:

@@ -157,6 +157,8 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "layer_work": [(f"{layer.name}_sigma_v", layer.count) for layer in program.layers()],
         "layer_updates": [_layer_update(layer, printer, program.name) for layer in program.layers()],
         "angles_used": angles_used,
+        "tunables": program.tunables,
+        "derived": [{"name": str(sym), "expr": printer._print(e)} for sym, e in program.derived()],
     }
     env = _env()
     header = env.get_template("model.h.j2").render(**ctx)

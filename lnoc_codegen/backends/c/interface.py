@@ -81,6 +81,8 @@ def describe(program, config, ctx: dict, header_text: str = "") -> dict:
         u_raw=[raw for _, raw in ctx["u_pairs"]],
         ref0=program.ref0_names,
         y=meta.get("y"),
+        tunables=[{"id": k, "path": t.path, "field": t.name, "lo": t.lo, "hi": t.hi, "default": t.default,
+                   "doc": t.doc} for k, t in enumerate(program.tunables)],
         header_text=header_text,
     )
 
@@ -94,7 +96,7 @@ def _members(members) -> list[tuple[str, str, int | None, str]]:
 def build(prefix: str, *, inputs, outputs, state, params=None, estimates=(), blocks=(), status_bits=None,
           input_ranges=None, h_seconds: float, u_max: float = 0.0, scalar: str = "float", model: str | None = None,
           version: str = "", model_hash: str = "", family: str = "", u=("u",), u_raw=("u_raw",),
-          ref0=("ref0",), y=None, header_text: str = "") -> dict:
+          ref0=("ref0",), y=None, tunables=(), header_text: str = "") -> dict:
     """The interface dict from its parts.  `describe` calls it for generated code; a test's
     hand-written stand-in for a generated controller can call it too.  Members of a struct:
     (name, C type[, array length or None[, doc[, unit]]]) or a bare name (a scalar LNOC_REAL);
@@ -142,6 +144,8 @@ def build(prefix: str, *, inputs, outputs, state, params=None, estimates=(), blo
         "signals": {"u": list(u), "u_raw": list(u_raw), "ref0": list(ref0),
                     # per reference, the controller input that measures its output (None: none does)
                     **({"y": list(y)} if y is not None else {})},
+        # parameters that can change at run time (<prefix>_tune), by id: path, state field, range
+        **({"tunables": list(tunables)} if tunables else {}),
     }
 
 
