@@ -16,7 +16,10 @@
  *   pil --elf REPLAY.elf --replay REQUESTS.bin --resp-len N --uart OUT.bin
  *   pil --openloop   (stdin: per 1 ms line one value per actuator, PWM-quantised as the firmware's
  *                    H-bridge / unipolar output would; stdout: t x... [count of an encoder input 0])
+ *   ... --rx FILE    bytes for UART0's receiver, a line "T HEX" each: from T seconds on (in
+ *                    order), at most 32 bytes a millisecond (simavr's input FIFO holds 64)
  *   ... --pty LINK   UART0 output also to a pseudo-terminal whose slave LINK symlinks to;
+ *                    what a program writes to LINK reaches UART0's receiver (as --rx);
  *                    waits for a reader to open LINK, then runs paced to real time and
  *                    closes the pty at the end (a serial logger sees the device go away).
  *
@@ -100,6 +103,13 @@ static struct {
     size_t requests_sent, responses;
     int replay, replay_ready;
     int pty;                     /* master fd of --pty, or -1 */
+    /* UART0 receive side: scheduled (--rx) and from the pty, through one queue */
+    double *rx_t;
+    uint8_t **rx_bytes;
+    size_t *rx_n, rx_count, rx_next;
+    uint8_t rx_q[4096];
+    size_t rx_q_head, rx_q_tail;
+    uint64_t rx_injected;
 } g;
 
 static void fail(const char *what)
@@ -332,6 +342,70 @@ static void uart_byte(struct avr_irq_t *irq, uint32_t value, void *param)
     }
 }
 
+static void rx_queue(const uint8_t *b, size_t n)
+{
+    for (size_t k = 0; k < n; k++) {
+        size_t next = (g.rx_q_head + 1) % sizeof g.rx_q;
+        if (next == g.rx_q_tail) fail("UART0 receive queue overflow in the harness (send less at once)");
+        g.rx_q[g.rx_q_head] = b[k];
+        g.rx_q_head = next;
+    }
+}
+
+/* Once per simulated millisecond: due --rx lines and pty input into the queue, then at most
+ * 32 queued bytes into simavr's UART (whose FIFO holds 64 and delivers them at the baud rate). */
+static void rx_service(void)
+{
+    double t = g.avr->cycle / (double)F_CPU;
+    while (g.rx_next < g.rx_count && g.rx_t[g.rx_next] <= t) {
+        rx_queue(g.rx_bytes[g.rx_next], g.rx_n[g.rx_next]);
+        g.rx_next++;
+    }
+    if (g.pty >= 0) {
+        uint8_t buf[256];
+        ssize_t got = read(g.pty, buf, sizeof buf);
+        if (got > 0) rx_queue(buf, (size_t)got);
+    }
+    for (int k = 0; k < 32 && g.rx_q_tail != g.rx_q_head; k++) {
+        avr_raise_irq(g.irq_uart_in, g.rx_q[g.rx_q_tail]);
+        g.rx_q_tail = (g.rx_q_tail + 1) % sizeof g.rx_q;
+        g.rx_injected++;
+    }
+}
+
+static void read_rx_schedule(const char *path)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) fail("cannot open --rx file");
+    char line[8192];
+    size_t cap = 0;
+    while (fgets(line, sizeof line, f)) {
+        double t;
+        char hex[8000];
+        if (sscanf(line, "%lf %7999s", &t, hex) != 2) continue;
+        size_t n = strlen(hex) / 2;
+        if (g.rx_count == cap) {
+            cap = cap ? 2 * cap : 64;
+            g.rx_t = realloc(g.rx_t, cap * sizeof *g.rx_t);
+            g.rx_bytes = realloc(g.rx_bytes, cap * sizeof *g.rx_bytes);
+            g.rx_n = realloc(g.rx_n, cap * sizeof *g.rx_n);
+            if (!g.rx_t || !g.rx_bytes || !g.rx_n) fail("out of memory");
+        }
+        uint8_t *b = malloc(n ? n : 1);
+        if (!b) fail("out of memory");
+        for (size_t k = 0; k < n; k++) {
+            unsigned v;
+            if (sscanf(hex + 2 * k, "%2x", &v) != 1) fail("--rx: a line is not T HEX");
+            b[k] = (uint8_t)v;
+        }
+        g.rx_t[g.rx_count] = t;
+        g.rx_bytes[g.rx_count] = b;
+        g.rx_n[g.rx_count] = n;
+        g.rx_count++;
+    }
+    fclose(f);
+}
+
 static void send_request(void)
 {
     for (size_t i = 0; i < g.req_len; i++) avr_raise_irq(g.irq_uart_in, g.req[g.req_pos + i]);
@@ -424,6 +498,7 @@ int main(int argc, char **argv)
             n_dumps++;
         } else if (!strcmp(a, "--replay")) replay_path = v;
         else if (!strcmp(a, "--pty")) pty_link = v;
+        else if (!strcmp(a, "--rx")) read_rx_schedule(v);
         else if (!strcmp(a, "--req-len")) g.req_len = (size_t)atol(v);
         else if (!strcmp(a, "--resp-len")) g.resp_len = (size_t)atol(v);
         else { fprintf(stderr, "pil: unknown option %s\n", a); return 2; }
@@ -493,10 +568,14 @@ int main(int argc, char **argv)
     avr_cycle_count_t end = (avr_cycle_count_t)(seconds * F_CPU);
     clock_t wall0 = clock();
     double real0 = wall_now();
-    avr_cycle_count_t next_pace = 0;
+    avr_cycle_count_t next_pace = 0, next_rx = 0;
     int state = cpu_Running;
     while (g.avr->cycle < end) {
         state = avr_run(g.avr);
+        if (!g.replay && (g.rx_count || pty_link) && g.avr->cycle >= next_rx) {
+            next_rx = g.avr->cycle + CYCLES_PER_MS;
+            rx_service();
+        }
         if (pty_link && g.avr->cycle >= next_pace) {   /* every 4 ms: pace to real time */
             next_pace = g.avr->cycle + 65536;
             double ahead = g.avr->cycle / (double)F_CPU - (wall_now() - real0);
@@ -519,10 +598,10 @@ int main(int argc, char **argv)
 
     printf("{\"cycles\": %llu, \"sim_seconds\": %.6f, \"wall_seconds\": %.3f, \"uart_bytes\": %llu, "
            "\"tick0_cycle\": %llu, \"state\": %d, \"plant\": \"%s\", \"nx\": %d, \"ny\": %d, \"nu\": %d, "
-           "\"responses\": %zu, \"x\": [",
+           "\"responses\": %zu, \"rx_bytes\": %llu, \"x\": [",
            (unsigned long long)g.avr->cycle, g.avr->cycle / (double)F_CPU, wall,
            (unsigned long long)g.uart_bytes, (unsigned long long)g.tick0, state, pil_kind, pil_nx, pil_ny, pil_nu,
-           g.responses);
+           g.responses, (unsigned long long)g.rx_injected);
     for (int i = 0; i < pil_nx; i++) printf("%s%.17g", i ? ", " : "", g.x[i]);
     printf("], \"dumps\": [");
     for (int k = 0; k < n_dumps; k++) {

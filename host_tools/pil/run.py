@@ -54,6 +54,17 @@ def parse_stats(raw: bytes, period_cycles: int) -> dict:
             "cycles_sum": cyc_sum, "latency_sum": lat_sum, **extra}
 
 
+PARAMS_FORMAT = "<HB6HI"   # params_stats_t of firmware/params.h
+
+
+def parse_params(raw: bytes) -> dict:
+    from lnoc_codegen.telemetry.rig import PARAM_REJECT_REASONS
+
+    rev, req, *rej, tick = struct.unpack(PARAMS_FORMAT, raw[:struct.calcsize(PARAMS_FORMAT)])
+    return {"revision": rev, "last_request": req, "applied_tick": tick,
+            "rejected": dict(zip(PARAM_REJECT_REASONS, rej))}
+
+
 @dataclasses.dataclass
 class Faults:
     stuck_at: float | None = None                      # s: encoder pins frozen from then on
@@ -133,7 +144,8 @@ def tracking_measures(t: np.ndarray, e: np.ndarray, final_window_seconds: float 
 
 def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareBuild | None = None,
             gen_dir: pathlib.Path | None = None, faults: Faults | None = None,
-            workdir: pathlib.Path | None = None) -> PilRun:
+            workdir: pathlib.Path | None = None, rx: list | None = None) -> PilRun:
+    """rx: [(t seconds, bytes)] for UART0's receiver (parameter writes, host_tools/tune.py)."""
     fw = fw or build.build_firmware(example, gen_dir=gen_dir)
     if fw.model is None:
         from lnoc_codegen.errors import ModelError
@@ -144,12 +156,21 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
     faults = faults or Faults()
     fw = fault_build(fw, faults.build_defines(fw.header.h_seconds))
     stats_addr, stats_size = build.symbol_address(fw.elf, "lnoc_stats")
+    try:   # the parameter receiver's counters (firmware/params.h), when the model has tunables
+        params_at = build.symbol_address(fw.elf, "lnoc_params")
+    except ToolError:
+        params_at = None
     tmp = tempfile.TemporaryDirectory(prefix="lnoc_pil_") if workdir is None else None
     wd = pathlib.Path(workdir or tmp.name)
     uart, plant = wd / "uart.bin", wd / "plant.bin"
     cmd = [str(pil), "--elf", str(fw.elf), "--seconds", repr(seconds), "--uart", str(uart),
            "--plant", str(plant), "--dump", f"{stats_addr},{stats_size}",
            "--period-cycles", str(round(build.F_CPU * fw.header.h_seconds))]
+    if params_at is not None:
+        cmd += ["--dump", f"{params_at[0]},{params_at[1]}"]
+    if rx:
+        (wd / "rx.txt").write_text("".join(f"{float(t)!r} {bytes(b).hex()}\n" for t, b in rx))
+        cmd += ["--rx", str(wd / "rx.txt")]
     if faults.stuck_at is not None:
         cmd += ["--stuck", repr(faults.stuck_at)]
     if faults.noise is not None:
@@ -165,6 +186,8 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
     raw = bytes.fromhex(summary["dumps"][0])
     stats = parse_stats(raw, round(build.F_CPU * fw.header.h_seconds))
     fr = frames.decode(uart.read_bytes(), fw.schema)
+    if params_at is not None:
+        stats["params"] = parse_params(bytes.fromhex(summary["dumps"][1]))
     run = make_run(fw, seconds, fr, plant.read_bytes(), stats, summary)
     if tmp is not None:
         tmp.cleanup()

@@ -40,9 +40,12 @@ def make_controller(gen, kind: str):
 
 
 def run_closed_loop(model, seconds: float | None = None, controller: str = "float", gen=None,
-                    plant=None, init: dict | None = None, scenario=None, seed: int = 0) -> Trajectory:
+                    plant=None, init: dict | None = None, scenario=None, seed: int = 0,
+                    tune: list | None = None) -> Trajectory:
     """Close the loop: controller ('double', 'float' or 'py') every h, plant by RK4 in between,
-    in the model's scenario (host_tools/scenario.py) unless one is given."""
+    in the model's scenario (host_tools/scenario.py) unless one is given.  tune: [(t, {tunable:
+    value})]: the controller's tunables change before the first step at or after t (as the
+    firmware applies a parameter write between two steps)."""
     sc = scenario or scenario_of(model)
     gen = gen or generate(model)
     ctrl = make_controller(gen, controller)
@@ -58,7 +61,12 @@ def run_closed_loop(model, seconds: float | None = None, controller: str = "floa
     t, y, ins, status = np.zeros(n), np.zeros((n, m)), [], np.zeros(n, dtype=int)
     outs = {o.name: np.zeros(n) for o in gen.program.outputs}
     states = {name: np.zeros(n) for name in ctrl.state_by_name()}
+    events = sorted(tune or [], key=lambda e: e[0])
     for k in range(n):
+        while events and events[0][0] <= k * h + 1e-12:
+            refused = ctrl.tune(events.pop(0)[1])
+            if refused:
+                raise ValueError(f"tune at step {k}: tunable id {refused - 1} refused (out of range or not finite)")
         meas = plant.measure(x)
         out = ctrl.step(meas)
         t[k], y[k] = k * h, plant.output(x)

@@ -33,6 +33,15 @@ FLAG_BITS = ("running", "saturated", "fault_nonfinite", "fault_stall", "encoder_
              "fault_overrun")
 FAULT_BITS = ("fault_nonfinite", "fault_stall", "encoder_error", "fault_overrun")
 
+# A controller with tunables (LnocModel.tunable) also reports the parameter writes it took and
+# refused (docs/tuning.md): the revision (+1 a set applied), the id of the last request applied,
+# and the refusals by reason.
+PARAM_REJECT_REASONS = ("crc", "frame", "schema", "field", "value", "overflow")
+PARAM_FIELDS = (
+    Field("param_rev", "u16", "1", doc="parameter revision: +1 for every parameter set applied"),
+    Field("param_req", "u8", "1", doc="request id of the last parameter set applied"),
+) + tuple(Field(f"param_rej_{r}", "u16", "1", doc=f"parameter writes refused: {r}") for r in PARAM_REJECT_REASONS)
+
 COUNTERS = (
     Field("cycles_last", "u16", "cycles", doc="CPU cycles of the last control step"),
     Field("cycles_max", "u16", "cycles", doc="largest step so far in CPU cycles"),
@@ -103,6 +112,9 @@ def rig_schema(interface: dict, rate_names: dict | None = None, flag_bits: Seque
     fields += [Field(s.name, "f32", s.unit, doc=s.doc) for s in sigs]
     fields += [Field(e, "f32", "1", doc="estimate of the auxiliary system") for e in estimates]
     fields += list(COUNTERS)
+    tun = interface.get("tunables") or []
+    if tun:
+        fields += list(PARAM_FIELDS)
     fields.append(Field("flags", "u8", "bits", doc="status bits", bits=tuple(flag_bits)))
     roles = {}
     for s in sigs:
@@ -113,12 +125,14 @@ def rig_schema(interface: dict, rate_names: dict | None = None, flag_bits: Seque
     meta = {"model": interface.get("prefix", interface.get("model", "")),
             "tick_period_s": float(interface.get("h_seconds", 0.001)),
             "u_max": float(interface.get("u_max", 0.0)), "roles": roles}
+    if tun:
+        meta["tunables"] = [{k: t[k] for k in ("id", "path", "field", "lo", "hi", "default")} for t in tun]
     if model_hash:
         meta["model_hash"] = model_hash
     return Schema(name=meta["model"], fields=tuple(fields), meta=meta)
 
 
-FIXED = ("seq", "t", "segment", "tick") + tuple(f.name for f in COUNTERS) + ("flags",)
+FIXED = ("seq", "t", "segment", "tick") + tuple(f.name for f in COUNTERS + PARAM_FIELDS) + ("flags",)
 
 
 def roles_from_names(names: Sequence[str]) -> dict:

@@ -50,6 +50,7 @@ def emit(gen_dir: str | Path, interface: dict, io: iomap.IoMap, model_hash: str 
     """Writes the adapter and the telemetry packer (<prefix>_telemetry.h/.c/.json) into gen_dir."""
     prefix = interface["prefix"]
     sch = schema(interface, io, model_hash)
-    paths = adapter.write(gen_dir, prefix, io, rig_signals(interface, rate_names(io)))
+    paths = adapter.write(gen_dir, prefix, io, rig_signals(interface, rate_names(io)),
+                          len(interface.get("tunables") or []))
     paths += emit_telemetry(sch, Path(gen_dir), prefix=prefix, period_s=None) or []
     return sch, paths

@@ -68,7 +68,7 @@ def _encoder_scale(s: Encoder) -> str:
     return _f(s.units_per_count)
 
 
-def render(prefix: str, io: IoMap, signals) -> dict[str, str]:
+def render(prefix: str, io: IoMap, signals, n_tunables: int = 0) -> dict[str, str]:
     """{"lnoc_io.h": ..., "lnoc_io.c": ...} for controller `prefix`; `signals`: the frame's
     signal fields (lnoc_codegen.telemetry.rig_signals), in order."""
     enc = [(n, s) for n, s in io.inputs.items() if isinstance(s, Encoder)]
@@ -106,7 +106,8 @@ def render(prefix: str, io: IoMap, signals) -> dict[str, str]:
          f"#define LNOC_PWM_PRESCALER {io.prescaler}   /* Timer0 fast PWM at {io.pwm_hz:g} Hz */",
          f"#define LNOC_IO_ENCODER {1 if enc else 0}", f"#define LNOC_IO_STALL_CHECK {1 if stall else 0}",
          f"#define LNOC_IO_ADC_MASK 0x{mask:02X}u",
-         f"#define LNOC_IO_SLOW_READ {1 if adcs else 0}   /* reading waits for ADC conversions */"]
+         f"#define LNOC_IO_SLOW_READ {1 if adcs else 0}   /* reading waits for ADC conversions */",
+         f"#define LNOC_N_TUNABLES {int(n_tunables)}   /* parameters writable over the UART (firmware/params.c) */"]
     if enc:
         H += ["#define LNOC_ENC_A_BIT PD2   /* INT0 [D2] */", "#define LNOC_ENC_B_BIT PD3   /* INT1 [D3] */"]
     H += ["",
@@ -261,11 +262,11 @@ def render(prefix: str, io: IoMap, signals) -> dict[str, str]:
     return {"lnoc_io.h": "\n".join(H), "lnoc_io.c": "\n".join(C)}
 
 
-def write(out_dir: str | Path, prefix: str, io: IoMap, signals) -> list[Path]:
+def write(out_dir: str | Path, prefix: str, io: IoMap, signals, n_tunables: int = 0) -> list[Path]:
     """Writes lnoc_io.h, lnoc_io.c and lnoc_io.json into out_dir (unchanged files are not
     rewritten, so make does not rebuild them); returns the paths."""
     out_dir = Path(out_dir)
-    files = render(prefix, io, signals)
+    files = render(prefix, io, signals, n_tunables)
     files["lnoc_io.json"] = json.dumps({"model": prefix, "io": to_json(io),
                                         "signals": [s.__dict__ for s in signals]}, indent=2) + "\n"
     paths = []

@@ -1,0 +1,121 @@
+"""Parameter writes to a running controller (docs/tuning.md): the frame, and `lnoc tune`.
+
+    COBS( [version u8 = 1][schema id u16][kind u8 = 'P'][request id u8][n u8]
+          n x ([tunable id u8][value f32]) [CRC-16/CCITT-FALSE u16] ) 0x00
+
+little-endian, the telemetry's framing, addressed by the telemetry schema's id and the
+tunables' ids (the schema's meta `tunables`, from the generated interface).  The firmware
+(firmware/params.c) applies a frame between two steps, all or nothing, and acknowledges in
+telemetry: `param_rev` counts up and `param_req` is the frame's request id; a refused frame
+is counted by reason (`param_rej_<reason>`).
+
+    tune(port, {"law.T": 0.02}) -> {"revision": ..., "request": ..., ...}
+"""
+from __future__ import annotations
+
+import math
+import struct
+import time
+
+from lnoc_codegen.errors import ModelError, ToolError
+from lnoc_codegen.telemetry import StreamDecoder
+from lnoc_codegen.telemetry.cobs import encode as cobs_encode
+from lnoc_codegen.telemetry.crc import crc16_ccitt_false
+
+VERSION = 1
+KIND = 0x50            # 'P'
+ACK_TIMEOUT_S = 2.0
+
+
+def tunables_of(schema) -> list[dict]:
+    tun = (schema.meta or {}).get("tunables") or []
+    if not tun:
+        raise ModelError("--port", f"the device's controller {schema.name!r} has no tunable parameters",
+                         'declare them in the model (tunable={"law.T": (lo, hi)}) and rebuild the firmware')
+    return tun
+
+
+def parse_assignments(schema, assignments) -> dict[int, float]:
+    """["law.T=0.02", ...] or {"law.T": 0.02} -> {tunable id: value}, checked against the schema
+    (name, number, finite, range) before anything is sent."""
+    tun = tunables_of(schema)
+    by = {t["path"]: t for t in tun} | {t["field"]: t for t in tun}
+    if isinstance(assignments, dict):
+        items = list(assignments.items())
+    else:
+        items = []
+        for a in assignments:
+            name, eq, value = str(a).partition("=")
+            if not eq:
+                raise ModelError(a, "is not FIELD=VALUE", "write e.g. law.T=0.02")
+            items.append((name.strip(), value.strip()))
+    out = {}
+    for name, value in items:
+        if name not in by:
+            raise ModelError(name, "is not tunable on this device", f"tunable: {', '.join(t['path'] for t in tun)}")
+        t = by[name]
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ModelError(name, f"{value!r} is not a number", f"give a number in [{t['lo']:g}, {t['hi']:g}]") from None
+        if not math.isfinite(v) or not t["lo"] <= v <= t["hi"]:
+            raise ModelError(name, f"{v!r} is outside [{t['lo']:g}, {t['hi']:g}]", "give a value within the range")
+        out[int(t["id"])] = v
+    if not out:
+        raise ModelError("FIELD=VALUE", "nothing to set", "give at least one, e.g. law.T=0.02")
+    return out
+
+
+def encode_param_frame(schema_id: int, request: int, values: dict[int, float]) -> bytes:
+    body = struct.pack("<BHBBB", VERSION, schema_id & 0xFFFF, KIND, request & 0xFF, len(values))
+    body += b"".join(struct.pack("<Bf", int(i), float(v)) for i, v in values.items())
+    body += struct.pack("<H", crc16_ccitt_false(body))
+    return cobs_encode(body) + b"\x00"
+
+
+def tune(port: str, assignments, baud: int = 115200, timeout: float = ACK_TIMEOUT_S, schema=None,
+         request: int | None = None) -> dict:
+    """Send the assignments to the device on `port` (a pyserial URL or path) and wait for the
+    acknowledgement in telemetry; returns the new revision and the frames seen.  The schema is
+    found by the frames' id (the registry) unless given."""
+    import serial
+
+    from host_tools.logger.registry import Resolver
+
+    try:
+        ser = serial.serial_for_url(port, baudrate=baud, timeout=0.02)
+    except (serial.SerialException, OSError) as exc:
+        raise ToolError(f"--port {port}: cannot open ({exc})") from exc
+    try:
+        dec = StreamDecoder(schema) if schema is not None else StreamDecoder(resolver=Resolver())
+        deadline = time.monotonic() + timeout
+        first = None
+        while first is None:                       # a frame first: the device's schema and revision
+            for f in dec.feed(ser.read(256)):
+                first = f
+            if time.monotonic() > deadline:
+                raise ToolError(f"--port {port}: no telemetry frame within {timeout:g} s (is the device running?)")
+        schema = dec.last_schema
+        values = parse_assignments(schema, assignments)
+        req = (int(first.get("param_req", 0)) + 1) & 0xFF if request is None else request & 0xFF
+        rev0 = int(first["param_rev"])
+        rejects0 = {k: int(v) for k, v in first.items() if k.startswith("param_rej_")}
+        ser.write(encode_param_frame(schema.schema_id, req, values))
+        ser.flush()
+        t_sent = time.monotonic()
+        deadline = t_sent + timeout
+        while True:
+            for f in dec.feed(ser.read(256)):
+                if int(f["param_rev"]) != rev0 and int(f["param_req"]) == req:
+                    return {"revision": int(f["param_rev"]), "request": req, "tick": int(f["tick"]),
+                            "values": {next(t["path"] for t in tunables_of(schema) if t["id"] == i): v
+                                       for i, v in values.items()},
+                            "ack_seconds": time.monotonic() - t_sent}
+                rej = {k: int(v) for k, v in f.items() if k.startswith("param_rej_")}
+                grew = [k[len("param_rej_"):] for k in rej if rej[k] > rejects0.get(k, 0)]
+                if grew:
+                    raise ToolError(f"--port {port}: the device refused the parameters ({', '.join(grew)})")
+            if time.monotonic() > deadline:
+                raise ToolError(f"--port {port}: no acknowledgement within {timeout:g} s (revision still {rev0})")
+    finally:
+        ser.close()
