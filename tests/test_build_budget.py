@@ -80,15 +80,15 @@ def test_vessel_is_refused_before_building(capsys, dirs):
 
 
 @needs_avr
-def test_vessel_builds_with_the_flag(capsys, dirs):
-    rc, out, err = _build(capsys, "vessel", dirs("vessel"), "--allow-overrun")
+def test_vessel_with_the_flag_passes_the_cycle_check_and_stops_at_its_io(capsys, dirs):
+    """--allow-overrun lifts the cycle check only: vessel (8 controller inputs, 2 outputs) has no
+    I/O map, and the default rig serves one input and one output, so the build stops there, before
+    avr-gcc, naming the field (dc_motor_nn below is the model that builds with the flag)."""
+    bdir = dirs("vessel")
+    rc, out, err = _build(capsys, "vessel", bdir, "--allow-overrun")
     assert FIX not in err  # the cycles do not stop it
-    if rc != 0:  # what still can: the firmware's default I/O (one encoder, one H-bridge) vs vessel's 8 in, 2 out
-        assert rc == 2 and "lnoc build: error: io" in err, err
-        pytest.xfail(f"vessel has no I/O map for the firmware: {err.strip()[:160]}")
-    assert rc == 0, err
-    assert "lnoc build: warning: vessel: " in err and "built anyway (--allow-overrun)" in err
-    assert "OVERRUN ALLOWED" in out
+    assert rc == 2 and "lnoc build: error: io: vessel has controller inputs" in err and "io=IoMap(" in err
+    assert not (bdir / "lnoc_fw.elf").exists()
 
 
 @needs_avr

@@ -20,13 +20,13 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PIL_C = ROOT / "host_tools" / "pil" / "pil.c"
-FW_TELEMETRY = ROOT / "firmware" / "telemetry.c"
+FW_MAIN = ROOT / "firmware" / "main.c"
 
 
 def _ready() -> str | None:
     if not PIL_C.exists() or "--pty" not in PIL_C.read_text():
         return "the PIL harness has no --pty mode yet"
-    if not FW_TELEMETRY.exists() or "_telemetry_pack(" not in FW_TELEMETRY.read_text():
+    if "TLM_(_pack)(" not in FW_MAIN.read_text():    # the runtime packs with the generated packer
         return "the firmware does not use the generated telemetry packer yet"
     return None
 
@@ -40,7 +40,7 @@ def test_logger_reads_the_pil_over_a_pty(tmp_path):
     from lnoc_codegen.telemetry import Schema, StreamDecoder, dc_motor_schema
 
     fw = build.build_firmware("dc_motor")
-    pil = build.build_harness()
+    pil = build.build_harness(model=fw.model, io=fw.io)
     schema_json = pathlib.Path(fw.gen_dir) / "dc_motor_telemetry.json"
     schema = Schema.load(schema_json) if schema_json.exists() else dc_motor_schema()
     link, uart = tmp_path / "uart0", tmp_path / "uart.bin"

@@ -47,7 +47,7 @@ def tuned(tmp_path_factory):
     }
     kinds = list(bad)
     rx = [(1.0 + 0.0025 * k, bad[kinds[k % len(kinds)]]) for k in range(1000)] + [(T_CHANGE, good)]
-    r = run.run_pil(fw.example, SECONDS, fw=fw, rx=rx)
+    r = run.run_pil(fw.example, SECONDS, fw=fw, rx=rx, workdir=wd)
     sil = run_closed_loop(model, SECONDS, controller="float", tune=[(T_CHANGE, {"law.T": T_NEW})])
     expected = {k: sum(1 for j in range(1000) if kinds[j % len(kinds)] == k) for k in kinds}
     expected["value"] += expected.pop("value_nan")
@@ -85,6 +85,26 @@ def test_malformed_frames_are_refused_and_counted_by_reason(tuned):
     assert r.harness["rx_bytes"] > 19_000                       # they all went in
     # the controller ran on: the bad frames never changed the revision
     assert int(f.cols["param_rev"][f.tick < T_CHANGE / 1e-3].max()) == 0
+
+
+@pytest.mark.slow
+def test_the_report_splits_the_run_at_each_revision(tuned):
+    from host_tools.logger.csvlog import CsvSink
+    from host_tools.report import format_table, report
+    from lnoc_codegen.telemetry import StreamDecoder
+
+    r, _, _, fw = tuned
+    wd = fw.build_dir.parent
+    csv = wd / "tuned.csv"
+    sink = CsvSink(csv, fw.schema)
+    for row in StreamDecoder(fw.schema).feed((wd / "uart.bin").read_bytes()):
+        sink.write(row)
+    sink.close()
+    rep = report([csv], tick_period_s=1e-3)
+    revs = rep["runs"][0]["measures"]["revisions"]
+    assert [v["revision"] for v in revs] == [0, 1]
+    assert abs(revs[1]["t_start"] - T_CHANGE) <= 0.011 and revs[0]["samples"] + revs[1]["samples"] == len(r.frames)
+    assert "parameter revision 1 from 4.0" in format_table(rep)
 
 
 def test_frames_and_assignments_are_checked_before_sending():

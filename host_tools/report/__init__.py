@@ -93,6 +93,11 @@ def format_table(result: dict) -> str:
             cells.append("-" if fault is None else (f"{fault['samples']} from {fault['first_t']:.3f}s"
                                                     if fault["samples"] else "0"))
         lines.append(f"{'fault ' + n + ' [samples]':<32}" + "".join(f"{c:>{width + 2}}" for c in cells))
+    for r in runs:
+        for v in r["measures"].get("revisions") or []:
+            if len(r["measures"]["revisions"]) > 1:
+                lines.append(f"{r['name']}: parameter revision {v['revision']} from {v['t_start']:.3f} s: "
+                             f"{v['samples']} samples, average |e| {v['mean_abs_error']:.4f} [{units['y']}]")
     if any(r["measures"].get("segments", 1) > 1 for r in runs):
         lines.append("a new segment starts where seq or tick goes back (a device restart) or the tick wraps: J is "
                      "computed within segments, duration is their sum, restarts are not missing frames")

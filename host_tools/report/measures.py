@@ -151,4 +151,10 @@ def measures(run: Run, T: float = 0.001, Q: float = 1000.0, u_max: float = 7.0) 
                        if "seq" in run.cols else {}),
                     **({"saturation_fraction": float(np.mean(sat[sl]))} if sat is not None else {})})
     m["segment_measures"] = per
+    if "param_rev" in run.cols:   # a run split at each parameter change (lnoc tune): the measures per revision
+        rev = run.cols["param_rev"]
+        starts = [0] + [int(k) + 1 for k in np.nonzero(np.diff(rev))[0]]
+        stops = starts[1:] + [len(t)]
+        m["revisions"] = [{"revision": int(rev[a]), "t_start": float(t[a]), "t_end": float(t[b - 1]),
+                           "samples": b - a, **_error_measures(e[a:b])} for a, b in zip(starts, stops)]
     return m
