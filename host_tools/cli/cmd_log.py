@@ -29,6 +29,11 @@ def register(subparsers) -> None:
     p.add_argument("--schema", metavar="SCHEMA.json",
                    help="the <prefix>_telemetry.json generated with the firmware (default: found by the frames' "
                         "schema id in the registry of `lnoc build`, else the built-in dc_motor layout)")
+    p.add_argument("--live", nargs="?", const="auto", choices=("auto", "terminal", "window"), metavar="MODE",
+                   help="draw the signals while they are logged: y and y_d, u and the estimates, by the frame's "
+                        "own names. MODE auto (the default): a matplotlib window when there is a display and a "
+                        "GUI toolkit, else a plot in the terminal (stdout; stderr with --json); terminal; window. "
+                        "Redraws a few times a second from its own thread: the logging never waits for it")
     p.add_argument("--quiet", action="store_true", help="no status line and no summary on stderr")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=run)
@@ -38,14 +43,23 @@ def run(args) -> int:
     from host_tools.logger import load_schema, log_run, replay
 
     schema = load_schema(args.schema)
+    live = getattr(args, "live", None)
     if args.replay:
-        if args.raw or args.seconds or args.frames:
-            raise ModelError("--replay", "--raw, --seconds and --frames only apply to a live --port run",
-                             "drop them")
+        if args.raw or args.seconds or args.frames or live:
+            raise ModelError("--replay", "--raw, --seconds, --frames and --live only apply to a live --port run",
+                             "drop them (`lnoc report RUN.csv --plot RUN.png` plots a whole run)")
         summary = replay(args.replay, args.out, schema, quiet=args.quiet)
     else:
+        make_view = None                         # a view is made once the port is open
+        if live:
+            from functools import partial
+
+            from host_tools.logger.live import LiveView, choose_mode
+
+            choose_mode(live)                    # refuse `window` without a display before opening the port
+            make_view = partial(LiveView, live, stream=sys.stderr if args.json else sys.stdout)  # JSON alone on stdout
         summary = log_run(args.port, args.out, seconds=args.seconds, raw_path=args.raw, schema=schema,
-                          quiet=args.quiet, baud=args.baud, max_frames=args.frames)
+                          quiet=args.quiet, baud=args.baud, max_frames=args.frames, live=make_view)
     if args.json:
         json.dump(summary.as_dict(), sys.stdout, indent=2)
         sys.stdout.write("\n")

@@ -12,7 +12,10 @@ What it guarantees (docs/telemetry.md, "lnoc log"):
 - when the stream ends, the bytes after the last delimiter are decoded and counted (`finish()`);
 - `--out` is replaced only when the first valid frame arrives;
 - a warning after 2 s without a valid frame; a device that closes the link is said so, with the
-  frame count.
+  frame count;
+- `live` (host_tools.logger.live.LiveView, `--live`): each decoded frame is handed to the view
+  after its row is written (a cheap, non-blocking call); the view draws from its own thread and
+  is closed after the CSV and the raw capture.
 """
 from __future__ import annotations
 
@@ -58,6 +61,7 @@ class LogSummary:
     schema_id: int | None = None         # of the frames in the CSV
     schema_source: str | None = None     # "--schema", a registry path, or "built-in"
     port_detail: str | None = None       # what the port said when it ended (pyserial's words)
+    live: dict | None = None             # --live: the view's counters (redraws, skipped, draw times)
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -280,9 +284,10 @@ class _Writer:
     """Decoder + lazily created CSV: the first valid frame fixes the CSV's schema (the decoder is
     then locked to it) and replaces `out`."""
 
-    def __init__(self, out_csv, decoder: StreamDecoder, clock):
+    def __init__(self, out_csv, decoder: StreamDecoder, clock, live=None):
         self.out, self.decoder, self.clock = Path(out_csv), decoder, clock
         self.sink: CsvSink | None = None
+        self.live = live
 
     @property
     def rows(self) -> int:
@@ -298,7 +303,11 @@ class _Writer:
                 if self.decoder.resolver is not None or len(self.decoder.schemas) > 1:
                     self.decoder.lock(schema)       # one CSV, one set of columns
                 self.sink = CsvSink(self.out, schema, sync_every_s=SYNC_EVERY_S, clock=self.clock)
+                if self.live is not None:
+                    self.live.bind(schema)
             self.sink.write(frame, self.decoder.segment)
+            if self.live is not None:
+                self.live.add(frame, self.decoder.segment)
             n += 1
         return n
 
@@ -351,12 +360,13 @@ def _silence_warning(stats: dict, since_bytes: int, seconds: float, had_frames: 
 
 def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: float | None = None,
                max_frames: int | None = None, raw_path: str | Path | None = None, quiet: bool = True,
-               status_stream: IO[str] | None = None, clock=time.monotonic) -> LogSummary:
+               status_stream: IO[str] | None = None, clock=time.monotonic, live=None) -> LogSummary:
     """Log from an already open pyserial object until `seconds` (wall clock), `max_frames`, the
     device closing the link, SIGINT/SIGTERM/SIGHUP or Ctrl-C.  `schema` None: found by the frames'
-    schema id (registry).  Rows reach the OS after every chunk and the disk once a second."""
+    schema id (registry).  Rows reach the OS after every chunk and the disk once a second.
+    `live`: a host_tools.logger.live.LiveView, started here and closed after the files."""
     decoder, resolver = _decoder(schema)
-    writer = _Writer(out_csv, decoder, clock)
+    writer = _Writer(out_csv, decoder, clock, live)
     raw = RawSink(raw_path, clock=clock, sync_every_s=SYNC_EVERY_S)
     status = _Status(quiet, status_stream)
     reader = _Reader(ser)
@@ -365,6 +375,11 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
     start = clock()
     last_frame_at, bytes_at_frame, warned = start, 0, False
     reason, detail = "end_of_input", None
+    live_info = None
+    # a view redrawing the status line's terminal in place shows the counters itself
+    show_status = not (live is not None and live.owns_terminal and status.tty)
+    if live is not None:
+        live.start(lambda: decoder.stats, start)
     try:
         try:
             while True:
@@ -402,8 +417,10 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
                                             writer.rows > 0)
                     notes.append(text)
                     status.warn(text)
+                    if live is not None:
+                        live.note(text)
                     warned = True
-                if status.due(elapsed):
+                if show_status and status.due(elapsed):
                     status.show(decoder.stats.as_dict(), elapsed)
         except KeyboardInterrupt:
             reason = "interrupted"
@@ -425,6 +442,8 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
         stop.restore()
         writer.close()
         raw.close()
+        if live is not None:
+            live_info = live.close()
     elapsed = clock() - start
     status.show(decoder.stats.as_dict(), elapsed, force=True)
     if reason == "device_gone":
@@ -437,8 +456,9 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
                          frames=writer.rows, elapsed_s=elapsed,
                          rate_hz=writer.rows / elapsed if elapsed > 0 else 0.0, stop_reason=reason,
                          stats=decoder.stats.as_dict(),
-                         messages=list(decoder.messages) + (resolver.notes if resolver else []) + notes,
-                         schema_id=sid, schema_source=source, port_detail=detail)
+                         messages=list(decoder.messages) + (resolver.notes if resolver else []) + notes
+                         + (list(live.notes) if live is not None else []),
+                         schema_id=sid, schema_source=source, port_detail=detail, live=live_info)
     status.end(summary_text(summary))
     return summary
 
@@ -459,17 +479,20 @@ def _as_schema(schema: Schema | str | Path | None) -> Schema | None:
 
 def log_run(port_url: str, out_csv: str | Path, seconds: float | None = None, raw_path: str | Path | None = None,
             schema: Schema | str | Path | None = None, quiet: bool = True, baud: int = 115200,
-            max_frames: int | None = None, status_stream: IO[str] | None = None) -> LogSummary:
+            max_frames: int | None = None, status_stream: IO[str] | None = None, live=None) -> LogSummary:
     """Open `port_url` (device path or pyserial URL) and log it to `out_csv`.  `schema` is a
-    Schema, a path to `<prefix>_telemetry.json`, or None: found by the frames' schema id."""
+    Schema, a path to `<prefix>_telemetry.json`, or None: found by the frames' schema id.
+    `live`: a LiveView (host_tools.logger.live) or a callable making one, called once the port
+    is open (so a refused option or port opens no window)."""
     schema = _as_schema(schema)
     check_out_path(out_csv)
     if raw_path:
         check_out_path(raw_path, "--raw")
     ser = open_port(port_url, baud)
     try:
+        view = live() if callable(live) and not hasattr(live, "add") else live
         return log_stream(ser, out_csv, schema, seconds=seconds, max_frames=max_frames, raw_path=raw_path,
-                          quiet=quiet, status_stream=status_stream)
+                          quiet=quiet, status_stream=status_stream, live=view)
     finally:
         try:
             ser.close()
