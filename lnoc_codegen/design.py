@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, t
+from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, Setpoint, t
 from lnoc_codegen.symbolic import error_polynomial
 
 
@@ -105,9 +105,23 @@ def check_common(model: LnocModel, rho: int) -> DesignReport:
                               f"(T/h > {1 / ratio:.3f}); with saturation the loop becomes a relay and chatters")
         else:
             rep.info("law.T", f"T = {T:g} s is above the sampling bound T_min = {t_min:.4g} s (max |z| = {worst:.3f})")
+    setpoint = model.reference if isinstance(model.reference, Setpoint) else None
+    if setpoint is not None:
+        from lnoc_codegen.blocks import prefilter
+
+        rise = prefilter.rise_time(rho, setpoint.bandwidth)
+        rep.info("reference.bandwidth", f"setpoint in [{setpoint.lo:g}, {setpoint.hi:g}] through the prefilter "
+                                        f"(omega / (s + omega))^{rho}, omega = {setpoint.bandwidth:g} rad/s: "
+                                        f"10-90 % rise time {rise:.4g} s")
     for j, src in model.derivatives.items():
         if isinstance(src, Differentiator):
-            peak = _peak_second_derivative(model.reference)
+            if setpoint is not None:
+                from lnoc_codegen.blocks import prefilter
+
+                peak = prefilter.peak_derivative(rho, setpoint.bandwidth, setpoint.hi - setpoint.lo,
+                                                 min(2, rho))
+            else:
+                peak = _peak_second_derivative(model.reference)
             if peak > 1.1 * src.C:
                 rep.warn(f"derivatives[{j}].C",
                          f"the reference's |y_d''| reaches {peak:.4g} but the differentiator's z2 can change by at "

@@ -94,6 +94,24 @@ class Measured:
 
 @strict
 @dataclass
+class Setpoint:
+    """A reference taken from outside while the controller runs: a setpoint r, written at run
+    time (`lnoc tune --port ... setpoint=1.5`; it is the tunable "setpoint", in [lo, hi]),
+    shaped by a prefilter of order rho, (omega / (s + omega))^rho, so that y_d and its rho
+    derivatives exist and are bounded (y_d^(rho) jumps with a step of r, the lower ones are
+    continuous).  The prefilter is discretised exactly (zero-order hold on r): its step response
+    at the samples is the continuous one.  bandwidth: omega in rad/s; its 10-90 % rise time is
+    printed by `lnoc check` (lnoc_codegen.blocks.prefilter.rise_time).  value: r at start (the
+    prefilter starts at rest there)."""
+
+    value: float
+    bandwidth: float
+    lo: float
+    hi: float
+
+
+@strict
+@dataclass
 class Differentiator:
     """Levant's robust exact differentiator (3.16) on y, parameter C.
 
@@ -328,7 +346,8 @@ class LnocModel:
         """A short hash of everything that shapes the generated code."""
         text = repr(
             (
-                self.name, self.h, self.relative_degree, sp.srepr(sp.sympify(self.reference)),
+                self.name, self.h, self.relative_degree,
+                _plain(self.reference) if isinstance(self.reference, Setpoint) else sp.srepr(sp.sympify(self.reference)),
                 _plain(self.plant), _plain(self.law), _plain(self.aux),
                 sorted((k, _plain(v)) for k, v in self.derivatives.items()),
                 sorted((str(k), str(v)) for k, v in self.state_map.items()),

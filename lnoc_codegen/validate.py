@@ -12,7 +12,9 @@ import sympy as sp
 
 from lnoc_codegen.blocks import differentiator, law, sliding_aux
 from lnoc_codegen.errors import ModelError
-from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, Measured, Pid, Plant, SlidingModeAux, Y, t
+from lnoc_codegen.model import (
+    Differentiator, LnocLaw, LnocModel, Measured, Pid, Plant, Setpoint, SlidingModeAux, Y, t,
+)
 from lnoc_codegen.symbolic import ReferenceError_, reference_derivatives, relative_degree
 
 
@@ -203,11 +205,20 @@ def output_feedback(model: LnocModel, family: str, check_aux: bool = True) -> Fa
     if isinstance(model.reference, (list, tuple)):
         raise ModelError("reference", f"is a list of {len(model.reference)}, the {family} family has one output",
                          "give one expression in t")
-    try:
-        reference_derivatives(model.reference, rho, model.h, sp.Symbol("k"))
-    except (ReferenceError_, sp.SympifyError, TypeError) as exc:
-        raise ModelError("reference", f"y_d cannot be differentiated {rho} times: {exc}",
-                         "use a smooth expression in t only (sin, cos, polynomials, exp)") from None
+    if isinstance(model.reference, Setpoint):
+        sp_ = model.reference
+        for name in ("value", "bandwidth", "lo", "hi"):
+            v = getattr(sp_, name)
+            if not is_number(v):
+                raise ModelError(f"reference.{name}", f"{v!r} is not a finite number", "give a number")
+        _positive("reference.bandwidth", sp_.bandwidth, "must be > 0 rad/s: the prefilter's poles are at -bandwidth")
+        if not sp_.lo < sp_.hi:
+            raise ModelError("reference.lo", f"lo = {sp_.lo:g} is not below hi = {sp_.hi:g}", "give lo < hi")
+        if not sp_.lo <= sp_.value <= sp_.hi:
+            raise ModelError("reference.value", f"{sp_.value:g} is outside [{sp_.lo:g}, {sp_.hi:g}]",
+                             "start the setpoint within its range")
+    else:
+        _check_reference(model, rho)
     if isinstance(model.law, LnocLaw):
         _positive("law.nu", model.law.nu, "must be > 0: it keeps the law from dividing by zero (Remark 1)")
         if model.aux is None:
@@ -401,3 +412,11 @@ def validate_robust(robust, estimates: dict, h: float, rows: int | None = None, 
                              "neurons; a ball needs their norm after the update", "bound them with box={'net_wo': "
                              "(lo, hi), 'net_wpo': (lo, hi)} instead")
         number("aux.robust.ball", robust.ball, 0.0)
+
+
+def _check_reference(model, rho: int) -> None:
+    try:
+        reference_derivatives(model.reference, rho, model.h, sp.Symbol("k"))
+    except (ReferenceError_, sp.SympifyError, TypeError) as exc:
+        raise ModelError("reference", f"y_d cannot be differentiated {rho} times: {exc}",
+                         "use a smooth expression in t only (sin, cos, polynomials, exp)") from None

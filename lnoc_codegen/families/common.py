@@ -11,7 +11,7 @@ from lnoc_codegen import ir
 from lnoc_codegen.blocks import differentiator, reference
 from lnoc_codegen.blocks.common import nfloat, real
 from lnoc_codegen.discretise import discretise
-from lnoc_codegen.model import LnocModel, Measured, Y
+from lnoc_codegen.model import LnocModel, Measured, Setpoint, Y
 from lnoc_codegen.symbolic import reference_derivatives
 from lnoc_codegen.validate import check_units
 
@@ -49,10 +49,17 @@ def output_front(model: LnocModel, rho: int) -> Front:
             diff = src
         ys.append(Y[j])
     k = real("k")
-    ref = reference_derivatives(model.reference, rho, model.h, k)
-    phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ref.phases)]
-    rblock, refs = reference.build(ref, phases)
-    blocks, states = [rblock], []
+    if isinstance(model.reference, Setpoint):   # from outside, through the prefilter
+        from lnoc_codegen.blocks import prefilter
+
+        rblock, refs, states = prefilter.build(model.reference, rho, model.h,
+                                               tunable(model, "setpoint", model.reference.value))
+        phases, blocks = [], [rblock]
+    else:
+        ref = reference_derivatives(model.reference, rho, model.h, k)
+        phases = [ir.make_phase(f"phase{i}", sym, w, model.h) for i, (sym, w) in enumerate(ref.phases)]
+        rblock, refs = reference.build(ref, phases)
+        blocks, states = [rblock], []
     if diff is not None:
         z1, z2 = differentiator.states()
         spec = differentiator.DifferentiatorSpec(C=diff.C, h=model.h, scheme=diff.scheme)
@@ -66,7 +73,7 @@ def output_front(model: LnocModel, rho: int) -> Front:
 def finish(prog: ir.StepProgram, model: LnocModel | None = None) -> ir.StepProgram:
     """Stage 3 and the common tail of every family: the model's tunables, discretise, literals
     as floats, check."""
-    if model is not None and model.tunable:
+    if model is not None and (model.tunable or isinstance(model.reference, Setpoint)):
         add_tunables(model, prog)
     discretise(prog)
     for b in prog.blocks:
@@ -105,9 +112,10 @@ TUNABLE = {
     "law.Q": "the law's output weight Q (3.3)",
     "law.nu": "the law's regularisation nu (Remark 1)",
     "saturation": "the saturation bound u_max (3.19)",
+    "setpoint": "the setpoint r of the reference's prefilter (model.Setpoint)",
 }
-TUNABLE_FAMILIES = {"sliding_mode": ("law.T", "law.Q", "law.nu", "saturation"),
-                    "model_free": ("law.T", "saturation")}
+TUNABLE_FAMILIES = {"sliding_mode": ("law.T", "law.Q", "law.nu", "saturation", "setpoint"),
+                    "model_free": ("law.T", "saturation", "setpoint")}
 
 
 def tunable_name(path: str) -> str:
@@ -117,7 +125,7 @@ def tunable_name(path: str) -> str:
 def tunable(model, path: str, value):
     """The value a block builds with: the number, or the tunable's symbol when the model
     declares `path` tunable (the block then reads it, or constants derived from it, from the state)."""
-    if path in (getattr(model, "tunable", None) or {}):
+    if path in (getattr(model, "tunable", None) or {}) or (path == "setpoint" and isinstance(model.reference, Setpoint)):
         from lnoc_codegen.blocks.common import real
 
         return real(tunable_name(path))
@@ -125,6 +133,8 @@ def tunable(model, path: str, value):
 
 
 def _default(model: LnocModel, path: str) -> float:
+    if path == "setpoint":
+        return float(model.reference.value)
     obj = model
     for part in path.split("."):
         obj = getattr(obj, part)
@@ -142,10 +152,13 @@ def add_tunables(model: LnocModel, program: ir.StepProgram) -> None:
 
     family = program.meta.get("family", "")
     allowed = TUNABLE_FAMILIES.get(family, ())
-    if not isinstance(model.tunable, dict):
+    if model.tunable is not None and not isinstance(model.tunable, dict):
         raise ModelError("tunable", f"{model.tunable!r} is not a dict", 'give {"law.T": (lo, hi), ...}')
+    items = dict(model.tunable or {})
+    if isinstance(model.reference, Setpoint):   # a setpoint is written at run time: always tunable
+        items.setdefault("setpoint", (model.reference.lo, model.reference.hi))
     tunables = []
-    for path, rng in model.tunable.items():
+    for path, rng in items.items():
         where = f"tunable.{path}"
         if path not in allowed:
             fix = f"tunable fields of the {family} family: {', '.join(allowed)}" if allowed else \
@@ -157,9 +170,9 @@ def add_tunables(model: LnocModel, program: ir.StepProgram) -> None:
         if not ok or not rng[0] < rng[1]:
             raise ModelError(where, f"{rng!r} is not (lo, hi) with finite lo < hi", "give (lo, hi), e.g. (0.002, 0.05)")
         lo, hi = float(rng[0]), float(rng[1])
-        if path != "law.nu" and lo <= 0:
+        if path not in ("law.nu", "setpoint") and lo <= 0:
             raise ModelError(where, f"lo = {lo:g} must be > 0 ({TUNABLE[path]})", "give a positive lower bound")
-        if lo < 0:
+        if lo < 0 and path != "setpoint":
             raise ModelError(where, f"lo = {lo:g} must be >= 0", "give a non-negative lower bound")
         try:
             default = _default(model, path)
