@@ -50,6 +50,8 @@ struct lnoc_stats {
     uint8_t overrun_run_max;    /* longest run of consecutive overruns */
     uint8_t faults;             /* latched faults: the LNOC_FAULTS bits of the telemetry flags */
     uint8_t wdt_resets;         /* watchdog resets since power-on (kept in .noinit across them) */
+    uint16_t frames_deferred;   /* telemetry frames sent a period late so as not to overrun, saturating */
+    uint16_t frame_cycles_max;  /* the longest telemetry frame (packing and queueing), cycles */
 #ifdef LNOC_TEST_SUMS_START   /* test build only: the sums start near 2^32, to show they do not wrap */
 } lnoc_stats = {.cycles_min = 0xFFFF, .cycles_sum = LNOC_TEST_SUMS_START, .latency_sum = LNOC_TEST_SUMS_START};
 #else
@@ -71,6 +73,7 @@ static uint8_t flags;                /* written by the main loop only */
 static volatile uint8_t isr_faults;  /* fault bits latched by the tick interrupt */
 static volatile uint8_t overrun_run; /* consecutive overruns up to the last tick; 0: on time */
 static uint8_t cycle_overhead;
+#define TLM_MARGIN_CYCLES 1600u      /* the tick interrupt and wake-up before t_busy, the loop's own work, a few ISRs */
 static uint16_t dropped;
 
 __attribute__((always_inline)) static inline void latch_in_isr(uint8_t fault)
@@ -288,9 +291,24 @@ int main(void)
         else control_step();
         uart_tx_resume();
         lnoc_stats.faults = (uint8_t)((flags | isr_faults) & LNOC_FAULTS);
-        if ((int32_t)(step_tick - next_frame) >= 0) {
+        /* A frame is due: sent now if it fits before the next tick (by the longest frame so far),
+         * else a period later -- never more than one frame period late -- so that telemetry does
+         * not make the step overrun. */
+        uint8_t frame_due = (int32_t)(step_tick - next_frame) >= 0;
+        if (frame_due) {
+            uint16_t used = cycles_since(t_busy, cycle_overhead);
+            if ((uint32_t)used + lnoc_stats.frame_cycles_max + TLM_MARGIN_CYCLES >= PERIOD_CYCLES
+                && (int32_t)(step_tick - next_frame) < (int32_t)TELEMETRY_EVERY - 1) {
+                if (lnoc_stats.frames_deferred != 0xFFFF) lnoc_stats.frames_deferred++;
+                frame_due = 0;
+            }
+        }
+        if (frame_due) {
             next_frame = step_tick + TELEMETRY_EVERY;
+            uint16_t t_tlm = cycles_now();
             send_telemetry();
+            uint16_t c = cycles_since(t_tlm, cycle_overhead);
+            if (c > lnoc_stats.frame_cycles_max) lnoc_stats.frame_cycles_max = c;
         }
 #if LNOC_N_TUNABLES
         else {

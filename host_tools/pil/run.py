@@ -30,7 +30,8 @@ FINAL_WINDOW_SECONDS = 1.0
 # struct lnoc_stats of firmware/main.c (AVR: no alignment padding, little-endian): steps,
 # cycles_sum (64-bit), cycles min/max/last, overruns, period_cycles_lo, busy_max,
 # latency_max, latency_sum (64-bit), encoder_errors, overrun_run_max, faults, wdt_resets.
-STATS_FORMAT = "<IQHHHHHHHQHBBB"
+STATS_FORMAT = "<IQHHHHHHHQHBBBHH"   # ... frames_deferred, frame_cycles_max (u16, last)
+_STATS_FORMAT_NO_DEFERRED = "<IQHHHHHHHQHBBB"
 _STATS_FORMAT_32 = "<IIHHHHHHHI"   # before the 64-bit sums (no fault fields)
 
 
@@ -38,10 +39,13 @@ def parse_stats(raw: bytes, period_cycles: int) -> dict:
     """struct lnoc_stats as the harness dumped it from RAM (the whole symbol: its size
     tells the layout; an ELF from before the 64-bit sums still parses)."""
     extra = {}
-    if len(raw) >= struct.calcsize(STATS_FORMAT):
+    if len(raw) >= struct.calcsize(_STATS_FORMAT_NO_DEFERRED):
+        tail = struct.unpack("<HH", raw[-4:]) if len(raw) >= struct.calcsize(STATS_FORMAT) else (0, 0)
+        fmt = _STATS_FORMAT_NO_DEFERRED
         (steps, cyc_sum, cmin, cmax, clast, overruns, _period_lo, busy_max, lat_max, lat_sum,
-         enc_errors, run_max, faults, wdt_resets) = struct.unpack(STATS_FORMAT, raw[:struct.calcsize(STATS_FORMAT)])
+         enc_errors, run_max, faults, wdt_resets) = struct.unpack(fmt, raw[:struct.calcsize(fmt)])
         extra = {"encoder_errors": enc_errors, "overrun_run_max": run_max, "wdt_resets": wdt_resets,
+                 "frames_deferred": tail[0], "frame_cycles_max": tail[1],
                  "faults": [n for b, n in sorted(frames.FLAG_NAMES.items()) if faults >> b & 1]
                  + [f"bit{b}" for b in range(8) if faults >> b & 1 and b not in frames.FLAG_NAMES]}
     else:
