@@ -82,7 +82,9 @@ def _phase_cycles(program: ir.StepProgram) -> int:
     for ph in program.phases:
         if ph.symbol in used:
             cycles += INT_TO_FLOAT + OP_CYCLES["mul"] + MOVE_PER_FLOP
-        if ph.tabulated and (ph.sin_symbol in used or ph.cos_symbol in used):
+        if ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used):   # ir.TWO_LEVEL_DOC
+            cycles += 4 * TABLE_READ + INT_TO_FLOAT + 9 * OP_CYCLES["mul"] + 6 * OP_CYCLES["add"] + 15 * MOVE_PER_FLOP
+        elif ph.tabulated and (ph.sin_symbol in used or ph.cos_symbol in used):
             cycles += 2 * TABLE_READ
     return cycles
 

@@ -110,6 +110,9 @@ class Phase:
     # phases with modulus % 4 == 0 and <= TABLE_MAX): cos(k) = sin(k + modulus/4)
     sin_symbol: sp.Symbol | None = None
     cos_symbol: sp.Symbol | None = None
+    # a 2**-32-turn phase whose sin and cos come from two 256-entry tables instead of sinf/cosf
+    # (TWO_LEVEL_DOC): no libm call, the same float operations on every target
+    two_level: bool = False
 
     @property
     def tabulated(self) -> bool:
@@ -119,6 +122,9 @@ class Phase:
         return [math.sin(2.0 * math.pi * k / self.modulus) for k in range(self.modulus)]
 
     def sin_cos(self, count: int) -> tuple[float, float]:
+        if self.two_level:   # the reference: the exact sine and cosine of the angle
+            a = self.angle(count)
+            return math.sin(a), math.cos(a)
         tab = self._table
         return tab[count], tab[(count + self.modulus // 4) % self.modulus]
 
@@ -310,6 +316,23 @@ def phase_increment(omega: float, h: float) -> int:
 
 TABLE_MAX = 1024  # entries of a sine table (4 bytes each, in flash on the AVR)
 
+TWO_LEVEL_DOC = """sin and cos of a 32-bit phase p (2**-32 turns) from two tables: with p = 2**24 i + 2**16 j + l,
+a = 2 pi i / 256, b = 2 pi j / 65536, r = 2 pi l / 2**32 <= 9.6e-5 rad,
+    sin(a + b) = sin a cos b + cos a sin b,   cos(a + b) = cos a cos b - sin a sin b,
+    sin p = sin(a + b) (1 - r^2 / 2) + cos(a + b) r,   cos p = cos(a + b) (1 - r^2 / 2) - sin(a + b) r,
+from sin of 256 coarse angles (cos a quarter turn on) and sin, cos of 256 fine ones (3 KiB of flash).
+In double sin r = r - r^3 / 6 and cos r = 1 - r^2 / 2 leave r^5 / 120 <= 7e-23 and r^4 / 24 <= 4e-18,
+below double rounding; in float (sin r = r: r^3 / 6 = 1.5e-13 and r^2 / 2 <= 4.6e-9 are below 2^-24)
+the error is that of the eight products and six sums, <= 4e-7 (sinf's own is ~6e-8)."""
+
+
+def two_level_tables() -> tuple[list, list, list]:
+    """(sin 2 pi i / 256, sin 2 pi j / 65536, cos 2 pi j / 65536), i, j < 256."""
+    coarse = [math.sin(2.0 * math.pi * i / 256) for i in range(256)]
+    fine_sin = [math.sin(2.0 * math.pi * j / 65536) for j in range(256)]
+    fine_cos = [math.cos(2.0 * math.pi * j / 65536) for j in range(256)]
+    return coarse, fine_sin, fine_cos
+
 
 def make_phase(name: str, symbol, omega_exact, h: float) -> Phase:
     """Exact rational turns per step when there are, 2**-32 turns otherwise;
@@ -322,7 +345,8 @@ def make_phase(name: str, symbol, omega_exact, h: float) -> Phase:
             s_, c_ = (sp.Symbol(f"sin_{symbol.name}", real=True), sp.Symbol(f"cos_{symbol.name}", real=True))
             return Phase(name, symbol, int(ratio.p % q), omega, q, s_, c_)
         return Phase(name, symbol, int(ratio.p % q), omega, q)
-    return Phase(name, symbol, phase_increment(omega, h), omega)
+    s_, c_ = (sp.Symbol(f"sin_{symbol.name}", real=True), sp.Symbol(f"cos_{symbol.name}", real=True))
+    return Phase(name, symbol, phase_increment(omega, h), omega, TURN, s_, c_, two_level=True)
 
 
 @dataclass

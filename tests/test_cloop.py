@@ -133,10 +133,10 @@ def test_sensor_noise_is_seeded_gaussian(gen_cache):
 
 
 def test_a_diverging_run_stops_at_the_same_sample_as_python(gen_cache):
-    """y_d with a t^3 term: |x| passes 1e6 and both loops stop at the same sample."""
+    """y_d with a 100 t^6 term: |x| passes 1e6 and both loops stop at the same sample."""
     from lnoc_codegen.model import t
 
-    ref = sp.Rational(1, 2) * sp.cos(t / 2) + sp.Rational(7, 2) + t**3
+    ref = sp.Rational(1, 2) * sp.cos(t / 2) + sp.Rational(7, 2) + 100 * t**6
     model, gen = gen_cache("example1", reference=ref)
     py = run_closed_loop(model, 3.0, controller="float", gen=gen)
     c = run_cloop(model, 3.0, "float", window_s=0.5, record=True, gen=gen)

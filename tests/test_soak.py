@@ -13,7 +13,7 @@ from host_tools.sil import cloop
 from host_tools.sil.cloop import Windows, declared_bounds, estimate_names, format_soak, judge, soak, trajectory_windows
 from host_tools.sil.run import run_closed_loop
 
-RUNAWAY = '''"""example1 with a t^3 term in y_d: |x| passes 1e6 near t = 2 s."""
+RUNAWAY = '''"""example1 with a 100 t^6 term in y_d: |x| passes 1e6 near t = 2.4 s (in float)."""
 import sympy as sp
 
 from lnoc_codegen.examples import example1
@@ -23,7 +23,7 @@ SCENARIO = example1.SCENARIO
 
 
 def build(seed: int = 0, **overrides):
-    ref = sp.Rational(1, 2) * sp.cos(t / 2) + sp.Rational(7, 2) + t**3
+    ref = sp.Rational(1, 2) * sp.cos(t / 2) + sp.Rational(7, 2) + 100 * t**6
     return example1.build(seed, name="runaway", reference=ref, **overrides)
 '''
 

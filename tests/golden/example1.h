@@ -3,7 +3,7 @@
  * (example1.py, sha256 dfb013e56c98).  DO NOT EDIT: change the model and run
  * `lnoc generate example1` again.
  * FLOPs per step: 43 (reference 4, law 15, saturation 0, aux 24);
- * math calls: cos x1, sin x2; comparisons: 4.
+ * math calls: sin x1; comparisons: 4.
  */
 #ifndef EXAMPLE1_H
 #define EXAMPLE1_H

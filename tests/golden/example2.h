@@ -3,7 +3,7 @@
  * (example2.py, sha256 8afe1e722e2f).  DO NOT EDIT: change the model and run
  * `lnoc generate example2` again.
  * FLOPs per step: 54 (reference 4, differentiator 11, law 15, saturation 0, aux 24);
- * math calls: copysign x2, cos x1, sin x2, sqrt x1; comparisons: 6.
+ * math calls: copysign x2, sin x1, sqrt x1; comparisons: 6.
  */
 #ifndef EXAMPLE2_H
 #define EXAMPLE2_H

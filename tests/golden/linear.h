@@ -3,7 +3,7 @@
  * (linear.py, sha256 06e06b10079a).  DO NOT EDIT: change the model and run
  * `lnoc generate linear` again.
  * FLOPs per step: 77 (reference 3, law 29, saturation 0, aux 45);
- * math calls: cos x1, sin x1; comparisons: 14.
+ * math calls: none; comparisons: 14.
  */
 #ifndef LINEAR_H
 #define LINEAR_H

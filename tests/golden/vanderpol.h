@@ -3,7 +3,7 @@
  * (vanderpol.py, sha256 e8802a0f3e4a).  DO NOT EDIT: change the model and run
  * `lnoc generate vanderpol` again.
  * FLOPs per step: 51 (reference 3, differentiator 11, law 17, saturation 0, aux 20);
- * math calls: copysign x2, cos x1, sin x1, sqrt x1; comparisons: 4.
+ * math calls: copysign x2, sqrt x1; comparisons: 4.
  */
 #ifndef VANDERPOL_H
 #define VANDERPOL_H

@@ -3,7 +3,7 @@
  * (vessel.py, sha256 e821373d3565).  DO NOT EDIT: change the model and run
  * `lnoc generate vessel` again.
  * FLOPs per step: 232 (reference 5, law 123, saturation 0, aux 104);
- * math calls: cos x2, sin x2; comparisons: 24.
+ * math calls: cos x1, sin x1; comparisons: 24.
  */
 #ifndef VESSEL_H
 #define VESSEL_H

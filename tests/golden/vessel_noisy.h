@@ -3,7 +3,7 @@
  * (vessel_noisy.py, sha256 375bf9114214).  DO NOT EDIT: change the model and run
  * `lnoc generate vessel_noisy` again.
  * FLOPs per step: 232 (reference 5, law 123, saturation 0, aux 104);
- * math calls: cos x2, sin x2; comparisons: 24.
+ * math calls: cos x1, sin x1; comparisons: 24.
  */
 #ifndef VESSEL_NOISY_H
 #define VESSEL_NOISY_H
