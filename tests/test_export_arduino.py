@@ -58,49 +58,34 @@ def test_serial_plotter_lines_equal_the_host_float_build(sketch, tmp_path):
         assert len(pairs) <= 8 and all(" " not in k for k, _ in pairs)
         assert [k for k, _ in pairs] == info["series"]
         rows.append({k: float(v) for k, v in pairs})
-    # the same inputs, step by step, through the host float build (and the double build, to
-    # know how far a step-by-step comparison is meaningful: where float and double part by
-    # more than the tolerance, the recorded sequence amplifies rounding -- libm's last bit,
-    # a learning loop driven by a test signal that no plant would produce -- and no float
-    # build on another libm could match it step by step)
+    # the same inputs, step by step, through the host float build: the chip's outputs equal it
+    # (no libm call in either step: the reference reads exact-phase or two-level sine tables),
+    # every one of the 2,000 steps.  The double build is printed for comparison: example1's
+    # learning amplifies rounding (float and double part after ~1,000 steps even about the
+    # operating point), which is why the comparison is with the host's *float* build
     gen = generate(model, tmp_path / "gen")
     names = [i.name for i in gen.program.inputs]
     hosts = {}
     for real in ("float", "double"):
         ctrl, rows_k = CController(gen, real), []
         for k in range(STEPS):
-            ins = {n: example_signal(k, j, info["example_signal_scale"]) for j, n in enumerate(names)}
+            ins = {n: example_signal(k, j, info["example_signal_scale"], info["example_signal_offsets"][j])
+                   for j, n in enumerate(names)}
             out = ctrl.step(ins)
             if k % every == 0:
                 rows_k.append({**ins, **ctrl.state_by_name(), **out})
         hosts[real] = rows_k
-    # example1: the chip follows the host *double* build to ~1e-7 of the peak while the host
-    # float build departs by ~1e-6 from step 20 on (a finding, not explained yet: example1's
-    # reference calls sinf/cosf, which glibc and avr-libc round differently); dc_motor has no
-    # libm call and follows the host float build bit for bit
-    host = hosts[HOST_BUILD[model.name]]
-    horizon = len(rows)
+    worst = {}
     for label in info["series"]:
-        f = np.array([h[label] for h in hosts["float"]])
+        a = np.array([r[label] for r in rows])
+        b = np.array([h[label] for h in hosts["float"]])
         d = np.array([h[label] for h in hosts["double"]])
-        parted = np.nonzero(np.abs(f - d) > 1e-5 * max(float(np.max(np.abs(f))), 1e-6))[0]
-        horizon = min(horizon, int(parted[0]) if len(parted) else len(rows))
-    print(f"{model.name}: host float and double agree for {horizon * every} of {STEPS} steps")
-    assert horizon * every >= MIN_HORIZON[model.name]
-    for label in info["series"]:
-        a = np.array([r[label] for r in rows])[:horizon]
-        b = np.array([h[label] for h in host])[:horizon]
         peak = max(float(np.max(np.abs(b))), 1e-6)
+        worst[label] = float(np.max(np.abs(a - b))) / peak
+        print(f"{model.name} {label}: chip vs host float {worst[label]:.2e}, host float vs double "
+              f"{float(np.max(np.abs(b - d))) / peak:.2e} (of the peak, {STEPS} steps)")
         # 6 decimals printed: 5e-7 of rounding
         assert float(np.max(np.abs(a - b))) <= 1e-5 * peak + 5e-7, label
-
-
-# steps over which the replay is well conditioned (host float = host double within 1e-5 of
-# the peak), measured: dc_motor the whole run (exact-phase reference, no libm); example1
-# 120 (sinf/cosf of its reference in a learning loop driven by the test signal, pushed
-# against its box)
-MIN_HORIZON = {"dc_motor": STEPS, "example1": 100}
-HOST_BUILD = {"dc_motor": "float", "example1": "double"}
 
 
 def test_library_layout_and_metadata(tmp_path):

@@ -29,6 +29,7 @@ PRESCALERS = ((1, "_BV(CS10)"), (8, "_BV(CS11)"), (64, "_BV(CS11) | _BV(CS10)"),
 MAX_SERIES = 8            # the Serial Plotter's limit
 PRINT_EVERY_MS = 20       # a plotter line every 20 ms: ~100 B at 115200 baud fits in 9 ms
 TEST_PERIOD = 2000        # steps of the example's triangle-wave test signal
+TEST_AMPLITUDE = 0.1      # its amplitude about the operating point, in each input's unit
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,62}$")
 
 
@@ -70,13 +71,29 @@ def _env() -> jinja2.Environment:
                               trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
 
 
-def example_signal(step: int, index: int, scale: float) -> float:
+def example_signal(step: int, index: int, scale: float, offset: float = 0.0) -> float:
     """The example sketch's test signal, as the chip computes it (float32): for tests."""
     import numpy as np
 
     p = (step + 97 * index) % TEST_PERIOD
     tri = p if p < TEST_PERIOD // 2 else TEST_PERIOD - p
-    return float(np.float32(tri - TEST_PERIOD // 4) * np.float32(scale))
+    return float(np.float32(np.float32(tri - TEST_PERIOD // 4) * np.float32(scale)) + np.float32(offset))
+
+
+def operating_point(model, prog, names) -> list[float]:
+    """Per controller input, where the example's test signal is centred: the reference at t = 0
+    for an input that measures an output, 0 for the rest (derivatives, other states)."""
+    import sympy as sp
+
+    from lnoc_codegen.model import Setpoint, t
+
+    ys = prog.meta.get("y") or []
+    refs = model.reference if isinstance(model.reference, (list, tuple)) else [model.reference]
+    at0 = {}
+    for y, r in zip(ys, refs):
+        if y is not None:
+            at0[y] = float(r.value) if isinstance(r, Setpoint) else float(sp.sympify(r).subs(t, 0))
+    return [at0.get(n, 0.0) for n in names]
 
 
 def export(model, out_dir, name: str | None = None, version: str = "0.1.0", author: str = "lnoc user",
@@ -118,7 +135,11 @@ def export(model, out_dir, name: str | None = None, version: str = "0.1.0", auth
     series += [("u", "controller.output()")]
     series += [(e, f"controller.state().{e}") for e in estimates]
     series = series[:MAX_SERIES]
-    scale = 1.0 / (TEST_PERIOD // 4)   # the triangle spans [-1, 1] in the input's unit
+    # the test signal: a triangle of +-0.1 (in each input's unit) about the operating point, a
+    # signal a plant near its reference could produce (a wide one drives a learning law against
+    # its box, where the float arithmetic of two targets parts in a few steps)
+    scale = TEST_AMPLITUDE / (TEST_PERIOD // 4)
+    offsets = operating_point(model, prog, [i["name"] for i in ins])
     ctx = dict(
         lib=lib, cls=lib.replace(".", "_").replace("-", "_"), model=model.name, version=version, author=author,
         maintainer=author, url=url, lnoc_version=__version__, ref=prog.meta.get("ref", model.name),
@@ -129,7 +150,7 @@ def export(model, out_dir, name: str | None = None, version: str = "0.1.0", auth
         has_differentiator="diff_z1" in [f["name"] for f in iface["structs"]["state"]["fields"]],
         example=ex_name, rate_hz=f"{1.0 / h:g}", prescaler=pre, ocr=ocr, cs_bits=bits,
         print_every=max(1, round(PRINT_EVERY_MS * 1e-3 / h)), series=series, test_period=TEST_PERIOD,
-        test_scale_literal=f"{scale!r}f",
+        test_scale_literal=f"{scale!r}f", test_offsets=[f"{float(o)!r}f" for o in offsets],
     )
     env = _env()
     files = {root / "library.properties": "library.properties.j2", root / "library.json": "library.json.j2",
@@ -141,7 +162,7 @@ def export(model, out_dir, name: str | None = None, version: str = "0.1.0", auth
     return {"library": str(root), "name": lib, "class": ctx["cls"], "example": str(ex / f"{ex_name}.ino"),
             "files": sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file()),
             "series": [label for label, _ in series], "print_every_steps": ctx["print_every"],
-            "example_signal_scale": scale, "h_seconds": h, "timer1": {"prescaler": pre, "ocr1a": ocr}}
+            "example_signal_scale": scale, "example_signal_offsets": offsets, "h_seconds": h, "timer1": {"prescaler": pre, "ocr1a": ocr}}
 
 
 def arduino_cli_command(lib_root: str) -> str:
