@@ -73,7 +73,7 @@ static uint8_t flags;                /* written by the main loop only */
 static volatile uint8_t isr_faults;  /* fault bits latched by the tick interrupt */
 static volatile uint8_t overrun_run; /* consecutive overruns up to the last tick; 0: on time */
 static uint8_t cycle_overhead;
-#define TLM_MARGIN_CYCLES 1600u      /* the tick interrupt and wake-up before t_busy, the loop's own work, a few ISRs */
+#define TLM_MARGIN_CYCLES 600u       /* the tick interrupt and wake-up before t_busy, the loop's own work, a few ISRs */
 static uint16_t dropped;
 
 __attribute__((always_inline)) static inline void latch_in_isr(uint8_t fault)
@@ -293,18 +293,19 @@ int main(void)
         lnoc_stats.faults = (uint8_t)((flags | isr_faults) & LNOC_FAULTS);
         /* A frame is due: sent now if it fits before the next tick (by the longest frame so far),
          * else a period later -- never more than one frame period late -- so that telemetry does
-         * not make the step overrun. */
+         * not make an on-time loop overrun; the next frame is a frame period after it. */
         uint8_t frame_due = (int32_t)(step_tick - next_frame) >= 0;
         if (frame_due) {
             uint16_t used = cycles_since(t_busy, cycle_overhead);
-            if ((uint32_t)used + lnoc_stats.frame_cycles_max + TLM_MARGIN_CYCLES >= PERIOD_CYCLES
+            if (!overrun_run   /* running late already: the frame goes on, the line keeps its share */
+                && (uint32_t)used + lnoc_stats.frame_cycles_max + TLM_MARGIN_CYCLES >= PERIOD_CYCLES
                 && (int32_t)(step_tick - next_frame) < (int32_t)TELEMETRY_EVERY - 1) {
                 if (lnoc_stats.frames_deferred != 0xFFFF) lnoc_stats.frames_deferred++;
                 frame_due = 0;
             }
         }
         if (frame_due) {
-            next_frame = step_tick + TELEMETRY_EVERY;
+            next_frame = step_tick + TELEMETRY_EVERY;   /* frames stay at least a period apart */
             uint16_t t_tlm = cycles_now();
             send_telemetry();
             uint16_t c = cycles_since(t_tlm, cycle_overhead);

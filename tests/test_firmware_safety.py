@@ -132,7 +132,9 @@ def test_encoder_noise_latches_the_encoder_fault(fw):
     err = _flag(f, "encoder_error")
     assert not err[f.tick < 2000].any()
     first = int(f.tick[err][0])
-    assert first <= 2000 + FRAME_TICKS
+    # the next frame shows it; the burst's interrupts lengthen the steps, so that frame may go a
+    # period or a few later (frames_deferred) -- the fault itself latched within ms (the plant below)
+    assert first <= 2000 + 2 * FRAME_TICKS
     assert err[f.tick >= first].all()
     assert not _flag(f, "running")[f.tick >= first].any() and np.all(f.u[f.tick >= first] == 0.0)
     u = np.abs(r.plant_applied[:, 0])
@@ -231,8 +233,11 @@ def test_parse_stats_layout_matches_the_firmware(fw):
     _addr, size = build.symbol_address(fw.elf, "lnoc_stats")
     assert size == struct.calcsize(run.STATS_FORMAT)
     raw = struct.pack(run.STATS_FORMAT, 10_000_000, 7_300 * 10_000_000, 5_400, 8_000, 7_000, 3, 16_000 & 0xFFFF,
-                      12_000, 8_000, 7_300 * 10_000_000, 17, 6, frames.FLAG["fault_overrun"], 2)
+                      12_000, 8_000, 7_300 * 10_000_000, 17, 6, frames.FLAG["fault_overrun"], 2, 11, 4_950)
     st = run.parse_stats(raw, 16_000)
+    assert st["frames_deferred"] == 11 and st["frame_cycles_max"] == 4_950
+    before = raw[:-4]          # an ELF from before the two telemetry counters
+    assert run.parse_stats(before, 16_000)["frames_deferred"] == 0 and run.parse_stats(before, 16_000)["wdt_resets"] == 2
     assert st["cycles_mean"] == 7_300 and st["latency_mean"] == 7_300      # 7.3e10: past 2^32
     assert st["faults"] == ["fault_overrun"] and st["wdt_resets"] == 2
     assert st["encoder_errors"] == 17 and st["overrun_run_max"] == 6
