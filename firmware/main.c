@@ -73,6 +73,9 @@ static uint8_t flags;                /* written by the main loop only */
 static volatile uint8_t isr_faults;  /* fault bits latched by the tick interrupt */
 static volatile uint8_t overrun_run; /* consecutive overruns up to the last tick; 0: on time */
 static uint8_t cycle_overhead;
+#if LNOC_N_TUNABLES
+static uint8_t ack_pending;          /* a parameter set was applied: a frame says so as soon as it fits */
+#endif
 #define TLM_MARGIN_CYCLES 600u       /* the tick interrupt and wake-up before t_busy, the loop's own work, a few ISRs */
 static uint16_t dropped;
 
@@ -295,6 +298,9 @@ int main(void)
          * else a period later -- never more than one frame period late -- so that telemetry does
          * not make an on-time loop overrun; the next frame is a frame period after it. */
         uint8_t frame_due = (int32_t)(step_tick - next_frame) >= 0;
+#if LNOC_N_TUNABLES
+        if (ack_pending && uart_free() >= TELEMETRY_FRAME_MAX) frame_due = 1;   /* a parameter set's acknowledgement */
+#endif
         if (frame_due) {
             uint16_t used = cycles_since(t_busy, cycle_overhead);
             if (!overrun_run   /* running late already: the frame goes on, the line keeps its share */
@@ -306,6 +312,9 @@ int main(void)
         }
         if (frame_due) {
             next_frame = step_tick + TELEMETRY_EVERY;   /* frames stay at least a period apart */
+#if LNOC_N_TUNABLES
+            ack_pending = 0;
+#endif
             uint16_t t_tlm = cycles_now();
             send_telemetry();
             uint16_t c = cycles_since(t_tlm, cycle_overhead);
@@ -313,7 +322,9 @@ int main(void)
         }
 #if LNOC_N_TUNABLES
         else {
-            params_poll(&lnoc_ctrl_state, step_tick);   /* between two steps, in a period without a frame */
+            /* between two steps, in a period without a frame; a set applied is acknowledged by a
+             * frame as soon as the transmit ring can take one (the frames go on a period apart from it) */
+            if (params_poll(&lnoc_ctrl_state, step_tick)) ack_pending = 1;
         }
 #endif
         uint16_t b = cycles_since(t_busy, cycle_overhead);

@@ -62,6 +62,11 @@ uint8_t uart_write(const uint8_t *data, size_t n)
     return 1;
 }
 
+uint8_t uart_free(void)
+{
+    return (uint8_t)(LNOC_TX_RING_SIZE - 1u - ((uint8_t)(tx_head - tx_tail) & TX_MASK));
+}
+
 ISR(USART_UDRE_vect)
 {
     uint8_t tail = tx_tail;

@@ -79,6 +79,7 @@ def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int
 
     io, io_note = uno.resolve_io(fw_model, hdr.interface)
     uart = build.check_uart(frames.schema_for(hdr, io=io).wire_len, telemetry_period_ms, baud)
+    uart.update(line_share(uart, budget))
     fw = build.build_firmware(fw_model if fw_model is not None else name, gen_dir=gen_dir, build_dir=build_dir,
                               telemetry_period_ms=telemetry_period_ms, baud=baud)
     sizes = build.sizes(fw.elf, fw.obj_dir)
@@ -90,6 +91,25 @@ def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int
             "stack_isr_path": sizes["isr_path"], "stack_is_lower_bound": sizes["lower_bound"],
             "telemetry": uart, "budget": budget, "io": io.describe(), "io_note": io_note,
             "fits": not problems, "problems": problems}
+
+
+def line_share(uart: dict, budget: dict) -> dict:
+    """The firmware holds the UART's transmitter while the step runs (a clean cycle count), so the
+    line carries a frame only in the rest of the period: {"bytes_beside_step": ..., "warning": ...}
+    when the frame does not fit there (frames are then dropped now and then)."""
+    share = budget.get("share")
+    if not isinstance(share, (int, float)):
+        return {}
+    # the step's share, and ~5 % more for the loop's own work around it (sensors, actuators, checks)
+    beside = int(uart["byte_budget_per_period"] * max(0.0, 1.0 - share - 0.05)) + 2   # + two bytes in flight
+    out = {"bytes_beside_step": beside}
+    if uart["frame_bytes"] > beside:
+        period = uart["period_ms"]
+        need = period * uart["frame_bytes"] / max(beside, 1)
+        out["warning"] = (f"a {uart['frame_bytes']}-byte frame every {period:g} ms does not fit the "
+                          f"{beside} bytes the line carries beside a step of {share:.0%} of the period: frames "
+                          f"will be dropped now and then; use --telemetry-period-ms {int(need) + 1} or more")
+    return out
 
 
 # --- the controller step against the control period ------------------------------------------

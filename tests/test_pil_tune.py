@@ -33,7 +33,9 @@ def tuned(tmp_path_factory):
 
     wd = tmp_path_factory.mktemp("tune")
     model = load("dc_motor", tunable=TUNABLE)
-    fw = build.build_firmware(model, build_dir=wd / "fw")
+    # frames every 20 ms: the 65-byte frame of a controller with tunables does not fit every 10 ms
+    # beside a step that holds the UART for half the period (lnoc build warns)
+    fw = build.build_firmware(model, build_dir=wd / "fw", telemetry_period_ms=20)
     sid = fw.schema.schema_id
     good = encode_param_frame(sid, 7, {0: T_NEW})
     bad = {
@@ -64,7 +66,8 @@ def test_law_T_changes_mid_run_as_the_sil_predicts(tuned):
     applied = r.stats["params"]["applied_tick"]
     frame_done = T_CHANGE / 1e-3 + 20 * 11 / 115200 / 1e-3    # 20 bytes, simavr's 11-bit frames
     assert frame_done <= applied + 1 <= frame_done + 2       # within 2 control periods of arrival
-    assert f.tick[k] - applied <= 10                          # the next telemetry frame carries it
+    assert 0 < f.tick[k] - applied <= 2                       # a frame in the next period acknowledges it
+    assert f.dropped[-1] == 0 and f.lost == 0
     t = f.tick * 1e-3
     e = np.abs(f.y_d - r.y_true_at_ticks(f.tick))
     es, ts = np.abs(sil.error), sil.t
@@ -103,7 +106,7 @@ def test_the_report_splits_the_run_at_each_revision(tuned):
     rep = report([csv], tick_period_s=1e-3)
     revs = rep["runs"][0]["measures"]["revisions"]
     assert [v["revision"] for v in revs] == [0, 1]
-    assert abs(revs[1]["t_start"] - T_CHANGE) <= 0.011 and revs[0]["samples"] + revs[1]["samples"] == len(r.frames)
+    assert abs(revs[1]["t_start"] - T_CHANGE) <= 0.003 and revs[0]["samples"] + revs[1]["samples"] == len(r.frames)
     assert "parameter revision 1 from 4.0" in format_table(rep)
 
 

@@ -57,6 +57,8 @@ def run(args) -> int:
     budget = report["budget"]
     if budget.get("warning"):
         print(f"lnoc build: warning: {budget['warning']}", file=sys.stderr)
+    if report["telemetry"].get("warning"):
+        print(f"lnoc build: warning: {report['telemetry']['warning']}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, indent=2))
     else:
