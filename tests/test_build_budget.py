@@ -129,7 +129,15 @@ def test_dc_motor_builds_within_the_period(capsys, dirs):
 def test_other_fitting_examples_build(capsys, dirs, name):
     rc, out, err = _build(capsys, name, dirs(name))
     assert rc == 0, err
-    assert "lnoc build: warning" not in err
+    warnings = [ln for ln in err.splitlines() if ln.startswith("lnoc build: warning")]
+    if name == "vanderpol":
+        # the step fits, but its 42-byte frame every 10 ms does not fit the line beside a step of
+        # 69 % of the period (the UART is held during the step): lnoc pil vanderpol --seconds 4
+        # measured 62 frames dropped of 397, and lnoc build says so
+        assert len(warnings) == 1 and "42-byte frame every 10 ms does not fit" in warnings[0], err
+        assert "--telemetry-period-ms 14 or more" in warnings[0]
+    else:
+        assert warnings == [], err
 
 
 # --- a measurement by lnoc bench ----------------------------------------------------------------
