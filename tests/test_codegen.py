@@ -21,11 +21,15 @@ def generated(request, tmp_path_factory):
 
 def test_golden_files(generated, update_golden):
     model, gen = generated
+    if update_golden:   # writing the goldens compares nothing: say so instead of passing
+        GOLDEN.mkdir(exist_ok=True)
+        changed = [p.name for p in (gen.h_file, gen.c_file)
+                   if not (GOLDEN / p.name).exists() or (GOLDEN / p.name).read_text() != p.read_text()]
+        for path in (gen.h_file, gen.c_file):
+            shutil.copy(path, GOLDEN / path.name)
+        pytest.skip(f"--update-golden: wrote {', '.join(changed) or 'nothing new'} (review the diff)")
     for path in (gen.h_file, gen.c_file):
         golden = GOLDEN / path.name
-        if update_golden:
-            GOLDEN.mkdir(exist_ok=True)
-            shutil.copy(path, golden)
         assert golden.exists(), f"no golden file {golden}; run pytest --update-golden"
         assert path.read_text() == golden.read_text(), f"{path.name} differs from {golden} (pytest --update-golden)"
 

@@ -69,14 +69,15 @@ def is_subsequence(needles, hay):
     return all(any(n == h for h in it) for n in needles)
 
 
-def check_all_valid(dec, out):
-    """Every yielded frame re-encodes to a frame with a valid CRC and a known schema."""
+def check_all_valid(dec, out, data):
+    """Every yielded frame was received intact: its exact encoding -- fields, sequence number and a
+    CRC that matches them -- is in the bytes fed.  (Re-encoding alone would not tell: it computes a
+    fresh CRC, so a decoder that skipped the CRC check would pass.)"""
     for frame in out:
         raw = {f.name: frame[f.name] for f in SCHEMA.fields}
-        assert dec.feed  # decoder still usable
         enc = encode_frame(SCHEMA, frame["seq"], raw)
-        again = StreamDecoder(SCHEMA).feed(enc)
-        assert again and again[0] == frame
+        assert enc[:-1] in data, frame
+    assert dec.stats.bytes_in == len(data)
 
 
 def as_value(frame):
@@ -91,7 +92,7 @@ items = st.lists(st.one_of(st.tuples(st.just("frame"), frames()),
 @given(st.binary(max_size=2000), st.integers(1, 64))
 def test_random_bytes_never_raise(data, chunk):
     dec, out = decode_all(data, chunk)
-    check_all_valid(dec, out)
+    check_all_valid(dec, out, data)
     s = dec.stats
     assert s.bytes_in == len(data)
     assert s.garbage_bytes + dec.pending_bytes + sum(len(encode_frame(SCHEMA, *as_value(f))) for f in out) == len(data)
@@ -102,7 +103,7 @@ def test_random_bytes_never_raise(data, chunk):
 def test_garbage_between_frames(seq_items, chunk):
     stream, spans = build(seq_items)
     dec, out = decode_all(stream, chunk)
-    check_all_valid(dec, out)
+    check_all_valid(dec, out, stream)
     got = [as_value(f) for f in out]
     assert is_subsequence(intact(stream, spans, set()), got)
 
@@ -127,7 +128,7 @@ def test_bit_flips(fs, data):
         corrupted[pos] ^= 1 << bit
     touched = {pos for pos, _ in flips if corrupted[pos] != stream[pos]}
     dec, out = decode_all(bytes(corrupted), data.draw(st.integers(1, 64)))
-    check_all_valid(dec, out)
+    check_all_valid(dec, out, bytes(corrupted))
     got = [as_value(f) for f in out]
     want = intact(stream, spans, touched)
     # CRC-16 detects every 1-3 bit error in frames this short; with up to 6 flips a corrupted
@@ -156,7 +157,7 @@ def test_finish_decodes_the_tail_and_every_byte_is_accounted_for(seq_items, chun
         stream = stream[:-1]
     dec, out = decode_all(stream, chunk)
     tail = dec.finish()
-    check_all_valid(dec, out + tail)
+    check_all_valid(dec, out + tail, stream)
     assert dec.pending_bytes == 0 and dec.finish() == []
     used = sum(len(encode_frame(SCHEMA, *as_value(f))) for f in out) + \
         sum(len(encode_frame(SCHEMA, *as_value(f))) - 1 for f in tail)          # no delimiter for the tail
