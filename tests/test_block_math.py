@@ -1,0 +1,195 @@
+"""The blocks' mathematics pinned against the thesis's equations written out by hand here, not
+re-derived from the generator, in the Python reference (pyref) and in the generated C (double and
+float): a wrong gain in a block fails these even where the C-vs-Python equivalence cannot see it
+(both sides come from the same model).
+
+Mutations each test was run against (and failed on), in lnoc_codegen/blocks:
+- differentiator.py, euler: `num(1.1 * C)` -> `num(1.0 * C)`, and `num(C**0.5)` -> `num(C)`:
+  test_differentiator_one_step_is_3_16;
+- differentiator.py, implicit: `copysign(num(h * 1.1 * C), a)` -> `copysign(num(h * 1.0 * C), a)`:
+  test_implicit_differentiator_one_step (the ramp and the sine run in the sliding mode, where
+  that gain does not act: they pin exactness and the error bound instead);
+- symbolic.law_weights: `(rho + 1 + j)` -> `(rho + j)`: test_law_gains_for_rho_1_to_4 and
+  test_law_output_is_3_13;
+- saturation.py: `clamp(u_raw, float(u_max))` -> `clamp(u_raw, 0.9 * float(u_max))`: test_saturation_table.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from host_tools.sil.build import CController, generate
+from lnoc_codegen.loader import load
+from lnoc_codegen.model import Differentiator
+from lnoc_codegen.pyref import ReferenceStep
+from lnoc_codegen.symbolic import law_weights
+
+H = 1e-3
+
+
+@pytest.fixture(scope="module")
+def motor(tmp_path_factory):
+    """dc_motor: explicit differentiator C = 100, the law (3.13) for rho = 2, floor regularisation."""
+    return generate(load("dc_motor"), tmp_path_factory.mktemp("bm"))
+
+
+def controllers(gen):
+    return {"py": ReferenceStep(gen.program), "double": CController(gen, "double"),
+            "float": CController(gen, "float")}
+
+
+TOL = {"py": 1e-12, "double": 1e-12, "float": 2e-6}
+
+
+@pytest.mark.parametrize("z1,z2,w", [(0.3, -1.2, 0.1), (0.1, 2.0, 0.4), (0.25, 0.0, 0.25)])
+def test_differentiator_one_step_is_3_16(motor, z1, z2, w):
+    """(3.16) by explicit Euler, by hand: e = z1 - w, z3 = z2 - sqrt(C) |e|^(1/2) sgn(e),
+    z1+ = z1 + h z3, z2+ = z2 - h 1.1 C sgn(e) (sgn(0) = 0)."""
+    C = 100.0
+    e = z1 - w
+    sgn = (e > 0) - (e < 0)
+    z3 = z2 - math.sqrt(C) * math.sqrt(abs(e)) * sgn
+    want = {"dy1": z3, "diff_z1": z1 + H * z3, "diff_z2": z2 - H * 1.1 * C * sgn}
+    for kind, c in controllers(motor).items():
+        c.reset({"diff_z1": z1, "diff_z2": z2})
+        out = c.step({"theta": w})
+        st = c.state_by_name()
+        got = {"dy1": out["dy1"], "diff_z1": st["diff_z1"], "diff_z2": st["diff_z2"]}
+        for k, v in want.items():
+            assert abs(got[k] - v) <= TOL[kind] * max(1.0, abs(v)), (kind, k, got[k], v)
+
+
+@pytest.mark.parametrize("z1,z2,w", [(1.0, 0.5, 0.0), (-0.4, 3.0, 0.2), (0.2, 0.0, 0.2000001)])
+def test_implicit_differentiator_one_step(tmp_path_factory, z1, z2, w):
+    """Backward Euler of (3.16), by hand: a = (z1 - w) + h z2, l0 = 1.1 C, l1 = sqrt(C).  Outside
+    the sliding mode (|a| > h^2 l0): z2+ = z2 - h l0 sgn(a) and sigma = sgn(a) r^2 with
+    r^2 + h l1 r - (|a| - h^2 l0) = 0; inside: sigma = 0, z2+ = z2 - a / h.  z1+ = w + sigma."""
+    C = 100.0
+    if "imp" not in _PID:
+        _PID["imp"] = generate(load("dc_motor", derivatives={1: Differentiator(C=C, scheme="implicit")},
+                                    name="imp"), tmp_path_factory.mktemp("imp"))
+    l0, l1 = 1.1 * C, math.sqrt(C)
+    a = (z1 - w) + H * z2
+    b = abs(a) - H * H * l0
+    if b > 0:
+        r = (-H * l1 + math.sqrt(H * H * l1 * l1 + 4 * b)) / 2
+        want_z2, want_z1 = z2 - H * l0 * math.copysign(1.0, a), w + math.copysign(r * r, a)
+    else:
+        want_z2, want_z1 = z2 - a / H, w
+    for kind, c in controllers(_PID["imp"]).items():
+        c.reset({"diff_z1": z1, "diff_z2": z2})
+        out = c.step({"theta": w})
+        st = c.state_by_name()
+        tol = 5e-6 if kind == "float" else 1e-9
+        assert abs(st["diff_z2"] - want_z2) <= tol * max(1.0, abs(want_z2)), (kind, st["diff_z2"], want_z2)
+        assert abs(st["diff_z1"] - want_z1) <= tol * max(1.0, abs(want_z1)), (kind, st["diff_z1"], want_z1)
+        assert out["dy1"] == pytest.approx(st["diff_z2"], rel=1e-12, abs=1e-12)
+
+
+def test_implicit_differentiator_on_a_ramp_and_a_sine(tmp_path):
+    """Backward Euler of (3.16): in its sliding mode z2 is exact for a ramp; on a sine its error
+    is bounded by the discretisation (|z2 - w'| <= 1.1 C h here, once converged)."""
+    C = 100.0
+    gen = generate(load("dc_motor", derivatives={1: Differentiator(C=C, scheme="implicit")}), tmp_path)
+    for kind in ("py", "double"):
+        c = controllers(gen)[kind]
+        c.reset()
+        outs = [c.step({"theta": 0.7 * k * H})["dy1"] for k in range(3000)]
+        assert abs(outs[-1] - 0.7) <= 1e-9 and max(abs(v - 0.7) for v in outs[-500:]) <= 1e-9, kind
+        c.reset()
+        w = [math.sin(2 * math.pi * k * H) for k in range(4000)]
+        d = [c.step({"theta": x})["dy1"] for x in w]
+        err = [abs(d[k] - 2 * math.pi * math.cos(2 * math.pi * k * H)) for k in range(2000, 4000)]
+        assert max(err) <= 1.1 * C * H + 0.02, (kind, max(err))
+        assert max(err) > 1e-4          # not trivially exact: the bound is what it is tested against
+
+
+# v_j / kappa of (3.13) for rho = 1..4, computed by hand from v_j = T^(rho+1+j) / ((rho+1+j) rho! j!)
+GAINS = {
+    1: [sp.Rational(3, 2), 1],
+    2: [sp.Rational(10, 3), sp.Rational(5, 2), 1],
+    3: [sp.Rational(21, 2), sp.Rational(42, 5), sp.Rational(7, 2), 1],
+    4: [sp.Rational(216, 5), 36, sp.Rational(108, 7), sp.Rational(9, 2), 1],
+}
+
+
+@pytest.mark.parametrize("rho", [1, 2, 3, 4])
+def test_law_gains_for_rho_1_to_4(rho):
+    T = sp.Symbol("T", positive=True)
+    v, kappa = law_weights(rho, T)
+    for j, g in enumerate(GAINS[rho]):
+        assert sp.simplify(v[j] / kappa - g / T ** (rho - j)) == 0, (rho, j)
+
+
+def test_law_output_is_3_13(motor):
+    """u_raw = (sum_j g_j (y_d^(j) - y^^(j))) / M~, y^ = [y, omega_e, W1 phi1], M = W2 phi2 with
+    |M| floored at nu (Remark 1, 'floor'); phi1 = [omega_e, 1], phi2 = [1]; T = 1 ms, nu = 1e-6."""
+    T, nu = 1e-3, 1e-6
+    g = [float(x) / T ** (2 - j) for j, x in enumerate(GAINS[2])]
+    for kind, c in controllers(motor).items():
+        state = {"diff_z1": 0.2, "diff_z2": 1.5, "W1_0_0": -3.0, "W1_0_1": 0.5, "W2_0_0": 80.0, "aux_yhat1": 1.0}
+        c.reset(state)
+        out = c.step({"theta": 0.21})
+        y, dy = 0.21, out["dy1"]
+        f1 = state["W1_0_0"] * dy + state["W1_0_1"] * 1.0
+        M = state["W2_0_0"]
+        M = M if abs(M) >= nu else math.copysign(nu, M)
+        n = g[0] * (out["ref0"] - y) + g[1] * (out["ref1"] - dy) + g[2] * (out["ref2"] - f1)
+        want = n / M
+        assert abs(out["u_raw"] - want) <= TOL[kind] * 50 * max(1.0, abs(want)), (kind, out["u_raw"], want)
+        assert out["ref0"] == pytest.approx(1.0, abs=1e-6)        # y_d(0) = 2 sin 0 + 1
+
+
+@pytest.mark.parametrize("u_raw,u", [(-10.0, -7.0), (-7.0, -7.0), (-6.999, -6.999), (0.0, 0.0), (3.5, 3.5),
+                                     (7.0, 7.0), (7.001, 7.0), (1e30, 7.0)])
+def test_saturation_table(u_raw, u, tmp_path_factory):
+    """(3.19) with u_max = 7 V on a fixed table: the law's output forced through a PID with Kp = 1,
+    y_d - y = u_raw (Ki = Kd = 0)."""
+    from lnoc_codegen.model import Pid
+
+    gen = _pid_gen(tmp_path_factory)
+    for kind, c in controllers(gen).items():
+        c.reset()
+        ref0 = 1.0                                   # y_d(0) of dc_motor
+        out = c.step({"theta": ref0 - u_raw})
+        tol = 1e-6 * max(1.0, abs(u)) if kind == "float" else 1e-12
+        assert abs(out["u"] - u) <= tol, (kind, u_raw, out["u"])
+    assert Pid  # the family the table runs through
+
+
+_PID = {}
+
+
+def _pid_gen(tmp_path_factory):
+    if "gen" not in _PID:
+        from lnoc_codegen.model import Pid
+
+        _PID["gen"] = generate(load("dc_motor", law=Pid(Kp=1.0, Ki=0.0, Kd=0.0), aux=None, name="sat_table"),
+                               tmp_path_factory.mktemp("sat"))
+    return _PID["gen"]
+
+
+def test_mimo_law_solves_2_26_with_a_non_symmetric_M():
+    """(2.26): u = (T R + nu I + kappa M^T Q M)^(-1) (Q M)^T n, by numpy.linalg.solve, against the
+    generated closed form (adjugate over the determinant) evaluated by the reference on the same M."""
+    from lnoc_codegen.blocks import law
+
+    spec = law.MimoLawSpec(rho=2, T=0.2, Q=[1.0, 2.0], R=[0.1, 0.3], nu=1e-3)
+    M = sp.Matrix([[2.0, 0.7], [-1.3, 0.4]])                  # not symmetric
+    ref = [[sp.Float(0.5), sp.Float(0.1), sp.Float(-0.2)], [sp.Float(-0.3), sp.Float(0.4), sp.Float(0.05)]]
+    yhat = [[sp.Float(0.45), sp.Float(0.2), sp.Float(0.1)], [sp.Float(-0.1), sp.Float(0.3), sp.Float(-0.4)]]
+    block, u = law.build_mimo(spec, ref=ref, yhat=yhat, M=M)[:2]
+    env = {}
+    for sym, expr in block.assigns:
+        env[sym] = float(sp.sympify(expr).xreplace(env))
+    got = np.array([env[s] if s in env else float(sp.sympify(s).xreplace(env)) for s in u])
+    T, Q, R, nu = 0.2, np.diag([1.0, 2.0]), np.diag([0.1, 0.3]), 1e-3
+    v = [T ** (3 + j) / ((3 + j) * 2 * math.factorial(j)) for j in range(3)]
+    kappa = v[2]
+    Mn = np.array([[2.0, 0.7], [-1.3, 0.4]])
+    n = np.array([sum(v[j] * (float(ref[i][j]) - float(yhat[i][j])) for j in range(3)) for i in range(2)])
+    want = np.linalg.solve(T * R + nu * np.eye(2) + kappa * Mn.T @ Q @ Mn, (Q @ Mn).T @ n)
+    assert np.allclose(got, want, rtol=1e-9, atol=1e-12), (got, want)
