@@ -52,6 +52,10 @@ def test_dc_motor_lnoc_and_pid_run_bounded_within_saturation(gen_cache):
     _, _, s = closed_loop_summary(model, 8.0, gen=gen)
     assert abs(s["tracking"]["mean_error"]) < 0.05
     assert s["saturation_fraction"] > 0.9  # T = h: the law is a relay (see the design check)
+    # pinned, not only the signed mean a sine-like error averages away: mean |e| 0.2156 rad and
+    # final-window max |e| 0.295 rad (lnoc sil dc_motor, 8 s), within 15 %
+    assert s["tracking"]["mean_abs_error"] == pytest.approx(0.2156, rel=0.15)
+    assert s["tracking"]["final_window_max_abs_error"] == pytest.approx(0.295, rel=0.15)
 
 
 def test_example1_with_the_implicit_learning_scheme(gen_cache):

@@ -1,5 +1,7 @@
 import json
 
+import pytest
+
 import sympy as sp
 
 from host_tools.cli import main
@@ -27,4 +29,17 @@ def test_flops_json_contract(capsys):
     assert out["total"] == sum(out["blocks"].values())
     # sin/cos of the reference come from a table (4 pi at 1 kHz is an exact phase)
     assert out["functions"] == {"copysign": 3, "sqrt": 1}
-    assert 30 <= out["total"] <= 80
+    assert out["total"] == FLOPS["dc_motor"]
+
+
+# FLOPs per step of every shipped example, pinned: a change of the lowering (or of a block's
+# equations) that changes the count must change this table on purpose (`lnoc flops X --json`)
+FLOPS = {"dc_motor": 35, "example1": 43, "example2": 54, "vanderpol": 51, "linear": 77, "vessel": 232,
+         "vessel_noisy": 232, "dc_motor_nn": 303, "dc_motor_pid": 20, "ch4_sim": 6447}
+
+
+@pytest.mark.parametrize("name", sorted(FLOPS))
+def test_flop_totals_are_pinned(name, capsys):
+    assert main(["flops", name, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["total"] == FLOPS[name] == sum(out["blocks"].values())
