@@ -69,7 +69,7 @@ def _used_symbols(program: ir.StepProgram) -> set:
         for _, e in b.assigns + b.updates:
             used |= e.free_symbols
         if isinstance(b, ir.LayerBlock):
-            used |= b.body.free_symbols
+            used |= set().union(*(e.free_symbols for e in b.forward_exprs()))
             for _, e in b.sums + b.array_updates:
                 used |= e.free_symbols
     return used

@@ -115,6 +115,8 @@ def count_layer(layer: ir.LayerBlock) -> tuple[Count, Count]:
     """One iteration of a LayerBlock's loops: (forward: body and sums, learning: array updates).
     Each sum costs one accumulating addition besides its term."""
     forward = count(layer.body)
+    for _, e in layer.pre:
+        forward += count(e)
     for _, e in layer.sums:
         forward += count(e)
         forward.add += 1
@@ -126,7 +128,7 @@ def count_layer(layer: ir.LayerBlock) -> tuple[Count, Count]:
 
 def table_reads(layer: ir.LayerBlock) -> int:
     """Flash-table entries one iteration of a LayerBlock's forward loop reads."""
-    syms = layer.body.free_symbols.union(*(e.free_symbols for _, e in layer.sums))
+    syms = set().union(*(e.free_symbols for e in layer.forward_exprs())).union(*(e.free_symbols for _, e in layer.sums))
     return sum(1 for sym, _ in layer.tables.values() if sym in syms)
 
 

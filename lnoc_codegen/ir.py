@@ -376,3 +376,16 @@ class LayerBlock(Block):
     arrays: list = field(default_factory=list)  # [LayerArray]
     sums: list = field(default_factory=list)  # [(signal, expr in sigma, array elements)]
     array_updates: list = field(default_factory=list)  # [(array name, next element expr)]
+    # loop-local temporaries computed before sigma_j, in order: [(symbol, expr)] (the body may use them)
+    pre: list = field(default_factory=list)
+
+    def sigma_expr(self):
+        """sigma_j as one expression in the tables and signals (the temporaries substituted)."""
+        e = self.body
+        for sym, expr in reversed(self.pre):
+            e = e.xreplace({sym: expr})
+        return e
+
+    def forward_exprs(self) -> list:
+        """Everything one forward iteration evaluates: the temporaries and the body."""
+        return [e for _, e in self.pre] + [self.body]

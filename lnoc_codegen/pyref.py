@@ -162,6 +162,9 @@ class _Layer:
         self.block = block
         self.tables = {sym: np.array(vals, dtype=float) for sym, vals in block.tables.values()}
         self.elements = {a.element: a.name for a in block.arrays}
+        self._pre = [(sym, sorted(e.free_symbols, key=str), sp.lambdify(sorted(e.free_symbols, key=str), e, "numpy"))
+                     for sym, e in block.pre]
+        self._pre_vals = {}
         self._body_args = sorted(block.body.free_symbols, key=str)
         self._body = sp.lambdify(self._body_args, block.body, "numpy")
         self._sums = [(sym, sorted(e.free_symbols, key=str), sp.lambdify(sorted(e.free_symbols, key=str), e, "numpy"))
@@ -177,9 +180,15 @@ class _Layer:
             return arrays[self.elements[sym]]
         if sym == self.block.sigma:
             return self.sigma
+        if sym in self._pre_vals:
+            return self._pre_vals[sym]
         return env[sym]
 
     def forward(self, env, arrays) -> dict:
+        self._pre_vals = {}
+        for sym, args, fn in self._pre:   # the loop's temporaries, as the C computes them first
+            self._pre_vals[sym] = np.broadcast_to(fn(*[self._value(a, env, arrays) for a in args]),
+                                                  (self.block.count,)).astype(float)
         self.sigma = np.broadcast_to(self._body(*[self._value(a, env, arrays) for a in self._body_args]),
                                      (self.block.count,)).astype(float)
         out = {}

@@ -193,3 +193,19 @@ def test_mimo_law_solves_2_26_with_a_non_symmetric_M():
     n = np.array([sum(v[j] * (float(ref[i][j]) - float(yhat[i][j])) for j in range(3)) for i in range(2)])
     want = np.linalg.solve(T * R + nu * np.eye(2) + kappa * Mn.T @ Q @ Mn, (Q @ Mn).T @ n)
     assert np.allclose(got, want, rtol=1e-9, atol=1e-12), (got, want)
+
+
+def test_the_networks_sigmoid_is_the_logistic_function():
+    """The generated sigma: a cubic below |x| = 1/32 and 1 / (1 + e^-x) beyond; within 6.2e-11
+    (the alternating series' next term, (1/32)^5 / 480) of the logistic function everywhere,
+    continuous at the switch (mutation: the cubic's 1/48 -> 1/24 fails it)."""
+    from lnoc_codegen.blocks import sigmoid_net
+
+    x = sp.Symbol("net_x", real=True)
+    body = sigmoid_net.build(sigmoid_net.NetworkSpec(w_in=[[1.0]], bias=[0.0], sharpness=[1.0], wo_0=[0.0],
+                                                     wpo_0=[0.0]), z=[sp.Symbol("z")]).body
+    f = sp.lambdify([x], body, "math")
+    bound = (1 / 32) ** 5 / 480
+    for v in np.concatenate([np.linspace(-0.2, 0.2, 4001), [1 / 32 - 1e-12, -1 / 32 + 1e-12, 1 / 32, 5.0, -30.0]]):
+        exact = 1.0 / (1.0 + math.exp(-v))
+        assert abs(f(float(v)) - exact) <= bound + 1e-16, v

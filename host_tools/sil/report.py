@@ -282,8 +282,9 @@ def _layer_sigma(layer, env):
     import sympy as sp
 
     tables = {sym: np.asarray(vals, dtype=float)[None, :] for sym, vals in layer.tables.values()}
-    syms = sorted(layer.body.free_symbols, key=str)
-    fn = sp.lambdify(syms, layer.body, "numpy")
+    body = layer.sigma_expr()
+    syms = sorted(body.free_symbols, key=str)
+    fn = sp.lambdify(syms, body, "numpy")
     args = [tables[x] if x in tables else np.asarray(env[str(x)], dtype=float)[:, None] for x in syms]
     n = len(next(iter(env.values())))
     return np.broadcast_to(np.asarray(fn(*args), dtype=float), (n, layer.count)).copy()

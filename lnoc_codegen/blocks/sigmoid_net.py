@@ -63,6 +63,9 @@ class NetworkSpec:
         return len(self.bias)
 
 
+SIGMOID_POLY_BELOW = sp.Rational(1, 32)
+
+
 def build(spec: NetworkSpec, *, z) -> ir.LayerBlock:
     """z: the network input (expressions in the controller's signals)."""
     w_in, bias, sharpness, wo_0, wpo_0 = spec.w_in, spec.bias, spec.sharpness, spec.wo_0, spec.wpo_0
@@ -75,7 +78,13 @@ def build(spec: NetworkSpec, *, z) -> ir.LayerBlock:
     block.tables["net_b"] = (b, [float(v) for v in bias])
     block.tables["net_c"] = (c, [float(v) for v in sharpness])
     block.sigma = real("net_sigma")
-    block.body = 1 / (1 + sp.exp(-c * (sum(wi * zi for wi, zi in zip(w, z)) - b)))
+    # sigma(x) = 1/2 + x/4 - x^3/48 + x^5/480 - ..., alternating with falling terms for |x| < 1: for
+    # |x| < SIGMOID_POLY_BELOW the cubic's error is below the next term, (1/32)^5 / 480 = 6.2e-11,
+    # far below float rounding; expf only beyond (a branch, not a design-time range)
+    x = real("net_x")
+    block.pre = [(x, c * (sum(wi * zi for wi, zi in zip(w, z)) - b))]
+    block.body = sp.Piecewise((sp.Rational(1, 2) + x * (sp.Rational(1, 4) - x * x / 48), sp.Abs(x) < SIGMOID_POLY_BELOW),
+                              (1 / (1 + sp.exp(-x)), True))
     wo, wpo = real("net_wo"), real("net_wpo")
     block.arrays = [ir.LayerArray("net_wo", wo, [float(v) for v in wo_0], "output weights of F_nn (4.16)"),
                     ir.LayerArray("net_wpo", wpo, [float(v) for v in wpo_0], "output weights of F'_nn (4.16)")]

@@ -7,9 +7,10 @@ settings, as the thesis says); network input z = [theta, omega_e]; T = 0.001,
 gamma = 3, lambda = 3, alpha = [2, 1], d0 = 1e-4, differentiator C = 100 (the
 thesis's explicit Euler), saturation +-7 V, theta_r = 4 sin(pi t / 5) + 0.2 rad.
 
-On the ATmega328P each sigmoid costs an expf (~2,500 cycles): the step takes
-~74,000 cycles (`lnoc bench dc_motor_nn`), 210 Hz at most, so it cannot run at
-1 kHz on the UNO.  The SIL runs it at 1 kHz with the input applied at the sample.
+On the ATmega328P a sigmoid by expf costs ~2,500 cycles; the generated one takes a
+cubic below |x| = 1/32 (error < 6.2e-11), which with c = 1e-4 is every neuron here:
+the step takes ~48,500 cycles (`lnoc bench dc_motor_nn`), ~324 Hz at most, so it
+still cannot run at 1 kHz on the UNO.  The SIL runs it at 1 kHz with the input applied at the sample.
 
 Beyond the thesis (docs/robust-learning.md): every output weight is kept in
 [-10, 10] by a box (a clamp in the learning loop), so |F_nn|, |F'_nn| <= 10 l.

@@ -82,6 +82,7 @@ def finish(prog: ir.StepProgram, model: LnocModel | None = None) -> ir.StepProgr
         b.derived = [(sym, nfloat(e)) for sym, e in b.derived]
         if isinstance(b, ir.LayerBlock):
             b.body = nfloat(b.body)
+            b.pre = [(sym, nfloat(e)) for sym, e in b.pre]
             b.sums = [(sym, nfloat(e)) for sym, e in b.sums]
             b.array_updates = [(name, nfloat(e)) for name, e in b.array_updates]
     prog.validate()

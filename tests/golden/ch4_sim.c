@@ -3,7 +3,7 @@
  * (ch4_sim.py, sha256 20e61776b713).  DO NOT EDIT: change the model and run
  * `lnoc generate ch4_sim` again.
  * FLOPs per step: 6447 (reference 4, network 6400, law 10, saturation 0, aux 33);
- * math calls: exp x256, tanh x1; comparisons: 1025.
+ * math calls: exp x256, tanh x1; comparisons: 1281.
  */
 #include "ch4_sim.h"
 
@@ -18,10 +18,12 @@
 #if LNOC_CAT(LNOC_KIND_, LNOC_REAL) == LNOC_KIND_double
 #define LNOC_F(x) x
 #define LNOC_EXP exp
+#define LNOC_FABS fabs
 #define LNOC_TANH tanh
 #else
 #define LNOC_F(x) x##f
 #define LNOC_EXP expf
+#define LNOC_FABS fabsf
 #define LNOC_TANH tanhf
 #endif
 
@@ -778,7 +780,8 @@ LNOC_INLINE unsigned ch4_sim_output_(ch4_sim_state_t *state, const ch4_sim_input
     LNOC_REAL Fp_nn = LNOC_F(0.0);
     LNOC_REAL net_sigma2 = LNOC_F(0.0);
     for (uint16_t j = 0; j < 256u; ++j) {
-        const LNOC_REAL net_sigma = (LNOC_F(1.0)/(LNOC_F(1.0) + LNOC_EXP(-LNOC_TABLE(ch4_sim_net_c, j)*(-LNOC_TABLE(ch4_sim_net_b, j) + LNOC_TABLE(ch4_sim_net_w0, j)*in->y + LNOC_TABLE(ch4_sim_net_w1, j)*in->x2))));
+        const LNOC_REAL net_x = LNOC_TABLE(ch4_sim_net_c, j)*(-LNOC_TABLE(ch4_sim_net_b, j) + LNOC_TABLE(ch4_sim_net_w0, j)*in->y + LNOC_TABLE(ch4_sim_net_w1, j)*in->x2);
+        const LNOC_REAL net_sigma = ((LNOC_FABS(net_x) < LNOC_F(0.03125)) ? (net_x*(LNOC_F(0.25) - LNOC_F(0.020833333333333332)*(net_x*net_x)) + LNOC_F(0.5)) : ((LNOC_F(1.0)/(LNOC_F(1.0) + LNOC_EXP(-net_x)))));
         work->network_sigma_v[j] = net_sigma;
         F_nn += net_sigma*state->net_wo[j];
         Fp_nn += net_sigma*state->net_wpo[j];

@@ -3,7 +3,7 @@
  * (ch4_sim.py, sha256 20e61776b713).  DO NOT EDIT: change the model and run
  * `lnoc generate ch4_sim` again.
  * FLOPs per step: 6447 (reference 4, network 6400, law 10, saturation 0, aux 33);
- * math calls: exp x256, tanh x1; comparisons: 1025.
+ * math calls: exp x256, tanh x1; comparisons: 1281.
  */
 #ifndef CH4_SIM_H
 #define CH4_SIM_H

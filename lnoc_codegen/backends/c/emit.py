@@ -45,7 +45,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         for line in lb.lines:
             used |= line.expr.free_symbols
         if lb.layer is not None:
-            used |= lb.layer.body.free_symbols
+            used |= set().union(*(e.free_symbols for e in lb.layer.forward_exprs()))
             for _, e in lb.layer.sums + lb.layer.array_updates:
                 used |= e.free_symbols
     output_syms = {o.symbol for o in program.outputs}
@@ -103,7 +103,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
 
     all_exprs = [line.expr for lb in blocks for line in lb.lines]
     for layer in program.layers():
-        all_exprs += [layer.body] + [e for _, e in layer.sums + layer.array_updates]
+        all_exprs += layer.forward_exprs() + [e for _, e in layer.sums + layer.array_updates]
     tables = {ph.name: [literal(v) for v in ph.table()] for ph in program.phases
               if ph.tabulated and not ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used)}
     two_level = [ph for ph in program.phases if ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used)]
@@ -215,6 +215,7 @@ def _layer_forward(layer, printer: LnocCPrinter, prefix: str) -> str:
     sig = lp._print(layer.sigma)
     out = [f"    LNOC_REAL {lp._print(sym)} = LNOC_F(0.0);" for sym, _ in layer.sums]
     out.append(f"    for (uint16_t j = 0; j < {layer.count}u; ++j) {{")
+    out += [f"        const LNOC_REAL {lp._print(sym)} = {lp._print(e)};" for sym, e in layer.pre]
     out.append(f"        const LNOC_REAL {sig} = {lp._print(layer.body)};")
     out.append(f"        work->{layer.name}_sigma_v[j] = {sig};")
     out += [f"        {lp._print(sym)} += {lp._print(e)};" for sym, e in layer.sums]
