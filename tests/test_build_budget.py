@@ -102,8 +102,8 @@ def test_dc_motor_nn_refused_then_built_with_the_flag(capsys, dirs):
     assert len(warnings) == 1 and "built anyway (--allow-overrun)" in warnings[0]
     b = json.loads(out)["budget"]
     assert b["source"] == "estimate" and b["allowed_overrun"] is True and b["fits"] is False
-    # ~85,000 estimated (the expf branch of the sigmoid, the costlier); lnoc bench measures ~48,500 mean,
-    # ~49,400 worst (every neuron takes the cubic branch on this reference)
+    # ~84,000 estimated (the expf branch of the sigmoid, the costlier); lnoc bench measures ~46,900 mean,
+    # ~47,700 worst (every neuron takes the cubic branch on this reference)
     assert b["cycles_estimate"] == pytest.approx(84_500, rel=0.1) and b["period_cycles"] == 16_000
     assert b["share"] == pytest.approx(b["cycles_estimate"] / 16_000, abs=1e-4)
     assert b["costliest_block"]["name"] == "network"

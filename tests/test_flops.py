@@ -35,7 +35,7 @@ def test_flops_json_contract(capsys):
 # FLOPs per step of every shipped example, pinned: a change of the lowering (or of a block's
 # equations) that changes the count must change this table on purpose (`lnoc flops X --json`)
 FLOPS = {"dc_motor": 35, "example1": 43, "example2": 54, "vanderpol": 51, "linear": 77, "vessel": 232,
-         "vessel_noisy": 232, "dc_motor_nn": 303, "dc_motor_pid": 20, "ch4_sim": 6447}
+         "vessel_noisy": 232, "dc_motor_nn": 293, "dc_motor_pid": 20, "ch4_sim": 6191}
 
 
 @pytest.mark.parametrize("name", sorted(FLOPS))

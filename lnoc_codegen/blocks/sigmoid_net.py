@@ -73,16 +73,18 @@ def build(spec: NetworkSpec, *, z) -> ir.LayerBlock:
     block = ir.LayerBlock("network", f"sigmoid network (4.16), l = {l} neurons, {n} inputs, loop over const tables",
                           count=l)
     w = [real(f"net_w{i}") for i in range(n)]
-    b, c = real("net_b"), real("net_c")
-    block.tables = {f"net_w{i}": (w[i], [float(row[i]) for row in w_in]) for i in range(n)}
-    block.tables["net_b"] = (b, [float(v) for v in bias])
-    block.tables["net_c"] = (c, [float(v) for v in sharpness])
+    b = real("net_b")
+    # the sharpness c_j folded into the tables at generation: c_j (w_j . z - b_j) = (c_j w_j) . z - c_j b_j,
+    # one multiplication and one table read a neuron fewer (the folded products are rounded once, here)
+    block.tables = {f"net_w{i}": (w[i], [float(cj) * float(row[i]) for row, cj in zip(w_in, sharpness)])
+                    for i in range(n)}
+    block.tables["net_b"] = (b, [float(cj) * float(v) for v, cj in zip(bias, sharpness)])
     block.sigma = real("net_sigma")
     # sigma(x) = 1/2 + x/4 - x^3/48 + x^5/480 - ..., alternating with falling terms for |x| < 1: for
     # |x| < SIGMOID_POLY_BELOW the cubic's error is below the next term, (1/32)^5 / 480 = 6.2e-11,
     # far below float rounding; expf only beyond (a branch, not a design-time range)
     x = real("net_x")
-    block.pre = [(x, c * (sum(wi * zi for wi, zi in zip(w, z)) - b))]
+    block.pre = [(x, sum(wi * zi for wi, zi in zip(w, z)) - b)]
     block.body = sp.Piecewise((sp.Rational(1, 2) + x * (sp.Rational(1, 4) - x * x / 48), sp.Abs(x) < SIGMOID_POLY_BELOW),
                               (1 / (1 + sp.exp(-x)), True))
     wo, wpo = real("net_wo"), real("net_wpo")

@@ -9,7 +9,7 @@ thesis's explicit Euler), saturation +-7 V, theta_r = 4 sin(pi t / 5) + 0.2 rad.
 
 On the ATmega328P a sigmoid by expf costs ~2,500 cycles; the generated one takes a
 cubic below |x| = 1/32 (error < 6.2e-11), which with c = 1e-4 is every neuron here:
-the step takes ~48,500 cycles (`lnoc bench dc_motor_nn`), ~324 Hz at most, so it
+the step takes ~46,900 cycles (`lnoc bench dc_motor_nn`), ~335 Hz at most, so it
 still cannot run at 1 kHz on the UNO.  The SIL runs it at 1 kHz with the input applied at the sample.
 
 Beyond the thesis (docs/robust-learning.md): every output weight is kept in
