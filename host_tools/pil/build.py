@@ -9,6 +9,7 @@ import os
 import pathlib
 import subprocess
 import sys
+from types import SimpleNamespace
 
 from lnoc_codegen.errors import ModelError, ToolError
 
@@ -211,22 +212,19 @@ def harness_plant(model=None, io=None):
     from host_tools.pil import plant as pil_plant
     from host_tools.scenario import Scenario, scenario_of
     from host_tools.sil.cloop_plant import C_PLANTS
-    from lnoc_codegen.backends.uno import resolve_io
+    from lnoc_codegen.backends.uno import resolve_io_for
     from lnoc_codegen.compose import compose
 
     if model is None:
         from lnoc_codegen.iomap import dc_motor_rig, validate_io
 
-        class _Program:
-            inputs = [type("I", (), {"name": "theta"})()]
+        program = SimpleNamespace(inputs=[SimpleNamespace(name="theta")])   # what the motor reads of it
         io = validate_io(io or dc_motor_rig(), ["theta"], ["u"])
-        return C_PLANTS["reference_dc_motor"](None, _Program()), io, ["theta"], ["u"]
+        return C_PLANTS["reference_dc_motor"](None, program), io, ["theta"], ["u"]
     program = compose(model)
     ins, outs = [i.name for i in program.inputs], list(program.u_names)
     if io is None:
-        iface = {"prefix": model.name, "structs": {"inputs": {"fields": [{"name": n} for n in ins]}},
-                 "signals": {"u": outs}}
-        io, _ = resolve_io(model, iface)
+        io, _ = resolve_io_for(model, model.name, ins, outs)
     sc = scenario_of(model)
     cp = pil_plant.c_plant_for(model, program, sc if isinstance(sc, Scenario) else Scenario())
     if cp.n_u != len(outs):

@@ -26,11 +26,16 @@ def resolve_io(model, interface: dict) -> tuple[iomap.IoMap, str | None]:
     """(validated I/O map, a note when it is the default rig).  A model without a map gets the
     thesis's rig when it has one input and one output; otherwise an error naming model.io."""
     ins, outs = controller_names(interface)
+    return resolve_io_for(model, interface["prefix"], ins, outs)
+
+
+def resolve_io_for(model, name: str, ins: list, outs: list) -> tuple[iomap.IoMap, str | None]:
+    """resolve_io for controller `name` with inputs `ins` and outputs `outs`."""
     io = getattr(model, "io", None) if model is not None else None
     note = None
     if io is None:
         if len(ins) != 1 or len(outs) != 1:
-            raise ModelError("io", f"{interface['prefix']} has controller inputs {ins} and outputs {outs} and no I/O "
+            raise ModelError("io", f"{name} has controller inputs {ins} and outputs {outs} and no I/O "
                                    "map, and the default rig (one encoder, one H-bridge) has one of each",
                              "give the model io=IoMap(inputs={...}, outputs={...}) (lnoc_codegen.iomap)")
         io = iomap.dc_motor_rig(ins[0], outs[0])
