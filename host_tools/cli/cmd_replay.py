@@ -56,6 +56,8 @@ def run(args) -> int:
 
     model = load_model(args)
     out = check_output_file("--out", args.out)
+    if args.target in ("host-float", "host-double"):
+        return _run_batched(model, args.inputs, out, args.target)
     names = [i.name for i in compose(model).inputs]
     ts, rows = read_inputs(args.inputs, names)
     results = replay(model, rows, args.target)
@@ -72,6 +74,18 @@ def run(args) -> int:
     return 0
 
 
+def _run_batched(model, inputs: Path, out: Path, target: str) -> int:
+    """The host builds in one C pass (host_tools/sil/creplay.py): streamed, memory flat."""
+    from host_tools.sil.creplay import replay_csv
+
+    st = replay_csv(model, inputs, out, real=target.removeprefix("host-"))
+    info(f"{st.rows} steps on {target} written to {out}")
+    warning = _warning(st.rows, st.nonfinite_rows, st.first_nonfinite, st.refused)
+    if warning:
+        info(warning)
+    return 0
+
+
 def refused_inputs_warning(rows: list[dict], results: list[dict]) -> str:
     """The stderr warning of a replay whose inputs were not all finite, or whose step refused
     some (status bad_input: also beyond the float range or outside a declared range); "" when
@@ -80,11 +94,17 @@ def refused_inputs_warning(rows: list[dict], results: list[dict]) -> str:
 
     nonfinite = [k for k, row in enumerate(rows) if not all(math.isfinite(v) for v in row.values())]
     refused = [k for k, r in enumerate(results) if int(r.get("status", 0)) & STATUS["bad_input"]]
+    return _warning(len(rows), len(nonfinite), nonfinite[0] if nonfinite else None, len(refused))
+
+
+def _warning(rows: int, nonfinite: int, first_nonfinite, refused: int) -> str:
+    from lnoc_codegen.ir import STATUS
+
     if not nonfinite and not refused:
         return ""
-    text = f"warning: {len(nonfinite)} of {len(rows)} steps had a non-finite input (NaN or inf)"
+    text = f"warning: {nonfinite} of {rows} steps had a non-finite input (NaN or inf)"
     if nonfinite:
-        text += f", the first at step {nonfinite[0]}"
-    text += (f"; the step refused the input on {len(refused)} steps (status bad_input = {STATUS['bad_input']}: "
+        text += f", the first at step {first_nonfinite}"
+    text += (f"; the step refused the input on {refused} steps (status bad_input = {STATUS['bad_input']}: "
              f"state held, u = 0)")
     return text

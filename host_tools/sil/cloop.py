@@ -97,13 +97,29 @@ def _literal(v: float) -> str:
     return text if any(c in text for c in ".en") else text + ".0"
 
 
+def struct_reader(fn: str, struct: str, ptr: str, names, arrays=()) -> str:
+    """A C function `fn(const struct *ptr, double *v)` copying the named fields, then each
+    (array, count), into v as doubles."""
+    body = "".join(f"    v[{i}] = (double){ptr}->{n};\n" for i, n in enumerate(names))
+    k = len(names)
+    for a, c in arrays:
+        body += f"    for (int j = 0; j < {c}; ++j) v[{k} + j] = (double){ptr}->{a}[j];\n"
+        k += c
+    return f"static void {fn}(const {struct} *{ptr}, double *v)\n{{\n    (void){ptr}; (void)v;\n{body}}}\n"
+
+
+def state_arrays(program) -> list:
+    """(array name, count) of the layer arrays in the state, as state_names orders them."""
+    return [(a.name, layer.count) for layer in program.layers() for a in layer.arrays]
+
+
 def glue(gen, plant: CPlant) -> str:
     """cloop_glue.h for one model: sizes, the controller's structs and the plant's C."""
     p = gen.program
     name = p.name
     ins, outs = [i.name for i in p.inputs], [o.name for o in p.outputs]
     scalars = [s.name for s in p.states]
-    arrays = [(a.name, layer.count) for layer in p.layers() for a in layer.arrays]
+    arrays = state_arrays(p)
     est_scalar = [s.name for s in p.estimates()]
     est_arrays = [(a.name, layer.count) for layer in p.layers() for a in layer.arrays if getattr(a, "estimate", True)]
     n_st = len(scalars) + sum(c for _, c in arrays)
@@ -115,14 +131,6 @@ def glue(gen, plant: CPlant) -> str:
     if len(ref0) != plant.n_y:
         raise ModelError("plant.output", f"the controller tracks {len(ref0)} outputs, the plant has {plant.n_y}",
                          "give one reference per plant output")
-
-    def reader(fn, struct, ptr, names, arrays_=()):
-        body = "".join(f"    v[{i}] = (double){ptr}->{n};\n" for i, n in enumerate(names))
-        k = len(names)
-        for a, c in arrays_:
-            body += f"    for (int j = 0; j < {c}; ++j) v[{k} + j] = (double){ptr}->{a}[j];\n"
-            k += c
-        return f"static void {fn}(const {struct} *{ptr}, double *v)\n{{\n    (void){ptr}; (void)v;\n{body}}}\n"
 
     x0 = ", ".join(_literal(v) for v in plant.x0)
     load = "".join(f"    in->{n} = (LNOC_REAL)m[{i}];\n" for i, n in enumerate(ins))
@@ -152,11 +160,11 @@ static void cl_load_inputs(cl_inputs_t *in, const double *m)
     (void)in; (void)m;
 {load}}}
 
-{reader("cl_read_u", "cl_outputs_t", "o", u_names)}
-{reader("cl_read_ref0", "cl_outputs_t", "o", ref0)}
-{reader("cl_read_outputs", "cl_outputs_t", "o", outs)}
-{reader("cl_read_states", "cl_state_t", "s", scalars, arrays)}
-{reader("cl_read_estimates", "cl_state_t", "s", est_scalar, est_arrays)}
+{struct_reader("cl_read_u", "cl_outputs_t", "o", u_names)}
+{struct_reader("cl_read_ref0", "cl_outputs_t", "o", ref0)}
+{struct_reader("cl_read_outputs", "cl_outputs_t", "o", outs)}
+{struct_reader("cl_read_states", "cl_state_t", "s", scalars, arrays)}
+{struct_reader("cl_read_estimates", "cl_state_t", "s", est_scalar, est_arrays)}
 {plant.code}"""
 
 
