@@ -51,12 +51,29 @@ def performance_params(model, scenario=None) -> tuple[float, float]:
 REALS = ("float", "double")
 
 
+def closed_loop(model, seconds, controller: str, gen, scenario) -> tuple:
+    """(Trajectory, "c" or "python"): the C closed loop (host_tools/sil/cloop.py: the generated
+    step and the plant's C, ~1e6 samples/s) for the float and double builds when the scenario's
+    plant has C, else the Python loop (run.py), which also runs the Python reference ("py").
+    Both give the same samples; a noisy scenario draws its noise from another generator in C
+    (cloop.py), so its run is statistically equal, not identical."""
+    if controller in ("float", "double"):
+        from host_tools.sil.cloop import run_c_closed_loop
+
+        try:
+            return run_c_closed_loop(model, seconds, controller, gen=gen, scenario=scenario), "c"
+        except ModelError as exc:
+            if exc.field != "scenario.plant":
+                raise
+    return run_closed_loop(model, seconds, controller=controller, gen=gen, scenario=scenario), "python"
+
+
 def closed_loop_summary(model, seconds, gen=None, controller="float", scenario=None):
     """The closed loop and its measures; controller: "float" (the chip's arithmetic,
     the default), "double" or "py"."""
     sc = scenario or scenario_of(model)
     gen = gen or generate(model)
-    traj = run_closed_loop(model, seconds, controller=controller, gen=gen, scenario=sc)
+    traj, loop = closed_loop(model, seconds, controller, gen, sc)
     T, Q = performance_params(model, sc)
     tm = tracking_measures(traj, sc.final_window, T, Q)
     J = tm.pop("J_final")
@@ -65,7 +82,7 @@ def closed_loop_summary(model, seconds, gen=None, controller="float", scenario=N
         u = np.stack([traj.outputs[n] for n in gen.program.u_names], axis=1)
         sat = float(np.mean(np.any(np.abs(u) >= model.saturation * (1 - 1e-6), axis=1)))
     est = {s.name: float(traj.states[s.name][-1]) for s in gen.program.estimates()}
-    return gen, traj, {"controller_real": controller, "tracking": tm, "J_final": J, "saturation_fraction": sat,
+    return gen, traj, {"controller_real": controller, "loop": loop, "tracking": tm, "J_final": J, "saturation_fraction": sat,
                        "estimates": est}
 
 
