@@ -24,10 +24,15 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("build/bench.json"),
                    help="JSON file to write (default build/bench.json)")
     p.add_argument("--json", action="store_true", help="print the JSON on stdout instead of the table")
+    p.add_argument("--vs", choices=["casadi"], default=None,
+                   help="also measure an anchor on the same inputs: casadi, the same step as a CasADi SX "
+                        "function in CasADi's generated C (docs/casadi-anchor.md); default: none")
     p.set_defaults(func=run)
 
 
-def bench_example(ref, steps: int) -> dict:
+def bench_example(ref, steps: int, vs: str | None = None, anchor=None) -> dict:
+    """The bench result of one model; with vs="casadi" also a `casadi` object: the CasADi anchor
+    (`anchor`, else made here) against the generated step on the same replayed inputs."""
     import numpy as np
 
     from host_tools.api import record_bench
@@ -41,7 +46,8 @@ def bench_example(ref, steps: int) -> dict:
     name = model.name
     fw = build.build_firmware(model, targets=("replay", "bench"))
     traj = run_closed_loop(model, seconds=steps * float(model.h), controller="double")
-    rows = replay_avr(model, as_float32(traj.inputs[:steps]), fw=fw, bench=True)
+    inputs = as_float32(traj.inputs[:steps])
+    rows = replay_avr(model, inputs, fw=fw, bench=True)
     sizes = build.sizes(fw.replay_elf, fw.build_dir / "replay")
     period = round(build.F_CPU * fw.header.h_seconds)
     blocks = {}
@@ -69,6 +75,12 @@ def bench_example(ref, steps: int) -> dict:
         "stack_bytes": sizes["stack_bytes"], "fits_uno": not problems,
     }
     record_bench(fw, result)  # for `lnoc build`'s cycle check of exactly this generated code
+    if vs == "casadi":
+        from host_tools.pil.casadi_anchor import compare
+
+        result["casadi"] = compare(model, fw, inputs, anchor)
+        # what the anchor is spared: the harness passes it the reference's sin/cos
+        result["casadi"]["lnoc_reference_block_mean"] = blocks.get("reference", {}).get("mean")
     return result
 
 
@@ -78,11 +90,15 @@ def run(args) -> int:
     from lnoc_codegen.errors import ToolError
 
     names = args.examples or list(NAMES)
+    anchors, refused = _anchors(names, explicit=bool(args.examples)) if args.vs == "casadi" else ({}, {})
     results, skipped = [], []
     for name in names:
         print(f"lnoc bench: {name} ...", file=sys.stderr)
         try:
-            results.append(bench_example(name, args.steps))
+            if name in refused:
+                results.append(bench_example(name, args.steps) | {"casadi": {"refused": refused[name]}})
+            else:
+                results.append(bench_example(name, args.steps, args.vs, anchors.get(name)))
         except ToolError as exc:
             if "not within region" not in str(exc):
                 raise
@@ -112,4 +128,52 @@ def run(args) -> int:
     for r in skipped:
         print(f"{r['example']:<14}DOES NOT FIT the ATmega328P (link: {r['reason']})")
     print(f"(cycles per block: mean over {args.steps} replayed steps; written to {args.out})")
+    if args.vs == "casadi":
+        _print_casadi(results)
     return 0
+
+
+def _anchors(names: list[str], explicit: bool) -> tuple[dict, dict]:
+    """({name: CasADi anchor}, {name: why not}), translated before anything is built.  A model
+    named on the command line that the anchor cannot express is refused (ModelError) up front;
+    of the default list (every shipped example) such a model is benched without its anchor."""
+    from host_tools.pil.casadi_anchor import prepare
+    from lnoc_codegen.errors import ModelError
+    from lnoc_codegen.loader import load
+
+    anchors, refused = {}, {}
+    for name in names:
+        try:
+            anchors[name] = prepare(load(name))
+        except ModelError as exc:
+            if explicit:
+                raise
+            refused[name] = str(exc)
+    return anchors, refused
+
+
+def _print_casadi(results: list[dict]) -> None:
+    """The second table of --vs casadi: both steps without block hooks, on the same inputs."""
+    rows = [r for r in results if "casadi" in r and "refused" not in r["casadi"]]
+    for r in results:
+        if "refused" in r.get("casadi", {}):
+            print(f"{r['example']}: no CasADi anchor ({r['casadi']['refused']})")
+    if not rows:
+        return
+    print(f"\nCasADi {rows[0]['casadi']['casadi_version']} anchor: the same step as an SX function, CasADi's C "
+          "(casadi_real float, casadi_int int), the firmware's flags; cycles of the call, no block hooks")
+    print(f"{'example':<14}{'lnoc mean/max':>16}{'CasADi mean/max':>18}{'CasADi/lnoc':>13}{'lnoc ref.':>10}"
+          f"{'flash lnoc/CasADi':>19}{'max |dy|/peak':>15}{'tolerance':>11}  harness passes")
+    for r in rows:
+        c = r["casadi"]
+        lnoc = f"{c['lnoc_step_no_hooks']['mean']:.0f}/{c['lnoc_step_no_hooks']['max']}"
+        cas = f"{c['casadi_step']['mean']:.0f}/{c['casadi_step']['max']}"
+        ref = "-" if c["lnoc_reference_block_mean"] is None else f"{c['lnoc_reference_block_mean']:.0f}"
+        flash = f"{c['lnoc_flash_bytes']}/{c['casadi_flash_bytes']}"
+        verdict = "" if c["outputs_equal"] else "  OUTPUTS DIFFER"
+        print(f"{r['example']:<14}{lnoc:>16}{cas:>18}{c['ratio_mean']:>13.3f}{ref:>10}{flash:>19}"
+              f"{c['max_output_rel_diff']:>15.1e}{c['tolerance']:>11.1e}  {', '.join(c['harness_passes']) or '-'}"
+              f"{verdict}")
+    print("(lnoc ref.: the generated step's reference block, mean cycles with hooks, which computes the sin/cos "
+          "the harness passes the anchor; flash: the whole replay build of each; max |dy|/peak: CasADi's outputs "
+          "against the generated step's, each output by its peak; docs/casadi-anchor.md)")
