@@ -1,0 +1,196 @@
+"""lnoc sweep: a grid of closed-loop runs on a Dask cluster, summarised per controller.
+
+    lnoc sweep dc_motor-study [--draws 500] [--out results.csv] [--plot fig.png]
+    lnoc sweep MODEL [MODEL ...] [--grid FIELD=V1,V2,...] [--set FIELD=VALUE] [--draws N] [--seeds 0-9]
+
+The DC-motor study (host_tools/sweep/study.py) runs four controllers on the perturbed
+reference motor; a MODEL sweep runs each model at every point of the --grid (the
+cartesian product of its values) on the nominal plant and --draws perturbed motors (when
+the model's scenario runs the reference motor).  Each run is a row of the CSV, written as
+it completes; a rerun with the same --out skips the rows already there.  The cluster is
+a local one (one single-threaded worker process per core, or --workers N) unless
+--scheduler tcp://HOST:PORT names an existing one.  Exit code 1 when a run raised (its
+row has the error), 2 on a bad option.  See docs/sweep.md.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+
+from host_tools.cli.common import add_json, info, non_negative_int, positive, positive_float, print_json
+from lnoc_codegen.errors import ModelError
+
+
+def register(sub) -> None:
+    from host_tools.sweep import STUDY, STUDY_DRAWS
+
+    p = sub.add_parser("sweep", help="a grid of closed-loop runs on a Dask cluster: distributions per controller")
+    p.add_argument("targets", nargs="+", metavar="STUDY|MODEL",
+                   help=f"{STUDY} (the DC-motor robustness study) or one or more model references")
+    p.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2,...",
+                   help="sweep a model field over values (repeatable: the cartesian product), e.g. "
+                        "--grid law.T=0.001,0.01 --grid derivatives.1.C=100,1000; commas inside [...] stay in a value")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="FIELD=VALUE",
+                   help="override a model field in every run (repeatable), as for lnoc sil")
+    p.add_argument("--draws", type=non_negative_int, default=None, metavar="N",
+                   help=f"random perturbed motors beside the nominal one (integer >= 0; default {STUDY_DRAWS} for "
+                        f"{STUDY}, 0 for a MODEL)")
+    p.add_argument("--draw-seed", type=non_negative_int, default=0, metavar="S",
+                   help="seed of the plant draws (integer >= 0, default 0)")
+    p.add_argument("--seeds", default="0", metavar="LIST",
+                   help="model seeds (the initial estimates of models that draw them): 0,1,2 or 0-9 (default 0)")
+    p.add_argument("--seconds", type=positive_float, default=None, metavar="S",
+                   help="simulated seconds per run (> 0; default the model's scenario's, 8 s for the DC motor)")
+    p.add_argument("--real", default="float", choices=("float", "double"),
+                   help="the controller's arithmetic (default float, the chip's)")
+    p.add_argument("--target", default="sil", choices=("sil", "pil"),
+                   help="sil: the C closed loop (default); pil: the firmware in simavr, nominal motor only (--draws 0)")
+    p.add_argument("--out", default=None, metavar="FILE.csv",
+                   help="the results table (default build/sweep/NAME.csv); an existing one is resumed")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="an existing Dask scheduler (default: a local cluster started for the sweep)")
+    p.add_argument("--workers", type=positive(int), default=None, metavar="N",
+                   help="worker processes of the local cluster (default: one per core)")
+    p.add_argument("--plot", default=None, metavar="FIG.png", help="write the distributions per controller")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_json(p)
+    p.set_defaults(func=run)
+
+
+def split_values(text: str) -> list[str]:
+    """V1,V2,... split at the commas outside brackets and parentheses."""
+    out, depth, cur = [], 0, ""
+    for ch in text:
+        if ch in "[(":
+            depth += 1
+        elif ch in "])":
+            depth -= 1
+        if ch == "," and depth == 0:
+            out.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    return out + [cur]
+
+
+def parse_grid(specs: list[str]) -> list[tuple[str, list[str]]]:
+    grid = []
+    for spec in specs:
+        field, eq, values = spec.partition("=")
+        parts = [v.strip() for v in split_values(values)]
+        if not eq or not field.strip() or not all(parts):
+            raise ModelError("--grid", f"{spec!r} is not FIELD=V1,V2,...", "give e.g. --grid law.T=0.001,0.01")
+        grid.append((field.strip(), parts))
+    return grid
+
+
+def parse_seeds(text: str) -> list[int]:
+    try:
+        if "-" in text:
+            lo, hi = (int(v) for v in text.split("-", 1))
+            seeds = list(range(lo, hi + 1))
+        else:
+            seeds = [int(v) for v in text.split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise ModelError("--seeds", f"{text!r} is not a list of seeds >= 0", "give e.g. --seeds 0,1,2 or --seeds 0-9")
+    return seeds
+
+
+def _check(args) -> None:
+    """The options that cannot go together, before anything is loaded."""
+    from host_tools.sweep import study
+
+    if args.scheduler and args.workers:
+        raise ModelError("--workers", "sizes the local cluster, and --scheduler names an existing one",
+                         "give one of --scheduler and --workers")
+    if args.scheduler and not args.scheduler.startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
+        raise ModelError("--scheduler", f"{args.scheduler!r} is not a scheduler address", "give tcp://HOST:PORT")
+    if study.NAME in args.targets:
+        if len(args.targets) > 1:
+            raise ModelError("STUDY|MODEL", f"{study.NAME} runs its own controllers", f"give {study.NAME} alone")
+        if args.grid or args.sets:
+            raise ModelError("--grid" if args.grid else "--set", f"{study.NAME}'s controllers are fixed",
+                             "sweep a MODEL to vary its fields")
+        if args.target == "pil":
+            raise ModelError("--target", f"{study.NAME} runs perturbed motors, which the PIL does not simulate",
+                             "use --target sil")
+    if args.target == "pil" and (args.draws or 0) > 0:
+        raise ModelError("--draws", "the PIL simulates the nominal reference motor only", "give --draws 0 with pil")
+    if args.target == "pil" and args.seconds is not None and not 0.1 <= args.seconds <= 600:
+        raise ModelError("--seconds", f"{args.seconds:g} s is out of the PIL's range", "give 0.1 <= S <= 600")
+    if args.plot:
+        from host_tools.cli.common import check_output_file
+
+        check_output_file("--plot", args.plot, ".png")
+
+
+def _model_cells(args, seeds) -> list:
+    """Every model x grid point x draw x seed; each model loaded once here, so a reference
+    or field that does not exist is refused before the cluster starts."""
+    from host_tools.scenario import scenario_of
+    from host_tools.sweep.engine import Cell, Controller
+    from host_tools.sweep.motor import draw_motor
+    from lnoc_codegen.loader import load
+
+    grid = parse_grid(args.grid)
+    points = list(itertools.product(*[[f"{field}={v}" for v in values] for field, values in grid]))
+    cells = []
+    for ref in args.targets:
+        for point in points:
+            sets = tuple(args.sets) + tuple(point)
+            model = load(ref, seed=seeds[0], sets=sets)
+            sc = scenario_of(model)
+            seconds = args.seconds if args.seconds is not None else float(sc.seconds)
+            draws = args.draws or 0
+            if sc.plant != "reference_dc_motor" and draws:
+                raise ModelError("--draws", f"{ref}'s scenario plant is {sc.plant!r}, not the reference motor the "
+                                 "draws perturb", "give --draws 0 (its own plant)")
+            plants = [draw_motor(i, seed=args.draw_seed) for i in range(draws + 1)] \
+                if sc.plant == "reference_dc_motor" and args.target == "sil" else [None]
+            label = " ".join([ref, *point]) if point else ref
+            c = Controller(label, ref, sets)
+            cells += [Cell(c, d, s, seconds, args.real, args.target, "grid", args.draw_seed) for d in plants
+                      for s in seeds]
+    return cells
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from host_tools.sweep import study, summary
+    from host_tools.sweep.engine import run_sweep
+
+    _check(args)
+    seeds = parse_seeds(args.seeds)
+    if study.NAME in args.targets:
+        name = study.NAME
+        cells, notes = study.cells(study.DRAWS if args.draws is None else args.draws,
+                                   8.0 if args.seconds is None else args.seconds, seeds, args.draw_seed, args.real)
+    else:
+        name = Path(args.targets[0].partition(":")[0]).stem or "sweep"
+        cells, notes = _model_cells(args, seeds), []
+    from host_tools.cli.common import check_output_file
+
+    out = check_output_file("--out", args.out or Path("build") / "sweep" / f"{name}.csv", ".csv")
+    for note in notes:
+        info(note)
+    r = run_sweep(cells, out, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress)
+    s = summary.summarise(r.rows)
+    rate = r.computed / r.wall_seconds if r.computed and r.wall_seconds > 0 else math.nan
+    info(f"{len(r.rows)} runs in {out}: {r.computed} computed ({r.workers} workers, {r.scheduler}), {r.skipped} "
+         f"already there; {r.wall_seconds:.1f} s wall, {rate:.1f} runs/s")
+    if args.plot:
+        summary.plot(r.rows, args.plot, f"{name}: {len(r.rows)} runs")
+        info(f"wrote {args.plot}")
+    errors = sum(bool(row.get("error")) for row in r.rows)
+    if args.json:
+        print_json({"sweep": name, "out": str(out), "runs": len(r.rows), "computed": r.computed, "skipped": r.skipped,
+                    "wall_seconds": r.wall_seconds, "runs_per_second": rate, "workers": r.workers,
+                    "scheduler": r.scheduler, "errors": errors, "notes": notes, "summary": s})
+    else:
+        print(summary.format_summary(s))
+    if errors:
+        info(f"{errors} runs raised: their rows in {out} have the error")
+    return 1 if errors else 0

@@ -1,0 +1,203 @@
+"""lnoc sweep: the perturbed motor in C against its Python specification and the reference
+motor, grids on a LocalCluster (started by the sweep, or by the test and attached to with
+--scheduler), error rows, and a sweep killed and resumed."""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from host_tools.cli import main
+from host_tools.scenario import scenario_of
+from host_tools.sil.cloop import run_cloop
+from host_tools.sil.run import run_closed_loop
+from host_tools.sweep.motor import PerturbedDCMotor, Ranges, draw_motor
+from host_tools.sweep.motor_plant import MotorLoop
+from lnoc_codegen.loader import load
+
+LNOC = [sys.executable, "-m", "host_tools.cli"]
+
+
+@pytest.fixture(scope="module")
+def dc_motor_loop(tmp_path_factory):
+    from host_tools.sil.build import generate
+
+    model = load("dc_motor")
+    gen = generate(model, tmp_path_factory.mktemp("sweep_gen"))
+    return model, gen, MotorLoop(model, "float", gen=gen)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A LocalCluster the test starts itself: the sweeps attach to it by its address."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as lc, Client(lc) as client:
+        yield lc.scheduler_address, set(client.run(os.getpid).values())
+
+
+def read_rows(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def sweep(args, capsys) -> tuple[int, dict]:
+    code = main(["sweep", *args, "--json", "--no-progress"])
+    return code, json.loads(capsys.readouterr().out)
+
+
+def test_nominal_draw_is_the_reference_motor(dc_motor_loop):
+    """Draw 0 on the run-time-set C plant is the reference motor's run, bit for bit, over 8 s."""
+    model, gen, loop = dc_motor_loop
+    ref = run_cloop(model, 8.0, "float", record=True, gen=gen).trajectory
+    nom = loop.run(draw_motor(0), 8.0).trajectory
+    assert np.array_equal(nom.y, ref.y)
+    assert np.mean(np.abs(nom.error)) == np.mean(np.abs(ref.error))
+    assert 0.1 < np.mean(np.abs(ref.error)) < 0.4   # the thesis setting's relay-like loop (0.2156 measured)
+
+
+def test_perturbed_c_plant_is_the_python_plant(dc_motor_loop):
+    """A perturbed draw without noise (inertia, friction, dead-zone, supply, a load step at
+    1 s) in C against PerturbedDCMotor in the Python loop: the same trajectory within 1e-9;
+    the load step is there (the same draw without it runs differently after 1 s only)."""
+    model, gen, loop = dc_motor_loop
+    draw = dataclasses.replace(draw_motor(5, seed=0), noise_counts=0.0)
+    assert abs(draw.load0) > 10 and abs(draw.v_supply - 12) > 0.5 and abs(draw.inertia - 1) > 0.02
+    c = loop.run(draw, 2.0).trajectory
+    sc = scenario_of(model).replace(plant=lambda: PerturbedDCMotor(draw, model.h, 2.0))
+    py = run_closed_loop(model, 2.0, controller="float", gen=gen, scenario=sc)
+    assert np.max(np.abs(c.y - py.y)) <= 1e-9
+    unloaded = loop.run(dataclasses.replace(draw, load0=0.0), 2.0).trajectory
+    assert np.array_equal(unloaded.y[:1000], c.y[:1000])
+    assert np.max(np.abs(unloaded.y[1000:] - c.y[1000:])) > 1e-3
+
+
+def test_encoder_noise_has_the_drawn_std_in_counts(dc_motor_loop):
+    """sigma = 2 counts: measured count - floor(true count) has a std of 2..2.05 counts
+    (N(0, 4) plus the floor's rounding), mean ~0; the same seed gives the same run."""
+    model, _, loop = dc_motor_loop
+    draw = dataclasses.replace(draw_motor(0), noise_counts=2.0, noise_seed=7)
+    traj = loop.run(draw, 8.0).trajectory
+    cpr = 1040
+    meas = np.array([r["theta"] for r in traj.inputs]) * cpr / (2 * np.pi)
+    d = np.round(meas) - np.floor(traj.y * cpr / (2 * np.pi))
+    assert 1.95 <= np.std(d) <= 2.1 and abs(np.mean(d)) < 0.1
+    assert np.array_equal(loop.run(draw, 8.0).trajectory.y, traj.y)
+
+
+def test_draws_are_seeded_and_in_their_ranges():
+    r = Ranges()
+    a, b = draw_motor(3, r, seed=1), draw_motor(3, r, seed=1)
+    assert a == b and a != draw_motor(3, r, seed=2) and draw_motor(0, r, 9).nominal
+    draws = [draw_motor(i, r, 0) for i in range(1, 200)]
+    for name, field in (("inertia", "inertia"), ("viscous", "viscous"), ("tau_c", "tau_c0"), ("u_dz", "u_dz"),
+                        ("v_supply", "v_supply"), ("load", "load0"), ("noise_counts", "noise_counts")):
+        lo, hi = getattr(r, name)
+        v = np.array([getattr(d, field) for d in draws])
+        assert lo <= v.min() and v.max() <= hi and v.max() - v.min() > 0.8 * (hi - lo), name
+    m = draws[0].motor()
+    assert m["c2"] == pytest.approx(100.0 / draws[0].inertia) and m["c1"] == pytest.approx(
+        5.0 * draws[0].viscous / draws[0].inertia)
+
+
+def test_grid_on_the_local_cluster(tmp_path, capsys, dc_motor_loop):
+    """2 controllers x (nominal + 5 draws) x 1 s on the sweep's own LocalCluster: 12 rows,
+    one per cell, from the worker processes; a row's mean |e| is the serial run's."""
+    out = tmp_path / "grid.csv"
+    code, r = sweep(["dc_motor", "dc_motor_pid", "--draws", "5", "--seconds", "1", "--workers", "2",
+                     "--out", str(out)], capsys)
+    assert code == 0 and r["runs"] == r["computed"] == 12 and r["skipped"] == 0 and r["workers"] == 2
+    rows = read_rows(out)
+    assert len(rows) == 12 and len({row["key"] for row in rows}) == 12
+    assert str(os.getpid()) not in {row["worker"].split(":")[1] for row in rows}
+    _, _, loop = dc_motor_loop
+    for draw in (0, 3):
+        row = next(x for x in rows if x["controller"] == "dc_motor" and x["draw"] == str(draw))
+        serial = loop.run(draw_motor(draw, seed=0), 1.0).trajectory
+        assert float(row["mean_abs_error"]) == pytest.approx(np.mean(np.abs(serial.error)), rel=1e-12)
+    s = r["summary"]
+    assert set(s) == {"dc_motor", "dc_motor_pid"} and s["dc_motor"]["runs"] == 6
+    assert s["dc_motor"]["nominal"]["mean_abs_error"] == pytest.approx(
+        float(next(x for x in rows if x["controller"] == "dc_motor" and x["draw"] == "0")["mean_abs_error"]))
+    assert all(row["error"] == "" and float(row["saturation_fraction"]) > 0 for row in rows)
+
+
+def test_attached_cluster_and_an_error_row(tmp_path, capsys, cluster):
+    """--scheduler: the sweep runs on the test's own cluster (the rows name its workers'
+    pids); a grid point whose override the generator refuses (law.T = -1) gives error rows
+    naming the field, the other point's rows are measured, exit 1."""
+    address, pids = cluster
+    out = tmp_path / "attached.csv"
+    code, r = sweep(["dc_motor", "--grid", "law.T=0.001,-1", "--draws", "2", "--seconds", "1",
+                     "--scheduler", address, "--out", str(out)], capsys)
+    assert code == 1 and r["scheduler"] == address and r["runs"] == 6 and r["errors"] == 3
+    rows = read_rows(out)
+    assert {int(row["worker"].split(":")[1]) for row in rows} <= pids
+    bad = [row for row in rows if row["sets"] == "law.T=-1"]
+    assert len(bad) == 3 and all("law.T" in row["error"] and row["mean_abs_error"] == "" for row in bad)
+    good = [row for row in rows if row["sets"] == "law.T=0.001"]
+    assert all(row["error"] == "" and float(row["mean_abs_error"]) > 0 for row in good)
+    assert r["summary"]["dc_motor law.T=-1"]["failure_rate"] == 1.0
+
+
+def test_killed_sweep_resumes_without_recomputing(tmp_path, capsys, cluster):
+    """A sweep of 400 cells killed (SIGKILL) once rows are written, a partial last line
+    added as a kill mid-write would leave it, then rerun: every cell exactly once, the
+    rows written before the kill unchanged (same worker and finish time), and the rerun
+    computed only the others."""
+    address, _ = cluster
+    out = tmp_path / "killed.csv"
+    args = ["sweep", "dc_motor", "--draws", "399", "--seconds", "8", "--scheduler", address, "--out", str(out),
+            "--no-progress"]
+    proc = subprocess.Popen([*LNOC, *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and (not out.exists() or out.read_text().count("\n") < 21):
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = read_rows(out)
+    assert 20 <= len(before) < 400, "the sweep was not killed mid-run"
+    text = out.read_text()
+    out.write_text(text + text.splitlines()[-1][:60])   # a partial last line, no newline
+    code, r = sweep(args[1:-1], capsys)
+    assert code == 0 and r["runs"] == 400 and r["skipped"] == len(before) and r["computed"] == 400 - len(before)
+    after = read_rows(out)
+    assert len(after) == 400 and len({row["key"] for row in after}) == 400
+    by_key = {row["key"]: row for row in after}
+    assert all(by_key[row["key"]] == row for row in before)
+
+
+@pytest.mark.parametrize("args, field", [
+    (["dc_motor-study", "--grid", "law.T=0.001,0.01"], "--grid"),
+    (["dc_motor", "--grid", "law.T"], "--grid"),
+    (["dc_motor", "--scheduler", "localhost:8786"], "--scheduler"),
+    (["dc_motor", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"], "--workers"),
+    (["dc_motor", "--target", "pil", "--draws", "3"], "--draws"),
+    (["dc_motor", "--seeds", "a,b"], "--seeds"),
+    (["dc_motor", "--set", "law.nosuch=1"], "law.nosuch"),
+    (["vanderpol", "--draws", "3"], "--draws"),
+])
+def test_bad_options_are_refused_in_one_line(tmp_path, capsys, args, field):
+    code = main(["sweep", *args, "--out", str(tmp_path / "x.csv")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and field in err, err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_results_table_header_is_the_columns(tmp_path, capsys):
+    """A file that is not a sweep's table is refused, not appended to."""
+    out = tmp_path / "other.csv"
+    out.write_text("a,b\n1,2\n")
+    code = main(["sweep", "dc_motor", "--out", str(out)])
+    assert code == 2 and "--out" in capsys.readouterr().err and out.read_text() == "a,b\n1,2\n"
