@@ -29,12 +29,11 @@ TUNED_NAMES = ("TUNED", "PID_TUNED", "TUNED_GAINS", "TUNED_PID")
 
 
 def designed() -> Controller:
-    """The LNOC design the study evaluates (replace with the design procedure's output)."""
-    from lnoc_codegen.examples import dc_motor
+    """The LNOC design the study evaluates: dc_motor with the sampled-loop design procedure's
+    T, C and learning gains (`lnoc check dc_motor --design`, host_tools/sil/sampled_design.py)."""
+    from host_tools.sil.sampled_design import designed_sets
 
-    overrides = dc_motor.VARIANTS["LNOC T=10ms C=1000"]["overrides"]
-    return Controller("LNOC designed", "dc_motor", overrides=tuple(sorted(overrides.items())),
-                      performance=PERFORMANCE)
+    return Controller("LNOC designed", "dc_motor", sets=designed_sets("dc_motor"), performance=PERFORMANCE)
 
 
 def _pid_overrides(spec) -> dict | None:
