@@ -10,8 +10,10 @@ from lnoc_codegen.errors import CheckFailed
 
 def register(sub) -> None:
     p = sub.add_parser("generate", help="generate the controller's C code")
-    add_example(p)
-    p.add_argument("--out", type=Path, default=None, help="output directory (default build/<name>/gen)")
+    add_example(p, nargs="*")
+    p.add_argument("--all", action="store_true", help="every shipped example (instead of MODEL)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default build/<name>/gen; with several models, OUT/<name>)")
     p.add_argument("--real", choices=("float", "double"), default="float",
                    help="default scalar type of LNOC_REAL (default float)")
     p.add_argument("--no-cse", action="store_true", help="disable common-subexpression elimination")
@@ -21,23 +23,54 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    import time
+
+    from lnoc_codegen.errors import ModelError
+    from lnoc_codegen.loader import shipped_names
+
+    refs = list(args.example)
+    if args.all and refs:
+        raise ModelError("MODEL", "both --all and models were given", "give models or --all, not both")
+    if args.all:
+        refs = list(shipped_names())
+    if not refs:
+        raise ModelError("MODEL", "no model given", "name a model (a shipped name or path/to/model.py) or --all")
+    if len(refs) > 1 and (args.dump or args.json):
+        raise ModelError("--dump" if args.dump else "--json", "works with one model", "name one model")
+    t0 = time.perf_counter()
+    for ref in refs:
+        out = args.out / _stem(ref) if (args.out is not None and len(refs) > 1) else args.out
+        code = _generate_one(args, ref, out)
+        if code:
+            return code
+    if len(refs) > 1:
+        info(f"generated {len(refs)} models in {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
+def _stem(ref: str) -> str:
+    return Path(ref.split(":")[0]).stem
+
+
+def _generate_one(args, ref: str, out) -> int:
     from lnoc_codegen import api
 
-    model = load_model(args)
+    model = load_model(args, ref)
     design = api.check(model)
     if not design.ok:
         raise CheckFailed("design check failed:\n" + design.text())
-    gen = api.generate(model, args.out, config=CConfig(real=args.real, cse=not args.no_cse),
-                       out_hint=str(args.out) if args.out is not None else None)
+    gen = api.generate(model, out, config=CConfig(real=args.real, cse=not args.no_cse),
+                       out_hint=str(out) if out is not None else None)
     if args.dump:
         print(gen.json_file.read_text())
         return 0
     if args.json:
-        print_json({"example": args.example, "model": model.name,
+        print_json({"example": ref, "model": model.name,
                     "files": [str(gen.h_file), str(gen.c_file), str(gen.interface_file)], "flops": gen.flops,
                     "hash": gen.program.meta["hash"], "design": design.to_dict()})
     else:
         print(f"generated {gen.h_file} and {gen.c_file} (model hash {gen.program.meta['hash']}, "
               f"{gen.flops['total']} FLOPs per step)")
-        info(design.text())
+        if len(args.example) <= 1 and not args.all:
+            info(design.text())
     return 0
