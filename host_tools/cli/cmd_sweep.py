@@ -3,7 +3,7 @@
     lnoc sweep dc_motor-study [--draws 500] [--out results.csv] [--plot fig.png]
     lnoc sweep MODEL [MODEL ...] [--grid FIELD=V1,V2,...] [--set FIELD=VALUE] [--draws N] [--seeds 0-9]
 
-The DC-motor study (host_tools/sweep/study.py) runs four controllers on the perturbed
+The DC-motor study (host_tools/sweep/study.py) runs five controllers on the perturbed
 reference motor; a MODEL sweep runs each model at every point of the --grid (the
 cartesian product of its values) on the nominal plant and --draws perturbed motors (when
 the model's scenario runs the reference motor).  Each run is a row of the CSV, written as

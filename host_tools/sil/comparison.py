@@ -17,7 +17,7 @@ scenario's plant (the reference motor for dc_motor) and measures each row the sa
   there a receding-horizon optimum is myopic (it can lose to the law); the final window is
   what Theorem 3 claims (J(t) converges to the optimum).
 
-Rows (dc_motor): LNOC (the thesis's setting), LNOC (designed: `DESIGNED_LNOC`), PID (the
+Rows (dc_motor): LNOC (the thesis's setting), LNOC (designed: `designed_lnoc`), PID (the
 thesis's gains), PID (tuned, host_tools.sil.pid_tuning, on the thesis's sensor path and on
 the designed one), NMPC (host_tools.sil.nmpc) at the thesis's T = h, at the designed
 T = 10 ms and at a longer horizon (NMPC_HORIZONS).  example1 and vanderpol: LNOC and NMPC
@@ -37,16 +37,19 @@ from host_tools.sil.nmpc import SUPPORTED, Horizon, NmpcController, run_nmpc
 from host_tools.sil.report import closed_loop_summary
 from host_tools.sil.run import performance_index, tracking_measures
 from lnoc_codegen.errors import ModelError
-from lnoc_codegen.examples import dc_motor
 from lnoc_codegen.loader import load
 from lnoc_codegen.model import LnocLaw
 
-DESIGNED_LNOC = dc_motor.VARIANTS["LNOC T=10ms C=1000"]["overrides"]
-"""The designed LNOC's overrides of dc_motor: the one place the design procedure's output goes
-(for now the "LNOC T=10ms C=1000" variant: T = 10 ms, sampling-stable; C = 1000)."""
+def designed_lnoc(ref: str = "dc_motor", seed: int = 0):
+    """The designed LNOC: the model with the sampled-loop design procedure's --set options
+    (`lnoc check dc_motor --design`, host_tools/sil/sampled_design.py: T = 10 ms, C = 1000,
+    the learning gains x 0.05)."""
+    from host_tools.sil.sampled_design import designed_sets
+
+    return load(ref, seed=seed, sets=designed_sets(ref, seed))
 
 # NMPC horizons per example: (T, shooting intervals, RK4 sub-steps per interval); T None: the
-# model's, "designed": DESIGNED_LNOC's
+# model's, "designed": designed_lnoc()'s
 NMPC_HORIZONS = {
     "dc_motor": [(None, 1, 4), ("designed", 10, 4), (0.05, 10, 8)],
     "example1": [(None, 20, 4)],
@@ -87,7 +90,7 @@ def comparison(model_ref, seconds: float | None = None, seed: int = 0, sets=(), 
         trajectories[label] = traj
     u_max = model.saturation or _peak_input(trajectories[rows[0]["controller"]])
     for T, N, M in NMPC_HORIZONS[model.name]:
-        T = common[0] if T is None else float(DESIGNED_LNOC["law"].T) if T == "designed" else T
+        T = common[0] if T is None else float(designed_lnoc().law.T) if T == "designed" else T
         horizon = Horizon(T=T, Q=common[1], intervals=N, u_max=u_max, rk4_steps=M)
         label = f"NMPC T={T * 1e3:g}ms"
         if progress:
@@ -115,8 +118,9 @@ def embedded_controllers(model, seed: int) -> list[tuple[str, object]]:
     if model.name == "dc_motor":
         ref = model.source.ref if model.source is not None else "dc_motor"
         pid = "lnoc_codegen.examples.dc_motor_pid"
-        designed = load(ref, seed=seed, **DESIGNED_LNOC)
-        out += [(f"LNOC (designed: T={float(designed.law.T) * 1e3:g}ms, C={designed.derivatives[1].C:g})", designed),
+        designed = designed_lnoc(ref, seed)
+        out += [(f"LNOC (designed: T={float(designed.law.T) * 1e3:g}ms, C={designed.derivatives[1].C:g}, "
+                 f"K1={list(designed.aux.K1)}, K2={list(designed.aux.K2)})", designed),
                 ("PID (thesis gains)", load(pid + ":build", seed=seed)),
                 ("PID (tuned, C=100)", load(pid + ":tuned", seed=seed)),
                 ("PID (tuned, C=1000)", load(pid + ":tuned_designed", seed=seed))]
