@@ -86,8 +86,16 @@ def closed_loop_summary(model, seconds, gen=None, controller="float", scenario=N
                        "estimates": est}
 
 
+class SilReport(dict):
+    """The report dict (what --json prints) and, as the attribute `runs`, the closed loop of
+    every column of its table: label -> (Trajectory, StepProgram), for the plot.  An attribute,
+    not a key, so print_json and the API's dict never carry the trajectories."""
+
+    runs: dict
+
+
 def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool = True,
-               sets=(), out_dir=None, real: str = "float") -> tuple[dict, object]:
+               sets=(), out_dir=None, real: str = "float") -> tuple[SilReport, object]:
     """ref: a model reference (lnoc_codegen.loader) or an LnocModel; real: the build the
     closed loop runs ("float", the chip's arithmetic, or "double")."""
     if real not in REALS:
@@ -104,7 +112,7 @@ def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool 
 
     margins = learning_margin(gen.program, traj.inputs, traj.outputs)
     design.findings += learning_advice(margins, getattr(model.aux, "scheme", "euler"))
-    report = {
+    report = SilReport({
         "example": name,
         "seed": seed,
         "controller_real": real,
@@ -122,17 +130,21 @@ def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool 
         "identification": identification(traj, gen.program, sc.true_values, sc.final_window, exc),
         "bounds": bounds_report(model, traj, gen.program),
         "variants": {},
-    }
+    })
+    runs = {}
     if variants and model.source is not None:
         src = model.source
         for label, spec in getattr(src.module, "VARIANTS", {}).items():
             vref = src.resolve(spec["example"]) if "example" in spec else src.ref
             vmodel = load(vref, seed=seed, sets=sets, **spec.get("overrides", {}))
             vgen = generate(vmodel, out_dir=gen.out_dir.parent / f"variant_{_slug(label)}")
-            _, _, vsum = closed_loop_summary(vmodel, seconds, gen=vgen, controller=real)
+            _, vtraj, vsum = closed_loop_summary(vmodel, seconds, gen=vgen, controller=real)
             vsum["design"] = check(vmodel).to_dict()
             vsum["flops_per_step"] = vgen.flops["total"]
             report["variants"][label] = vsum
+            runs[label] = (vtraj, vgen.program)
+    # the columns of format_report's table, in its order and with its labels
+    report.runs = {("LNOC" if runs else name): (traj, gen.program), **runs}
     return report, traj
 
 
@@ -392,30 +404,57 @@ def _fmt(v) -> str:
     return "diverged" if not math.isfinite(v) else f"{v:.4g}"
 
 
-def plot(traj, r: dict, path: str) -> None:
-    import matplotlib
+def _with_unit(name: str, unit: str) -> str:
+    """'theta [rad]'; the bare name when the model declares no unit (never a guessed one)."""
+    return f"{name} [{unit}]" if unit else name
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+def sil_figure(traj, r: SilReport):
+    """The closed loop of every column of the report's table (r.runs, the table's labels in its
+    order, one colour each): the output against the reference, |e| on a log axis and the applied
+    input u overlaid, then the estimates of the main column (traj).  The axes carry the units
+    the plant declares (plant.units, through the program's signals); the estimates' axis has
+    none, since a model declares no unit for its learnt parameters."""
+    from matplotlib.figure import Figure
+
+    line_styles = ("-", ":", "-.")  # several outputs (or inputs): one line style each
+
+    program = next(iter(r.runs.values()))[1]
+    units = program.meta.get("units", {})
+    y_names = program.meta["y"]
+    fig = Figure(figsize=(9, 10))
+    ax = fig.subplots(4, 1, sharex=True)
     for i, name in enumerate(traj.ref0_names):
-        ax[0].plot(traj.t, traj.outputs[name], "k--", label=f"y_d {i}" if len(traj.ref0_names) > 1 else "y_d")
-        ax[0].plot(traj.t, traj.y if traj.y.ndim == 1 else traj.y[:, i], label=f"y {i}" if traj.y.ndim > 1 else "y")
-    ax[0].legend()
-    ax[0].set_ylabel("output")
-    ax[1].semilogy(traj.t, np.abs(traj.error) + 1e-12)
-    ax[1].set_ylabel("|e|")
-    for name in traj.outputs:
-        if name == "u" or name.startswith("u_") and not name.startswith("u_raw"):
-            ax[2].plot(traj.t, traj.outputs[name], label=name)
-    ax[2].set_ylabel("u")
+        ax[0].plot(traj.t, traj.outputs[name], "k--", lw=1,
+                   label=f"reference {y_names[i]}" if len(y_names) > 1 else "reference")
+    for k, (label, (run, prog)) in enumerate(r.runs.items()):
+        style = dict(color=f"C{k}", lw=1.0, alpha=0.85)
+        ys = run.y[:, None] if run.y.ndim == 1 else run.y
+        for i, y_name in enumerate(y_names):
+            ax[0].plot(run.t, ys[:, i], line_styles[i % 3],
+                       label=label if len(y_names) == 1 else f"{label} {y_name}", **style)
+        ax[1].semilogy(run.t, np.abs(run.error) + 1e-12, label=label, **style)
+        for i, name in enumerate(prog.u_names):
+            ax[2].plot(run.t, run.outputs[name], line_styles[i % 3],
+                       label=label if len(prog.u_names) == 1 else f"{label} {name}", **style)
+    y_units = {units.get(n, "") for n in y_names}
+    ax[0].set_ylabel(", ".join(_with_unit(n, units.get(n, "")) for n in y_names))
+    ax[1].set_ylabel(_with_unit("|e|", y_units.pop() if len(y_units) == 1 else ""))
+    ax[2].set_ylabel(", ".join(_with_unit(n, units.get(n, "")) for n in program.u_names))
     for name in r["estimates"]:
         ax[3].plot(traj.t, traj.states[name], label=name)
-    ax[3].legend()
-    ax[3].set_ylabel("estimates")
+    ax[3].set_ylabel(f"estimates ({next(iter(r.runs))})")
+    ax[0].legend(fontsize=8, loc="best")
+    if len(program.u_names) > 1:
+        ax[2].legend(fontsize=8, loc="best")
+    if r["estimates"]:
+        ax[3].legend(fontsize=8, loc="best")
     ax[3].set_xlabel("t [s]")
     fig.suptitle(f"SIL {r['example']}")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    return fig
+
+
+def plot(traj, r: SilReport, path: str) -> None:
+    """sil_figure as a PNG at `path`."""
+    sil_figure(traj, r).savefig(path, dpi=90)
