@@ -24,6 +24,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("build/bench.json"),
                    help="JSON file to write (default build/bench.json)")
     p.add_argument("--json", action="store_true", help="print the JSON on stdout instead of the table")
+    p.add_argument("--host", action="store_true",
+                   help="instead of the chip: the host paths (lnoc replay end to end, the SIL closed loop), each "
+                        "against the implementation it replaced, on the first MODEL (default dc_motor)")
     p.add_argument("--vs", choices=["casadi"], default=None,
                    help="also measure an anchor on the same inputs: casadi, the same step as a CasADi SX "
                         "function in CasADi's generated C (docs/casadi-anchor.md); default: none")
@@ -89,6 +92,13 @@ def run(args) -> int:
 
     from lnoc_codegen.errors import ToolError
 
+    if args.host:
+        from host_tools.sil.hostbench import closed_loop_bench, format_host, replay_bench
+
+        ref = args.examples[0] if args.examples else "dc_motor"
+        r = {"replay": replay_bench(ref), "closed_loop": closed_loop_bench(ref)}
+        print(json.dumps(r, indent=2) if args.json else format_host(r))
+        return 0
     names = args.examples or list(NAMES)
     anchors, refused = _anchors(names, explicit=bool(args.examples)) if args.vs == "casadi" else ({}, {})
     results, skipped = [], []

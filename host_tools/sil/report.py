@@ -136,7 +136,12 @@ def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool 
         src = model.source
         for label, spec in getattr(src.module, "VARIANTS", {}).items():
             vref = src.resolve(spec["example"]) if "example" in spec else src.ref
-            vmodel = load(vref, seed=seed, sets=sets, **spec.get("overrides", {}))
+            vsets = list(sets)
+            if spec.get("designed"):   # the design procedure's T, C and learning gains (sampled_design.py)
+                from host_tools.sil.sampled_design import designed_sets
+
+                vsets += designed_sets(vref, seed)
+            vmodel = load(vref, seed=seed, sets=vsets, **spec.get("overrides", {}))
             vgen = generate(vmodel, out_dir=gen.out_dir.parent / f"variant_{_slug(label)}")
             _, vtraj, vsum = closed_loop_summary(vmodel, seconds, gen=vgen, controller=real)
             vsum["design"] = check(vmodel).to_dict()

@@ -47,12 +47,14 @@ C1, C2, C3 = 5.0, 100.0, -2.0
 ROBUST = Robust(box={"W1_0_0": (-100.0, 100.0), "W1_0_1": (-100.0, 100.0), "W2_0_0": (10.0, 1000.0)})
 
 
-# shown beside the thesis's setting in `lnoc sil dc_motor`
+# shown beside the thesis's setting in `lnoc sil dc_motor` and `lnoc demo`: the thesis's PID, the
+# design for the sampled loop ("designed": the T, C and learning gains `lnoc check dc_motor --design`
+# chooses, docs/discretisation.md), and the PID tuned on each sensor path (dc_motor_pid.TUNED, TUNED_C1000)
 VARIANTS = {
     "PID": {"example": "dc_motor_pid"},
-    "LNOC T=10ms C=1000": {"overrides": {"law": LnocLaw(T=0.01, Q=1000, regularisation="floor"),
-                                         "derivatives": {1: Differentiator(C=1000)}}},
-    "PID C=1000": {"example": "dc_motor_pid", "overrides": {"derivatives": {1: Differentiator(C=1000)}}},
+    "LNOC designed": {"designed": True},
+    "PID tuned": {"example": "lnoc_codegen.examples.dc_motor_pid:tuned"},
+    "PID tuned C=1000": {"example": "lnoc_codegen.examples.dc_motor_pid:tuned_designed"},
 }
 
 
