@@ -1,7 +1,9 @@
 """Stage 4: lower a StepProgram to straight-line code, block by block.
 
 Common-subexpression elimination runs per block over the block's signals and
-next-state values together.  The C backend prints this form, and the FLOP
+next-state values together; then every sum shares its repeated numeric
+coefficients (`share_coefficients`: c a - c b + d -> c (a - b) + d, one
+multiplication fewer per repeat).  The C backend prints this form, and the FLOP
 counter counts it, so the counts describe the code that is emitted.
 """
 from __future__ import annotations
@@ -26,6 +28,37 @@ class LoweredBlock:
     doc: str
     lines: list[Line] = field(default_factory=list)
     layer: object = None  # the ir.LayerBlock when this block is a loop
+
+
+def share_coefficients(expr):
+    """Every sum's terms that share a numeric coefficient up to sign, c a - c b, become one
+    product c (a - b), bottom-up: k terms with one coefficient cost one multiplication
+    instead of k.  The products are left unevaluated (sympy would distribute c over the sum
+    again).  Exact in real arithmetic; in floating point it rounds once where it rounded k
+    times (the C double build stays within 1e-15 relative of the Python reference, which
+    evaluates the model's own expressions)."""
+    if not isinstance(expr, sp.Basic) or expr.is_Atom or isinstance(expr, sp.Piecewise) and not expr.args:
+        return expr
+    args = tuple(share_coefficients(a) for a in expr.args)
+    if args != expr.args:
+        expr = expr.func(*args, evaluate=False) if (expr.is_Add or expr.is_Mul) else expr.func(*args)
+    if not expr.is_Add:
+        return expr
+    groups: dict = {}
+    for term in expr.args:
+        c, rest = term.as_coeff_Mul()
+        key = abs(c) if (c.is_Number and abs(c) != 1 and rest != 1) else ("single", len(groups))
+        groups.setdefault(key, []).append((c, rest, term))
+    if all(len(g) == 1 for g in groups.values()):
+        return expr
+    terms = []
+    for key, group in groups.items():
+        if len(group) == 1:
+            terms.append(group[0][2])
+            continue
+        inner = sp.Add(*[rest if c > 0 else -rest for c, rest, _ in group], evaluate=False)
+        terms.append(sp.Mul(key, inner, evaluate=False))
+    return sp.Add(*terms, evaluate=False)
 
 
 def next_symbol(state: sp.Symbol) -> sp.Symbol:
@@ -58,5 +91,7 @@ def lower(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
         for (target, kind), e in zip(targets, exprs):
             place(e)
             lb.lines.append(Line(target, e, kind))
+        for line in lb.lines:
+            line.expr = share_coefficients(line.expr)
         out.append(lb)
     return out

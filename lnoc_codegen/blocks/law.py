@@ -121,7 +121,12 @@ def build_mimo(spec: MimoLawSpec, *, ref, yhat, M):
 
     ref[i][j] = y_d,i^(j); yhat[i][j] = Y^_ij (y_i, L_f^ h_i, ..., L_f^^rho h_i);
     M = L_g^ L_f^^(rho-1) h (m x m).  Solved in closed form (adjugate over the
-    determinant, which is >= nu^m > 0)."""
+    determinant, which is >= nu^m > 0), with both sides divided by kappa:
+
+        u = ((T R + nu I) / kappa + M^T Q M)^(-1) (Q M)^T (Y_d - Y^) (v / kappa)^T,
+
+    the same u in exact arithmetic, with m (m + 1) / 2 + m multiplications fewer
+    (v_rho / kappa = 1, and no kappa in A)."""
     rho, T, Q, R, nu = spec.rho, spec.T, spec.Q, spec.R, spec.nu
     m = len(ref)
     v, kappa = law_weights(rho, T)
@@ -130,9 +135,9 @@ def build_mimo(spec: MimoLawSpec, *, ref, yhat, M):
     block = ir.Block("law", f"LNOC law (2.26), m = {m}, rho = {rho}, T = {T:g}, nu = {nu:g} (Remark 7)")
     Ms = sp.Matrix(m, m, lambda i, j: block.assign(real(f"M_{i}_{j}"), M[i, j]))
     e = [[block.assign(real(f"law_e{j}_{i}"), ref[i][j] - yhat[i][j]) for j in range(rho + 1)] for i in range(m)]
-    n = sp.Matrix([block.assign(real(f"law_n_{i}"), sum(num(v[j]) * e[i][j] for j in range(rho + 1)))
+    n = sp.Matrix([block.assign(real(f"law_n_{i}"), sum(num(v[j] / kappa) * e[i][j] for j in range(rho + 1)))
                    for i in range(m)])
-    A = num(T) * Rd + num(nu) * sp.eye(m) + num(kappa) * Ms.T * Qd * Ms
+    A = (num(T) * Rd + num(nu) * sp.eye(m)) / num(kappa) + Ms.T * Qd * Ms
     upper = {(i, j): block.assign(real(f"law_A_{i}_{j}"), A[i, j]) for i in range(m) for j in range(i, m)}
     A = sp.Matrix(m, m, lambda i, j: upper[(min(i, j), max(i, j))])  # symmetric
     b = (Qd * Ms).T * n
