@@ -196,16 +196,23 @@ def test_mimo_law_solves_2_26_with_a_non_symmetric_M():
 
 
 def test_the_networks_sigmoid_is_the_logistic_function():
-    """The generated sigma: a cubic below |x| = 1/32 and 1 / (1 + e^-x) beyond; within 6.2e-11
-    (the alternating series' next term, (1/32)^5 / 480) of the logistic function everywhere,
-    continuous at the switch (mutation: the cubic's 1/48 -> 1/24 fails it)."""
+    """The generated sigma: 1/2 + x/4 below |x| = 2^-7, a cubic below |x| = 1/32 and
+    1 / (1 + e^-x) beyond; within the alternating series' first dropped term of the logistic
+    function on each piece ((2^-7)^3 / 48 = 9.9e-9, a third of float's half-ulp at 1/2, then
+    (1/32)^5 / 480 = 6.2e-11), continuous at the switches to those bounds (mutations: the
+    cubic's 1/48 -> 1/24, or the linear piece's bound 2^-7 -> 2^-5, fail it)."""
     from lnoc_codegen.blocks import sigmoid_net
 
     x = sp.Symbol("net_x", real=True)
     body = sigmoid_net.build(sigmoid_net.NetworkSpec(w_in=[[1.0]], bias=[0.0], sharpness=[1.0], wo_0=[0.0],
                                                      wpo_0=[0.0]), z=[sp.Symbol("z")]).body
     f = sp.lambdify([x], body, "math")
-    bound = (1 / 32) ** 5 / 480
-    for v in np.concatenate([np.linspace(-0.2, 0.2, 4001), [1 / 32 - 1e-12, -1 / 32 + 1e-12, 1 / 32, 5.0, -30.0]]):
+    lin, cub = (2.0 ** -7) ** 3 / 48, (1 / 32) ** 5 / 480
+    assert lin < 2.0 ** -25 / 2
+    edges = [1 / 128 - 1e-12, -1 / 128 + 1e-12, 1 / 128, 1 / 32 - 1e-12, -1 / 32 + 1e-12, 1 / 32, 5.0, -30.0]
+    for v in np.concatenate([np.linspace(-0.2, 0.2, 4001), edges]):
         exact = 1.0 / (1.0 + math.exp(-v))
+        bound = lin if abs(v) < 1 / 128 else cub
         assert abs(f(float(v)) - exact) <= bound + 1e-16, v
+    # the linear piece is taken where it is meant to be: exactly 1/2 + x/4 there
+    assert f(0.005) == 0.5 + 0.005 / 4

@@ -64,6 +64,7 @@ class NetworkSpec:
 
 
 SIGMOID_POLY_BELOW = sp.Rational(1, 32)
+SIGMOID_LINEAR_BELOW = sp.Rational(1, 128)
 
 
 def build(spec: NetworkSpec, *, z) -> ir.LayerBlock:
@@ -80,12 +81,16 @@ def build(spec: NetworkSpec, *, z) -> ir.LayerBlock:
                     for i in range(n)}
     block.tables["net_b"] = (b, [float(cj) * float(v) for v, cj in zip(bias, sharpness)])
     block.sigma = real("net_sigma")
-    # sigma(x) = 1/2 + x/4 - x^3/48 + x^5/480 - ..., alternating with falling terms for |x| < 1: for
-    # |x| < SIGMOID_POLY_BELOW the cubic's error is below the next term, (1/32)^5 / 480 = 6.2e-11,
-    # far below float rounding; expf only beyond (a branch, not a design-time range)
+    # sigma(x) = 1/2 + x/4 - x^3/48 + x^5/480 - ..., alternating with falling terms for |x| < 1, so
+    # each truncation errs by less than its first dropped term:
+    #   |x| < SIGMOID_LINEAR_BELOW = 2^-7: 1/2 + x/4, error < (2^-7)^3 / 48 = 9.9e-9, a third of
+    #       float's half-ulp at 1/2 (2^-25 = 3.0e-8): two operations;
+    #   |x| < SIGMOID_POLY_BELOW = 2^-5: the cubic, error < (2^-5)^5 / 480 = 6.2e-11;
+    #   beyond, expf.  Branches, not a design-time range: the cheapest exact-enough form per neuron.
     x = real("net_x")
     block.pre = [(x, sum(wi * zi for wi, zi in zip(w, z)) - b)]
-    block.body = sp.Piecewise((sp.Rational(1, 2) + x * (sp.Rational(1, 4) - x * x / 48), sp.Abs(x) < SIGMOID_POLY_BELOW),
+    block.body = sp.Piecewise((sp.Rational(1, 2) + x / 4, sp.Abs(x) < SIGMOID_LINEAR_BELOW),
+                              (sp.Rational(1, 2) + x * (sp.Rational(1, 4) - x * x / 48), sp.Abs(x) < SIGMOID_POLY_BELOW),
                               (1 / (1 + sp.exp(-x)), True))
     wo, wpo = real("net_wo"), real("net_wpo")
     block.arrays = [ir.LayerArray("net_wo", wo, [float(v) for v in wo_0], "output weights of F_nn (4.16)"),
