@@ -45,6 +45,7 @@ CALL_CYCLES = {"sqrt": 480, "exp": 2500, "sin": 1730, "cos": 1750, "log": 2500, 
                "pow": 5000,  # not measured: about expf + logf, which powf computes
                "copysign": 4}  # inlined by avr-gcc as a sign-bit operation, like fabsf and negation
 INT_TO_FLOAT = 50
+UDIV16 = 220  # a 16-bit unsigned division and remainder (__udivmodhi4, with the call)
 FLOAT_TO_INT = 70
 
 # calibrated against `lnoc bench` (see the module docstring)
@@ -82,8 +83,10 @@ def _phase_cycles(program: ir.StepProgram) -> int:
     for ph in program.phases:
         if ph.symbol in used:
             cycles += INT_TO_FLOAT + OP_CYCLES["mul"] + MOVE_PER_FLOP
-        if ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used):   # ir.TWO_LEVEL_DOC
-            cycles += 4 * TABLE_READ + INT_TO_FLOAT + 9 * OP_CYCLES["mul"] + 6 * OP_CYCLES["add"] + 15 * MOVE_PER_FLOP
+        if ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used):   # ir.TWO_LEVEL_DOC, float
+            cycles += 4 * TABLE_READ + INT_TO_FLOAT + 7 * OP_CYCLES["mul"] + 4 * OP_CYCLES["add"] + 11 * MOVE_PER_FLOP
+        elif ph.split and (ph.sin_symbol in used or ph.cos_symbol in used):    # ir.SPLIT_DOC
+            cycles += 4 * TABLE_READ + UDIV16 + 4 * OP_CYCLES["mul"] + 2 * OP_CYCLES["add"] + 6 * MOVE_PER_FLOP
         elif ph.tabulated and (ph.sin_symbol in used or ph.cos_symbol in used):
             cycles += 2 * TABLE_READ
     return cycles

@@ -113,16 +113,30 @@ class Phase:
     # a 2**-32-turn phase whose sin and cos come from two 256-entry tables instead of sinf/cosf
     # (TWO_LEVEL_DOC): no libm call, the same float operations on every target
     two_level: bool = False
+    # an exact phase whose modulus q = q1 q2 is too large for one table: (q1, q2), sin and cos
+    # of p = q2 i + j from q1 coarse and q2 fine angles (SPLIT_DOC)
+    split: tuple = ()
 
     @property
     def tabulated(self) -> bool:
         return self.sin_symbol is not None
 
+    def split_tables(self) -> dict:
+        """The tables of a split phase: sin of the q1 coarse angles 2 pi i / q1 (and their cos
+        when q1 is not a multiple of 4), sin and cos of the q2 fine angles 2 pi j / q."""
+        q1, q2 = self.split
+        out = {"sin_coarse": [math.sin(2.0 * math.pi * i / q1) for i in range(q1)]}
+        if q1 % 4:
+            out["cos_coarse"] = [math.cos(2.0 * math.pi * i / q1) for i in range(q1)]
+        out["sin_fine"] = [math.sin(2.0 * math.pi * j / self.modulus) for j in range(q2)]
+        out["cos_fine"] = [math.cos(2.0 * math.pi * j / self.modulus) for j in range(q2)]
+        return out
+
     def table(self) -> list[float]:
         return [math.sin(2.0 * math.pi * k / self.modulus) for k in range(self.modulus)]
 
     def sin_cos(self, count: int) -> tuple[float, float]:
-        if self.two_level:   # the reference: the exact sine and cosine of the angle
+        if self.two_level or self.split:   # the reference: the exact sine and cosine of the angle
             a = self.angle(count)
             return math.sin(a), math.cos(a)
         tab = self._table
@@ -323,7 +337,34 @@ a = 2 pi i / 256, b = 2 pi j / 65536, r = 2 pi l / 2**32 <= 9.6e-5 rad,
 from sin of 256 coarse angles (cos a quarter turn on) and sin, cos of 256 fine ones (3 KiB of flash).
 In double sin r = r - r^3 / 6 and cos r = 1 - r^2 / 2 leave r^5 / 120 <= 7e-23 and r^4 / 24 <= 4e-18,
 below double rounding; in float (sin r = r: r^3 / 6 = 1.5e-13 and r^2 / 2 <= 4.6e-9 are below 2^-24)
-the error is that of the eight products and six sums, <= 4e-7 (sinf's own is ~6e-8)."""
+the error is that of the eight products and six sums, <= 4e-7 (sinf's own is ~6e-8).
+The float build drops the r^2 / 2 term (it is below 2^-25, half an ulp at 1) and computes
+    sin p = sin(a + b) + cos(a + b) r,   cos p = cos(a + b) - sin(a + b) r:
+six products and four sums, whose rounding (<= 10 half-ulps, 3e-7) plus r^2 / 2 <= 4.6e-9
+bound the error by 3.1e-7 of the amplitude."""
+
+SPLIT_DOC = """sin and cos of an exact phase p (1/q turns, q = q1 q2 too large for one table) from two tables:
+with p = q2 i + j (i < q1, j < q2), a = 2 pi i / q1, b = 2 pi j / q,
+    sin p = sin a cos b + cos a sin b,   cos p = cos a cos b - sin a sin b
+(cos a a quarter turn on in the coarse table when 4 divides q1): q1 + 2 q2 entries instead of q,
+no libm call, exact but for the four products and two sums (<= 6 half-ulps, 3.6e-7 in float,
+7e-16 in double); i and j from one 16-bit division."""
+
+SPLIT_MAX = 768  # entries of a split phase's tables, at most (3 KiB, as the two-level tables)
+
+
+def split_modulus(q: int) -> tuple:
+    """(q1, q2) with q1 q2 = q and the fewest table entries (q1, or 2 q1 when 4 does not divide
+    q1, plus 2 q2), within SPLIT_MAX; () when q has no such split (a prime, say)."""
+    best = ()
+    for q2 in range(2, q):
+        if q % q2:
+            continue
+        q1 = q // q2
+        size = (q1 if q1 % 4 == 0 else 2 * q1) + 2 * q2
+        if size <= SPLIT_MAX and (not best or size < best[0]):
+            best = (size, q1, q2)
+    return best[1:] if best else ()
 
 
 def two_level_tables() -> tuple[list, list, list]:
@@ -336,14 +377,18 @@ def two_level_tables() -> tuple[list, list, list]:
 
 def make_phase(name: str, symbol, omega_exact, h: float) -> Phase:
     """Exact rational turns per step when there are, 2**-32 turns otherwise;
-    exact phases with a small modulus divisible by 4 read sin/cos from a table."""
+    exact phases with a small modulus divisible by 4 read sin/cos from a table, larger ones
+    that factor from two (SPLIT_DOC), 2**-32-turn phases from two-level tables (TWO_LEVEL_DOC)."""
     omega = float(omega_exact)
     ratio = sp.nsimplify(sp.sympify(omega_exact) / (2 * sp.pi)) * sp.nsimplify(h)
     if isinstance(ratio, sp.Rational) and 0 < ratio.q <= 2**16:
         q = int(ratio.q)
+        s_, c_ = (sp.Symbol(f"sin_{symbol.name}", real=True), sp.Symbol(f"cos_{symbol.name}", real=True))
         if q % 4 == 0 and q <= TABLE_MAX:
-            s_, c_ = (sp.Symbol(f"sin_{symbol.name}", real=True), sp.Symbol(f"cos_{symbol.name}", real=True))
             return Phase(name, symbol, int(ratio.p % q), omega, q, s_, c_)
+        split = split_modulus(q)
+        if split:   # SPLIT_DOC
+            return Phase(name, symbol, int(ratio.p % q), omega, q, s_, c_, split=split)
         return Phase(name, symbol, int(ratio.p % q), omega, q)
     s_, c_ = (sp.Symbol(f"sin_{symbol.name}", real=True), sp.Symbol(f"cos_{symbol.name}", real=True))
     return Phase(name, symbol, phase_increment(omega, h), omega, TURN, s_, c_, two_level=True)

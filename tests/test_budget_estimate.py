@@ -123,8 +123,10 @@ def _lnoc() -> str | None:
 
 
 # models whose step branches (a Piecewise) where the bench takes the cheap branch: the estimate
-# (the costlier branch) bounds the measurement from above, by at most this factor
-WORST_PATH = {"dc_motor_nn": 2.0}
+# (the costlier branch) bounds the measurement from above, by at most this factor: dc_motor_nn's
+# sigmoid costs 2 operations on its linear piece (every step of this reference) and an expf and a
+# division on the estimate's path (measured 2.25x)
+WORST_PATH = {"dc_motor_nn": 2.5}
 
 
 @pytest.mark.slow
@@ -148,8 +150,9 @@ def test_estimate_within_25_percent_of_the_bench(tmp_path, capsys):
         rows.append(f"{name:<14}{est['step']:>10,}{m:>12,.0f}{100 * err:>+9.1f} %   {est['costliest']}")
         if name in WORST_PATH:
             # the estimate counts the costlier branch of a Piecewise (lnoc_codegen/flops.py): the
-            # network's sigmoid takes its cubic below |x| = 1/32, expf beyond, and on this reference
-            # every step takes the cubic -- the estimate is an upper bound here, not a prediction
+            # network's sigmoid takes 1/2 + x/4 below |x| = 2^-7, the cubic below 1/32, expf beyond,
+            # and on this reference every step takes the linear piece -- the estimate is an upper
+            # bound here, not a prediction
             if not (m <= est["step"] <= WORST_PATH[name] * m):
                 bad.append(f"{name}: estimate {est['step']} is not an upper bound within {WORST_PATH[name]}x of {m}")
         elif abs(err) > TOLERANCE:

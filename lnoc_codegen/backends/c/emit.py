@@ -105,7 +105,10 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
     for layer in program.layers():
         all_exprs += layer.forward_exprs() + [e for _, e in layer.sums + layer.array_updates]
     tables = {ph.name: [literal(v) for v in ph.table()] for ph in program.phases
-              if ph.tabulated and not ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used)}
+              if ph.tabulated and not ph.two_level and not ph.split
+              and (ph.sin_symbol in used or ph.cos_symbol in used)}
+    split = {ph.name: {k: [literal(v) for v in t] for k, t in ph.split_tables().items()} for ph in program.phases
+             if ph.split and (ph.sin_symbol in used or ph.cos_symbol in used)}
     two_level = [ph for ph in program.phases if ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used)]
     angles_used = {ph.name for ph in program.phases if ph.symbol in used}
     prefix = program.name
@@ -160,6 +163,8 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "angles_used": angles_used,
         "tunables": program.tunables,
         "two_level": two_level,
+        "split": split,
+        "split_doc": ir.SPLIT_DOC,
         "two_level_tables": [[literal(v) for v in t] for t in ir.two_level_tables()] if two_level else [],
         "two_level_doc": ir.TWO_LEVEL_DOC,
         "two_pi_over_2_32": literal(2.0 * 3.141592653589793 / 2**32),

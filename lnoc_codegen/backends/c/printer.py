@@ -5,22 +5,75 @@
 - math functions go through LNOC_SIN, LNOC_SQRT, ... so the float build calls
   sinf and friends and never promotes to double;
 - small integer powers are multiplications, 1/x a division, x^(1/2) a sqrt;
-- Piecewise is a chain of ternaries (one branch evaluated).
+- Piecewise is a chain of ternaries (one branch evaluated);
+- a comparison with a finite constant is LNOC_LT(x, LNOC_F(c), bits) and friends, a product
+  with a constant +-2^k is LNOC_MUL2K(LNOC_F(+-2^k), x, k): the plain operators in the double
+  build, exact bit-pattern fast paths in the float build (templates/_fastpaths.j2).
 """
 from __future__ import annotations
 
+import math
+import struct
+from fractions import Fraction
+
 import sympy as sp
+from sympy.core.mul import _keep_coeff
 from sympy.printing.c import C99CodePrinter
+from sympy.printing.precedence import precedence
 
 FUNCTIONS = {"sin": "LNOC_SIN", "cos": "LNOC_COS", "exp": "LNOC_EXP", "tanh": "LNOC_TANH",
              "log": "LNOC_LOG", "atan2": "LNOC_ATAN2", "sqrt": "LNOC_SQRT", "copysign": "LNOC_COPYSIGN"}
 
 
-def literal(value: float) -> str:
+# the fast-path macro of each comparison, and of the mirrored one when the constant is on the left
+COMPARISONS = {"<": "LT", "<=": "LE", ">": "GT", ">=": "GE", "==": "EQ", "!=": "NE"}
+MIRRORED = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
+MAX_SCALE_EXPONENT = 64  # |k| of the 2^k products that take the exponent fast path
+FLOAT_MAX_BITS = 0x7F7FFFFF
+FLOAT_OVERFLOW = Fraction(2**128 - 2**103)  # FLT_MAX + half an ulp: rounds to inf (ties to even)
+
+
+def literal_text(value: float) -> str:
+    """The decimal text of a literal: 17 significant digits at most (repr), always with a point."""
     text = repr(float(value))
     if "e" not in text and "." not in text and "inf" not in text and "nan" not in text:
         text += ".0"
-    return f"LNOC_F({text})"
+    return text
+
+
+def literal(value: float) -> str:
+    return f"LNOC_F({literal_text(value)})"
+
+
+def _float32_of_magnitude(bits: int) -> Fraction:
+    return Fraction(struct.unpack("<f", struct.pack("<I", bits))[0])
+
+
+def float32_bits(text: str) -> int | None:
+    """The IEEE single bit pattern of the C literal `text`f: the decimal rounded once to the
+    nearest float, ties to even, as the compiler does (rounding through the double could
+    differ by one ulp), with +0.0 for either zero; None when it rounds to an infinity."""
+    exact = Fraction(text)
+    if abs(exact) >= FLOAT_OVERFLOW:
+        return None
+    try:
+        near = struct.unpack("<I", struct.pack("<f", abs(float(exact))))[0]
+    except OverflowError:
+        near = FLOAT_MAX_BITS
+    candidates = [b for b in (near - 1, near, near + 1) if 0 <= b <= FLOAT_MAX_BITS]
+    best = min(candidates, key=lambda b: (abs(_float32_of_magnitude(b) - abs(exact)), b & 1))
+    return best | (0x80000000 if exact < 0 and best else 0)
+
+
+def power_of_two_exponent(value: float) -> int | None:
+    """k when value is exactly +-2^k with 0 < |k| <= MAX_SCALE_EXPONENT, else None."""
+    if value == 0 or not math.isfinite(value):
+        return None
+    mantissa, exponent = math.frexp(abs(value))
+    k = exponent - 1
+    if mantissa != 0.5 or k == 0 or abs(k) > MAX_SCALE_EXPONENT:
+        return None
+    return k
 
 
 class LnocCPrinter(C99CodePrinter):
@@ -83,7 +136,74 @@ class LnocCPrinter(C99CodePrinter):
         return text
 
     def _print_Relational(self, expr):
-        return f"{self._print(expr.lhs)} {expr.rel_op} {self._print(expr.rhs)}"
+        fast = fast_comparison(expr)
+        if fast is None:
+            return f"{self._print(expr.lhs)} {expr.rel_op} {self._print(expr.rhs)}"
+        x, name, value, bits = fast
+        return f"LNOC_{name}({self._print(x)}, {literal(value)}, 0x{bits:08X}ul)"
+
+    def _print_Mul(self, expr):
+        text = super()._print_Mul(expr)
+        scaled = self._scaled_head(expr)
+        if scaled is None:
+            return text
+        plain_head, fast_head = scaled
+        rest = text[len(plain_head):]
+        if not text.startswith(plain_head) or rest[:1] not in ("", "*", "/"):
+            return text
+        return fast_head + rest
+
+    def _scaled_head(self, expr) -> tuple[str, str] | None:
+        """For c*x*... with c = +-2^k: the text sympy prints for `c*x` (`-|c|*x` when c < 0)
+        and the LNOC_MUL2K call that replaces it.  C multiplies left to right, so
+        ((c*x)*y)/z becomes (LNOC_MUL2K(c, x, k)*y)/z: the same operations in the same order."""
+        c, rest = expr.as_coeff_Mul()
+        k = power_of_two_exponent(float(c)) if c.is_Number else None
+        if k is None:
+            return None
+        magnitude = -c if c < 0 else c
+        factors = _keep_coeff(magnitude, rest)
+        factors = factors.as_ordered_factors() if self.order not in ("old", "none") else sp.Mul.make_args(factors)
+        if len(factors) < 2:
+            return None
+        first = factors[1]  # c/x prints as a division and fails the caller's prefix test
+        prec = precedence(expr)
+        sign = "-" if c < 0 else ""
+        plain = f"{sign}{self.parenthesize(magnitude, prec)}*{self.parenthesize(first, prec)}"
+        return plain, f"LNOC_MUL2K({literal(float(c))}, {self._print(first)}, {k})"
+
+
+def fast_comparison(expr) -> tuple[sp.Expr, str, float, int] | None:
+    """(x, macro, c, bits of (float)c) when `expr` compares an expression with a finite
+    constant (either side; |x| gives the ABS_ macro of x), else None."""
+    lhs, op, rhs = expr.lhs, expr.rel_op, expr.rhs
+    if _is_constant(lhs) and not _is_constant(rhs):
+        lhs, op, rhs = rhs, MIRRORED[op], lhs
+    if op not in COMPARISONS or _is_constant(lhs) or not _is_constant(rhs):
+        return None
+    bits = float32_bits(literal_text(float(rhs)))
+    if bits is None:
+        return None
+    if isinstance(lhs, sp.Abs):
+        return lhs.args[0], f"ABS_{COMPARISONS[op]}", float(rhs), bits
+    return lhs, COMPARISONS[op], float(rhs), bits
+
+
+def _needs_fabs(expr) -> bool:
+    """Whether the printed expression calls LNOC_FABS: an Abs outside the |x|-vs-constant
+    fast paths (whose double build calls fabs itself)."""
+    if isinstance(expr, sp.Abs):
+        return True
+    if isinstance(expr, sp.core.relational.Relational):
+        fast = fast_comparison(expr)
+        if fast is not None and fast[1].startswith("ABS_"):
+            return _needs_fabs(fast[0])
+    return any(_needs_fabs(a) for a in expr.args)
+
+
+def _is_constant(expr) -> bool:
+    """A number the printer writes as one literal (so its float value is the literal's)."""
+    return bool(expr.is_Number or expr.is_NumberSymbol) and expr.is_finite is True and expr.is_real is True
 
 
 def function_names(exprs) -> set[str]:
@@ -98,6 +218,6 @@ def function_names(exprs) -> set[str]:
                 used.add("sqrt")
             elif not (p.exp.is_Integer and -4 <= int(p.exp) <= 4):
                 used.add("pow")
-        if e.atoms(sp.Abs):
+        if _needs_fabs(e):
             used.add("fabs")
     return used
