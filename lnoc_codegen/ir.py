@@ -350,6 +350,14 @@ with p = q2 i + j (i < q1, j < q2), a = 2 pi i / q1, b = 2 pi j / q,
 no libm call, exact but for the four products and two sums (<= 6 half-ulps, 3.6e-7 in float,
 7e-16 in double); i and j from one 16-bit division."""
 
+SINCOS_DOC = """sin and cos of one angle a (a measured or estimated quantity) that a block needs both of,
+computed once: in double by sin and cos; in float from the reference's two-level tables
+(TWO_LEVEL_DOC): turns = a / (2 pi), its fraction f = turns - trunc(turns) (exact), the phase
+p = 2 f 2^31 in 2^-32 turns, then the tables' six products and four sums, about 1,900 AVR
+cycles instead of sinf + cosf (~3,480).  Error: the tables' 3.1e-7, the rounding of a / (2 pi)
+(two roundings of 2^-24 relative, 2 pi 1.2e-7 |a| / (2 pi) rad), the phase's truncation
+(2 pi 2^-32 rad): <= 3.1e-7 + 1.2e-7 |a|.  |a| >= 2^23, NaN or inf: sinf and cosf."""
+
 SPLIT_MAX = 768  # entries of a split phase's tables, at most (3 KiB, as the two-level tables)
 
 

@@ -467,6 +467,41 @@ LNOC_INLINE float lnoc_mul2k(float c, float x, int8_t k)
 #define LNOC_MUL2K(c, x, k) lnoc_mul2k((c), (x), (k))
 #endif
 
+/* sin and cos of one angle a (a measured or estimated quantity) that a block needs both of,
+ * computed once: in double by sin and cos; in float from the reference's two-level tables
+ * (TWO_LEVEL_DOC): turns = a / (2 pi), its fraction f = turns - trunc(turns) (exact), the phase
+ * p = 2 f 2^31 in 2^-32 turns, then the tables' six products and four sums, about 1,900 AVR
+ * cycles instead of sinf + cosf (~3,480).  Error: the tables' 3.1e-7, the rounding of a / (2 pi)
+ * (two roundings of 2^-24 relative, 2 pi 1.2e-7 |a| / (2 pi) rad), the phase's truncation
+ * (2 pi 2^-32 rad): <= 3.1e-7 + 1.2e-7 |a|.  |a| >= 2^23, NaN or inf: sinf and cosf. */
+typedef struct { LNOC_REAL s, c; } lnoc_sincos_t;
+
+LNOC_INLINE lnoc_sincos_t lnoc_sincos_(LNOC_REAL a)
+{
+    lnoc_sincos_t r;
+#if LNOC_CAT(LNOC_KIND_, LNOC_REAL) == LNOC_KIND_double
+    r.s = sin(a);
+    r.c = cos(a);
+#else
+    if (!LNOC_ABS_LT(a, LNOC_F(8388608.0), 0x4B000000ul)) {   /* |a| >= 2^23, NaN, inf */
+        r.s = sinf(a);
+        r.c = cosf(a);
+        return r;
+    }
+    const float turns = a * LNOC_F(0.15915494309189535);
+    const float f = turns - (float)(int32_t)turns;
+    const uint32_t ph_ = (uint32_t)(int32_t)LNOC_MUL2K(LNOC_F(2147483648.0), f, 31) << 1;
+    const uint8_t i_ = (uint8_t)(ph_ >> 24), j_ = (uint8_t)(ph_ >> 16);
+    const float r_ = (float)(uint16_t)ph_ * LNOC_F(1.4629180792671596e-09);
+    const float sa_ = LNOC_TABLE(vessel_noisy_sin_coarse, i_), ca_ = LNOC_TABLE(vessel_noisy_sin_coarse, (uint8_t)(i_ + 64u));
+    const float sb_ = LNOC_TABLE(vessel_noisy_sin_fine, j_), cb_ = LNOC_TABLE(vessel_noisy_cos_fine, j_);
+    const float s_ = sa_ * cb_ + ca_ * sb_, c_ = ca_ * cb_ - sa_ * sb_;
+    r.s = s_ + c_ * r_;
+    r.c = c_ - s_ * r_;
+#endif
+    return r;
+}
+
 LNOC_INLINE uint8_t vessel_noisy_input_refused_(const vessel_noisy_inputs_t *in)
 {
     return (uint8_t)(LNOC_NOT_FLOAT(in->x1)
@@ -536,9 +571,10 @@ LNOC_INLINE unsigned vessel_noisy_output_(vessel_noisy_state_t *state, const ves
 
     /* law: LNOC law (2.26), m = 2, rho = 2, T = 0.2, nu = 1e-06 (Remark 7) */
     LNOC_BLOCK_HOOK(VESSEL_NOISY_BLOCK_LAW);
-    const LNOC_REAL law_t0 = LNOC_COS(in->x3);
+    const lnoc_sincos_t law_sc0 = lnoc_sincos_(in->x3);
+    const LNOC_REAL law_t0 = law_sc0.c;
     const LNOC_REAL M_0_0 = state->Wf_0_0*state->Wg_3_0*law_t0;
-    const LNOC_REAL law_t1 = LNOC_SIN(in->x3);
+    const LNOC_REAL law_t1 = law_sc0.s;
     const LNOC_REAL law_t2 = LNOC_F(0.1)*state->Wf_2_4;
     const LNOC_REAL law_t3 = state->Wg_5_1*law_t2;
     const LNOC_REAL M_0_1 = -law_t1*law_t3;

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import jinja2
+import sympy as sp
 
 from lnoc_codegen import ir
 from lnoc_codegen.backends.c import interface
@@ -55,12 +56,17 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
             code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": [],
                                 "raw": _layer_forward(lb.layer, printer, program.name)})
             continue
+        sincos = []
+        for k, (arg, sin_e, cos_e) in enumerate(_sincos_pairs(lb)):
+            var = f"{lb.name}_sc{k}"
+            printer.paired.update({sin_e: f"{var}.s", cos_e: f"{var}.c"})
+            sincos.append({"name": var, "arg": printer._print(arg)})
         lines = []
         for line in lb.lines:
             name = printer._print(line.target)
             unused = line.kind != "next" and line.target not in used and line.target not in output_syms
             lines.append({"name": name, "expr": printer._print(line.expr), "kind": line.kind, "unused": unused})
-        code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": lines})
+        code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": lines, "sincos": sincos})
 
     # Two phases: `output` runs the blocks up to the saturation and returns u as
     # early as possible (the firmware writes the PWM right after it); `update`
@@ -110,6 +116,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
     split = {ph.name: {k: [literal(v) for v in t] for k, t in ph.split_tables().items()} for ph in program.phases
              if ph.split and (ph.sin_symbol in used or ph.cos_symbol in used)}
     two_level = [ph for ph in program.phases if ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used)]
+    sincos_used = any(b.get("sincos") for b in code_blocks)
     angles_used = {ph.name for ph in program.phases if ph.symbol in used}
     prefix = program.name
     ctx = {
@@ -165,7 +172,10 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "two_level": two_level,
         "split": split,
         "split_doc": ir.SPLIT_DOC,
-        "two_level_tables": [[literal(v) for v in t] for t in ir.two_level_tables()] if two_level else [],
+        "two_level_tables": [[literal(v) for v in t] for t in ir.two_level_tables()] if (two_level or sincos_used)
+        else [],
+        "sincos_used": sincos_used,
+        "sincos_doc": ir.SINCOS_DOC,
         "two_level_doc": ir.TWO_LEVEL_DOC,
         "two_pi_over_2_32": literal(2.0 * 3.141592653589793 / 2**32),
         "derived": [{"name": str(sym), "expr": printer._print(e)} for sym, e in program.derived()],
@@ -238,3 +248,18 @@ def _layer_update(layer, printer: LnocCPrinter, prefix: str) -> str:
     out += [f"        state->{name}[j] = next_{name};" for name, _ in layer.array_updates]
     out.append("    }")
     return "\n".join(out)
+
+
+def _sincos_pairs(lb) -> list[tuple]:
+    """(a, sin(a), cos(a)) for every angle a of which a block takes both the sine and the cosine,
+    when a is known at the block's start (none of its own lines defines what a reads): computed
+    once per step by lnoc_sincos (ir.SINCOS_DOC) instead of two libm calls."""
+    own = {line.target for line in lb.lines}
+    funcs = set()
+    for line in lb.lines:
+        funcs |= {f for f in line.expr.atoms(sp.Function) if f.func in (sp.sin, sp.cos)}
+    pairs = []
+    for f in sorted(funcs, key=str):
+        if f.func is sp.sin and sp.cos(f.args[0]) in funcs and not (f.args[0].free_symbols & own):
+            pairs.append((f.args[0], f, sp.cos(f.args[0])))
+    return pairs

@@ -80,6 +80,7 @@ class LnocCPrinter(C99CodePrinter):
     def __init__(self, names: dict[sp.Symbol, str]):
         super().__init__({"strict": False})
         self._names = names
+        self.paired: dict = {}  # sin(a) / cos(a) -> the field of a shared lnoc_sincos_t
 
     def _print_Symbol(self, expr):
         return self._names.get(expr, expr.name)
@@ -119,6 +120,8 @@ class LnocCPrinter(C99CodePrinter):
 
     def _print_Function(self, expr):
         name = expr.func.__name__
+        if expr in self.paired:   # sin and cos of one angle, computed once (emit.py `_sincos_pairs`)
+            return self.paired[expr]
         if name in FUNCTIONS:
             return f"{FUNCTIONS[name]}({', '.join(self._print(a) for a in expr.args)})"
         raise ValueError(f"no C for function {name}")
