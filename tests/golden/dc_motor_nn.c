@@ -423,7 +423,7 @@ LNOC_INLINE unsigned dc_motor_nn_output_(dc_motor_nn_state_t *state, const dc_mo
 
     /* law: LNOC law (4.15) solved for u, rho = 2, T = 0.001, F' >= d0 = 0.0001 */
     LNOC_BLOCK_HOOK(DC_MOTOR_NN_BLOCK_LAW);
-    const LNOC_REAL law_t0 = LNOC_LT(Fp_nn, LNOC_F(0.00010000000474974513), 0x38D1B718ul);
+    const uint8_t law_t0 = LNOC_LT(Fp_nn, LNOC_F(0.00010000000474974513), 0x38D1B718ul);
     const LNOC_REAL Fp_used = ((law_t0) ? (LNOC_F(0.00010000000474974513)) : (Fp_nn));
     const LNOC_REAL law_e0 = ref0 - in->theta;
     const LNOC_REAL law_e1 = -dy1 + ref1;

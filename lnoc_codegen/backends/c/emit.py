@@ -65,7 +65,12 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         for line in lb.lines:
             name = printer._print(line.target)
             unused = line.kind != "next" and line.target not in used and line.target not in output_syms
-            lines.append({"name": name, "expr": printer._print(line.expr), "kind": line.kind, "unused": unused})
+            # a comparison CSE took out is a truth value: uint8_t, not a float to convert and test
+            # (not a Symbol, which sympy also counts as Boolean)
+            ctype = "uint8_t" if isinstance(line.expr, (sp.core.relational.Relational,
+                                                        sp.logic.boolalg.BooleanFunction)) else "LNOC_REAL"
+            lines.append({"name": name, "expr": printer._print(line.expr), "kind": line.kind, "unused": unused,
+                          "ctype": ctype})
         code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": lines, "sincos": sincos})
 
     # Two phases: `output` runs the blocks up to the saturation and returns u as
