@@ -4,15 +4,22 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from host_tools.cli import main
 from host_tools.sil.build import generate
-from host_tools.sil.creplay import formatter, replay_csv
+from host_tools.sil import creplay
+from host_tools.sil.creplay import Compiled, cache_key, compiled, formatter, replay_csv, run_pass
 from host_tools.sil.run import replay, run_closed_loop
+from lnoc_codegen.errors import ModelError
 from lnoc_codegen.loader import load
 
 
@@ -126,3 +133,128 @@ def test_short_line_is_a_bad_line(tmp_path, capsys):
     inp.write_text("t,x,theta\n0,1,0.1\n0.001,2\n")
     assert main(["replay", "dc_motor", "--inputs", str(inp), "--out", str(tmp_path / "o.csv")]) == 2
     assert "line 3" in capsys.readouterr().err
+
+
+# -- two threads: the same bytes as one ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def long_inputs(tmp_path_factory, dc_gen):
+    """200,000 rows of dc_motor's closed-loop inputs (49 blocks of the C pass), a NaN in the middle."""
+    traj = run_closed_loop(load("dc_motor"), seconds=2.0, controller="double", gen=dc_gen)
+    base = [r["theta"] for r in traj.inputs]
+    path = tmp_path_factory.mktemp("long") / "in.csv"
+    with path.open("w") as f:
+        f.write("t,theta\n")
+        for k in range(200_000):
+            f.write(f"{k * 0.001!r},{'nan' if k == 123_457 else repr(base[k % len(base)])}\n")
+    return path
+
+
+@pytest.mark.parametrize("real", ["float", "double"])
+def test_two_threads_write_the_bytes_one_thread_writes(tmp_path, dc_gen, long_inputs, real):
+    # mutation caught: cr_work writing the next block before it is formatted
+    # (`b->state == CR_FORMATTED` -> `b->state != CR_FREE`)
+    comp = compiled(dc_gen, real)
+    one, two = tmp_path / "one.csv", tmp_path / "two.csv"
+    st1 = run_pass(comp, long_inputs, one, two_threads=False)
+    st2 = run_pass(comp, long_inputs, two, two_threads=True)
+    assert one.read_bytes() == two.read_bytes()
+    assert st1 == st2 and st2.rows == 200_000 and st2.first_nonfinite == 123_457 and st2.refused == 1
+    assert one.read_bytes().count(b"\n") == 200_001
+
+
+def test_a_late_bad_line_stops_both_threads_and_leaves_nothing(tmp_path, dc_gen, long_inputs):
+    # mutation caught: the reader not failing the run on a bad line (`rc = -1;` dropped: the
+    # file is renamed into place)
+    lines = long_inputs.read_text().splitlines(keepends=True)
+    lines[150_001] = "150.0,1e-3x\n"
+    inp = tmp_path / "bad.csv"
+    inp.write_text("".join(lines))
+    out = tmp_path / "out.csv"
+    with pytest.raises(ModelError, match="line 150002 of .* is not numeric"):
+        run_pass(compiled(dc_gen, "float"), inp, out)
+    assert not out.exists() and not list(tmp_path.glob("out.csv.*"))
+
+
+# -- the generation cache of `lnoc replay` -------------------------------------------
+
+
+def test_only_shipped_examples_and_model_files_are_looked_up(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("")
+    assert cache_key("dc_motor", 0, [], "float") != cache_key("dc_motor", 1, [], "float")
+    assert cache_key("dc_motor", 0, [], "float") != cache_key("dc_motor", 0, ["law.T=0.01"], "float")
+    assert cache_key("dc_motor", 0, [], "float") != cache_key("dc_motor", 0, [], "double")
+    assert cache_key(str(f), 0, [], "float") != cache_key(f"{f}:other", 0, [], "float")
+    assert cache_key("lnoc_codegen.examples.dc_motor:build", 0, [], "float") is None
+    assert cache_key(str(tmp_path / "missing.py"), 0, [], "float") is None
+
+
+def test_a_record_is_used_only_while_its_files_are_unchanged(tmp_path, monkeypatch):
+    # mutation caught: _fingerprints not refusing a file changed after the process started
+    # (the `st.st_mtime_ns >= start_ns` test removed), or _reused not re-hashing the files
+    monkeypatch.chdir(tmp_path)
+    so, data = tmp_path / "lib.so", tmp_path / "data.txt"
+    so.write_bytes(b"x")
+    with creplay._recording() as (read, written):
+        data.write_text("1")
+        data.read_text()
+        (tmp_path / "other.txt").write_text("")
+    assert data in map(Path, read) and Path(tmp_path / "other.txt") in map(Path, written)
+    started = time.time_ns() - 10**9
+    assert creplay._fingerprints([str(data)], started) is None     # written after the start
+    old = time.time() - 3600
+    os.utime(data, (old, old))
+    files = creplay._fingerprints([str(data)], started)
+    comp = Compiled(so, ["theta"], ["t", "u"], 4)
+    creplay._write_record("k", comp, files)
+    assert creplay._reused("k") == comp
+    data.write_text("2")
+    os.utime(data, (old, old))                          # same size and time, other bytes
+    assert creplay._reused("k") is None
+
+
+MODEL = """from lnoc_codegen.examples.dc_motor import build as _base
+from lnoc_codegen.loader import apply_sets
+import helper
+
+
+def build(seed=0, **overrides):
+    return apply_sets(_base(seed=seed, **overrides), helper.SETS + {sets!r})
+"""
+
+
+def _lnoc_replay(cwd):
+    proc = subprocess.run([sys.executable, "-m", "host_tools.cli", "replay", "m.py", "--inputs", "in.csv",
+                           "--out", "out.csv"], cwd=cwd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return (cwd / "out.csv").read_bytes(), "the earlier generation" in proc.stderr
+
+
+def _write_past(path, text):
+    path.write_text(text)
+    old = time.time() - 60                              # before the next process starts
+    os.utime(path, (old, old))
+
+
+def test_replay_reuses_a_generation_until_the_model_or_its_helper_changes(tmp_path):
+    # mutation caught: _reused not checking the recorded files (the `any(_fingerprint(...) != digest ...)`
+    # test replaced by False: the edited model's old generation is reused)
+    _write_past(tmp_path / "m.py", MODEL.format(sets=[]))
+    _write_past(tmp_path / "helper.py", "SETS = []\n")
+    (tmp_path / "in.csv").write_text("t,theta\n" + "".join(f"{k * 0.001!r},{0.01 * k!r}\n" for k in range(300)))
+    first, reused = _lnoc_replay(tmp_path)
+    assert not reused
+    again, reused = _lnoc_replay(tmp_path)
+    assert reused and again == first
+    _write_past(tmp_path / "m.py", MODEL.format(sets=["law.T=0.01"]))
+    edited, reused = _lnoc_replay(tmp_path)
+    assert not reused and edited != first
+    _write_past(tmp_path / "helper.py", "SETS = ['aux.K1=[4, 5]']\n")
+    helped, reused = _lnoc_replay(tmp_path)
+    assert not reused and helped not in (first, edited)
+    _write_past(tmp_path / "m.py", MODEL.format(sets=[]))
+    _write_past(tmp_path / "helper.py", "SETS = []\n")
+    back, _ = _lnoc_replay(tmp_path)
+    assert back == first

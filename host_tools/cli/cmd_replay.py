@@ -51,13 +51,13 @@ def read_inputs(path: Path, names: list[str]) -> tuple[list[float], list[dict]]:
 
 
 def run(args) -> int:
+    if args.target in ("host-float", "host-double"):
+        return _run_batched(args, args.target)
     from host_tools.api import replay
     from lnoc_codegen.api import compose
 
     model = load_model(args)
     out = check_output_file("--out", args.out)
-    if args.target in ("host-float", "host-double"):
-        return _run_batched(model, args.inputs, out, args.target)
     names = [i.name for i in compose(model).inputs]
     ts, rows = read_inputs(args.inputs, names)
     results = replay(model, rows, args.target)
@@ -74,13 +74,16 @@ def run(args) -> int:
     return 0
 
 
-def _run_batched(model, inputs: Path, out: Path, target: str) -> int:
-    """The host builds in one C pass (host_tools/sil/creplay.py): streamed, memory flat."""
-    from host_tools.sil.creplay import replay_csv
+def _run_batched(args, target: str) -> int:
+    """The host builds in one C pass (host_tools/sil/creplay.py): streamed, memory flat; an
+    unchanged model's earlier generation reused without loading it (creplay.library)."""
+    from host_tools.sil.creplay import library, run_pass
 
-    st = replay_csv(model, inputs, out, real=target.removeprefix("host-"))
-    info(f"{st.rows} steps on {target} written to {out}")
-    warning = _warning(st.rows, st.nonfinite_rows, st.first_nonfinite, st.refused)
+    comp, reused = library(args.example, args.seed, args.sets, target.removeprefix("host-"))
+    out = check_output_file("--out", args.out)
+    st = run_pass(comp, args.inputs, out)
+    info(f"{st.rows} steps on {target} written to {out}" + (" (the earlier generation, unchanged)" if reused else ""))
+    warning = _warning(st.rows, st.nonfinite_rows, st.first_nonfinite, st.refused, comp.refused_mask)
     if warning:
         info(warning)
     return 0
@@ -94,17 +97,16 @@ def refused_inputs_warning(rows: list[dict], results: list[dict]) -> str:
 
     nonfinite = [k for k, row in enumerate(rows) if not all(math.isfinite(v) for v in row.values())]
     refused = [k for k, r in enumerate(results) if int(r.get("status", 0)) & STATUS["bad_input"]]
-    return _warning(len(rows), len(nonfinite), nonfinite[0] if nonfinite else None, len(refused))
+    return _warning(len(rows), len(nonfinite), nonfinite[0] if nonfinite else None, len(refused),
+                    STATUS["bad_input"])
 
 
-def _warning(rows: int, nonfinite: int, first_nonfinite, refused: int) -> str:
-    from lnoc_codegen.ir import STATUS
-
+def _warning(rows: int, nonfinite: int, first_nonfinite, refused: int, bad_input: int) -> str:
     if not nonfinite and not refused:
         return ""
     text = f"warning: {nonfinite} of {rows} steps had a non-finite input (NaN or inf)"
     if nonfinite:
         text += f", the first at step {first_nonfinite}"
-    text += (f"; the step refused the input on {refused} steps (status bad_input = {STATUS['bad_input']}: "
+    text += (f"; the step refused the input on {refused} steps (status bad_input = {bad_input}: "
              f"state held, u = 0)")
     return text

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import subprocess
 import sys
 import tempfile
@@ -60,16 +59,26 @@ def _old_replay(model, inputs: Path, out: Path, names: list[str]) -> None:
             w.writerow([repr(t)] + [repr(r[c]) if math.isfinite(r[c]) else str(r[c]) for c in cols[1:]])
 
 
+LAUNCHER = """
+import os, sys, time
+t0 = time.perf_counter()
+pid = os.fork()
+if pid == 0:
+    os.execv(sys.argv[1], sys.argv[1:])
+_, status, usage = os.wait4(pid, 0)
+print(time.perf_counter() - t0, usage.ru_maxrss, os.waitstatus_to_exitcode(status))
+"""
+
+
 def _run_child(cmd: list[str]) -> tuple[float, int]:
-    """(wall seconds, peak RSS in bytes) of a child process."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    err = proc.stderr.read().decode() if proc.stderr else ""
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed: {err.strip()[-500:]}")
-    return wall, int(usage.ru_maxrss) * 1024
+    """(wall seconds, peak RSS in bytes) of a child process.  A small launcher forks it, so the
+    child's peak is its own (a child forked from this process would start as a copy of it and
+    report this process's memory as its peak)."""
+    proc = subprocess.run([sys.executable, "-c", LAUNCHER, *cmd], capture_output=True, text=True)
+    wall, rss, code = proc.stdout.split()
+    if int(code) != 0 or proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.strip()[-500:]}")
+    return float(wall), int(rss) * 1024
 
 
 def replay_bench(ref: str = "dc_motor", steps: int = 1_000_000, old_steps: int = 50_000) -> dict:
