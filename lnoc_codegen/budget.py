@@ -40,7 +40,7 @@ from lnoc_codegen.design import Finding
 F_CPU = 16_000_000  # Hz, the UNO's crystal
 
 # measured cycles of the float routines (avr-libc 2.0, avr-gcc 5.4; avr-facts.md)
-OP_CYCLES = {"add": 120, "mul": 130, "div": 470, "cmp": 45}
+OP_CYCLES = {"add": 120, "mul": 130, "div": 470, "cmp": 15}  # cmp: against a constant on the bit pattern (_fastpaths.j2)
 CALL_CYCLES = {"sqrt": 480, "exp": 2500, "sin": 1730, "cos": 1750, "log": 2500, "atan2": 2900, "tanh": 3200,
                "pow": 5000,  # not measured: about expf + logf, which powf computes
                "copysign": 4}  # inlined by avr-gcc as a sign-bit operation, like fabsf and negation

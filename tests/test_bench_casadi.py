@@ -53,10 +53,10 @@ def test_translation_equals_pyref_in_double(name, gen_cache, tmp_path):
 
 def test_what_the_harness_passes(gen_cache):
     """dc_motor's reference reads its phase's table: the anchor takes sin and cos as inputs;
-    dc_motor_nn's phase is not tabulated: the angle; vanderpol's p holds its constant states."""
+    dc_motor_nn's exact phase reads split tables: sin and cos too; vanderpol's p holds its constant states."""
     names = {n: casadi_anchor.translate(gen_cache(n)[1].program) for n in ("dc_motor", "dc_motor_nn", "vanderpol")}
     assert names["dc_motor"].inputs == ["theta", "sin_phase0", "cos_phase0"]
-    assert names["dc_motor_nn"].inputs == ["theta", "angle_phase0"]
+    assert names["dc_motor_nn"].inputs == ["theta", "sin_phase0", "cos_phase0"]   # its split tables (ir.SPLIT_DOC)
     assert len(names["dc_motor_nn"].states) == 4 + 2 * 10     # 4 scalars, two learnt arrays of 10 neurons
     assert names["vanderpol"].held and names["dc_motor"].held == []
 

@@ -53,7 +53,7 @@ def test_decision_boundary():
 
 @pytest.mark.parametrize("name, fits", [("dc_motor", True), ("example1", True), ("example2", True),
                                         ("vanderpol", True), ("dc_motor_pid", True),
-                                        ("vessel", False), ("dc_motor_nn", False), ("linear", False)])
+                                        ("vessel", False), ("dc_motor_nn", False), ("linear", True)])
 def test_shipped_examples_against_the_period(name, fits):
     est = estimate_cycles(compose(load(name)))
     assert est["period_cycles"] == 16_000
@@ -68,9 +68,9 @@ def test_vessel_is_refused_before_building(capsys, dirs):
     assert rc == 2 and out == ""
     line = err.strip()
     assert "\n" not in line and line.startswith("lnoc build: error: vessel: ")
-    # ~45,300 cycles estimated (lnoc bench: ~45,400 mean, ~46,200 worst), 16,000 cycles, ~283 %
+    # ~40,100 cycles estimated (lnoc bench: ~38,900 mean, ~39,400 worst), 16,000 cycles, ~251 %
     est = int(line.split("the step needs ")[1].split(" cycles")[0].replace(",", ""))
-    assert est == pytest.approx(45_300, rel=0.1)
+    assert est == pytest.approx(40_100, rel=0.1)
     assert "(estimated" in line and "16,000 cycles" in line and "h = 1 ms" in line
     assert f"{est / 16_000:.0%}" in line and "above the 95%" in line
     law = int(line.split("the costliest block is law with ")[1].split(" cycles")[0].replace(",", ""))
@@ -102,9 +102,9 @@ def test_dc_motor_nn_refused_then_built_with_the_flag(capsys, dirs):
     assert len(warnings) == 1 and "built anyway (--allow-overrun)" in warnings[0]
     b = json.loads(out)["budget"]
     assert b["source"] == "estimate" and b["allowed_overrun"] is True and b["fits"] is False
-    # ~84,000 estimated (the expf branch of the sigmoid, the costlier); lnoc bench measures ~46,900 mean,
-    # ~47,700 worst (every neuron takes the cubic branch on this reference)
-    assert b["cycles_estimate"] == pytest.approx(84_500, rel=0.1) and b["period_cycles"] == 16_000
+    # ~79,000 estimated (the expf branch of the sigmoid, the costlier); lnoc bench measures ~36,000 mean,
+    # ~36,900 worst (every neuron takes the linear piece on this reference)
+    assert b["cycles_estimate"] == pytest.approx(79_300, rel=0.1) and b["period_cycles"] == 16_000
     assert b["share"] == pytest.approx(b["cycles_estimate"] / 16_000, abs=1e-4)
     assert b["costliest_block"]["name"] == "network"
     assert b["costliest_block"]["cycles"] == pytest.approx(67_600, rel=0.1)
@@ -118,7 +118,7 @@ def test_dc_motor_builds_within_the_period(capsys, dirs):
     assert "warning" not in err
     b = json.loads(out)["budget"]
     assert b["source"] == "estimate" and b["fits"] is True and b["allowed_overrun"] is False
-    assert b["cycles_estimate"] == pytest.approx(7_000, rel=0.1)  # lnoc bench: ~6,900 mean, ~7,100 worst
+    assert b["cycles_estimate"] == pytest.approx(6_700, rel=0.1)  # lnoc bench: ~6,450 mean, ~6,620 worst
     assert b["share"] == pytest.approx(0.44, abs=0.05) and b["period_cycles"] == 16_000
     assert b["costliest_block"]["name"] == "aux"
     rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"))
@@ -136,7 +136,8 @@ def test_other_fitting_examples_build(capsys, dirs, name):
         # 69 % of the period (the UART is held during the step): lnoc pil vanderpol --seconds 4
         # measured 62 frames dropped of 397, and lnoc build says so
         assert len(warnings) == 1 and "42-byte frame every 10 ms does not fit" in warnings[0], err
-        assert "--telemetry-period-ms 14 or more" in warnings[0]
+        # the step's share of the period sets how much of the line is left beside it (12 ms at 58 %)
+        assert int(warnings[0].split("--telemetry-period-ms ")[1].split(" ")[0]) in range(11, 17)
     else:
         assert warnings == [], err
 

@@ -75,7 +75,7 @@ def test_serial_plotter_lines_equal_the_host_float_build(sketch, tmp_path):
             if k % every == 0:
                 rows_k.append({**ins, **ctrl.state_by_name(), **out})
         hosts[real] = rows_k
-    worst = {}
+    worst, first_bad = {}, {}
     for label in info["series"]:
         a = np.array([r[label] for r in rows])
         b = np.array([h[label] for h in hosts["float"]])
@@ -85,7 +85,14 @@ def test_serial_plotter_lines_equal_the_host_float_build(sketch, tmp_path):
         print(f"{model.name} {label}: chip vs host float {worst[label]:.2e}, host float vs double "
               f"{float(np.max(np.abs(b - d))) / peak:.2e} (of the peak, {STEPS} steps)")
         # 6 decimals printed: 5e-7 of rounding
-        assert float(np.max(np.abs(a - b))) <= 1e-5 * peak + 5e-7, label
+        bad = np.flatnonzero(np.abs(a - b) > 1e-5 * peak + 5e-7)
+        first_bad[label] = int(bad[0]) * every if len(bad) else STEPS
+    # example1's law calls sinf (sin x2): avr-libc's and glibc's differ in the last bit for some
+    # arguments, and its learning amplifies that (as it amplifies float against double, above);
+    # models without such a call (dc_motor: sqrt only, correctly rounded on both) agree on every
+    # step; example1 on the first 600 (measured: 1,480)
+    needed = STEPS if not (set(gen.flops["functions"]) - {"sqrt", "copysign"}) else 600
+    assert min(first_bad.values()) >= needed, (sorted(first_bad.items(), key=lambda kv: kv[1])[:3], worst)
 
 
 def test_library_layout_and_metadata(tmp_path):

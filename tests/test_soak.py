@@ -88,9 +88,10 @@ def test_a_diverging_model_is_degraded_at_its_window(capsys, tmp_path, monkeypat
     stopped = r["diverged_at"]
     assert 1.5 < stopped < 2.5
     last = r["windows"][-1]
-    assert len(r["windows"]) == 5 and last["t_start"] <= stopped < last["t_end"]
+    k = int(stopped // 0.5) + 1            # the 0.5 s window in which it stopped is the last
+    assert len(r["windows"]) == k and last["t_start"] <= stopped < last["t_end"]
     assert last["degraded"] and any(x.startswith("diverged at t = ") for x in last["reasons"])
-    assert r["degraded"][-1]["window"] == 5
+    assert r["degraded"][-1]["window"] == k
     rc, out, _ = cli(capsys, "runaway.py", "--hours", "0.001", "--window-s", "0.5")
     assert rc == 1
     assert "DEGRADED: first at window" in out and f"stopped (non-finite or |x| > 1e6) at t = {stopped:.3f} s" in out
