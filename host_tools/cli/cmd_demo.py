@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from host_tools.cli.common import info, positive, positive_float
+from host_tools.cli.common import info, non_negative_int, positive, positive_float
 
 
 def register(sub) -> None:
@@ -22,6 +22,9 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, default=Path("build/demo"), help="where results go (default build/demo)")
     p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
                    help="one telemetry frame every this many ms in the firmware (default 10, section 3.6)")
+    p.add_argument("--draws", type=non_negative_int, default=100,
+                   help="perturbed motors of the robustness study run by the demo for dc_motor (default 100; 0 skips "
+                        "it; the full study: lnoc sweep dc_motor-study --draws 500, docs/sweep.md)")
     p.set_defaults(func=run)
 
 
@@ -69,6 +72,8 @@ def run(args) -> int:
     plot(traj, report, str(png))
     print(f"  plot: {png}")
     files = {"SIL plot (PNG)": png}
+    if model.name == "dc_motor" and args.draws > 0:
+        files.update(_robustness(args))
 
     for stage in _later_stages():
         files.update(stage(args) or {})
@@ -79,6 +84,27 @@ def run(args) -> int:
         print(f"  {label:<{width}}  {Path(path).resolve()}")
     sys.stdout.flush()
     return 0
+
+
+def _robustness(args) -> dict:
+    """The DC-motor study on `args.draws` perturbed motors (host_tools/sweep), its table and the
+    one-line verdicts: which controller wins on the nominal motor, which over the draws."""
+    from host_tools.sweep import study
+    from host_tools.sweep.engine import run_sweep
+    from host_tools.sweep.summary import format_summary, summarise
+
+    section(f"robustness: {args.draws} perturbed motors (lnoc sweep dc_motor-study, docs/sweep.md)")
+    cells, notes = study.cells(draws=args.draws)
+    out = args.out / f"sweep_dc_motor_{args.draws}.csv"
+    run = run_sweep(cells, out, progress=False)
+    summary = summarise(run.rows)
+    print(format_summary(summary))
+    for note in notes:
+        print(f"  {note}")
+    print()
+    for line in study.verdict_lines(summary, args.draws):
+        print(f"  VERDICT {line}")
+    return {"robustness table (CSV)": out}
 
 
 def _later_stages():

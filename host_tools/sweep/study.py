@@ -52,3 +52,28 @@ def cells(draws: int = DRAWS, seconds: float = 8.0, seeds=(0,), draw_seed: int =
     plants = [draw_motor(i, ranges, draw_seed) for i in range(draws + 1)]
     return [Cell(c, d, seed, seconds, real, "sil", NAME, draw_seed) for c in ctrls for d in plants
             for seed in seeds], notes
+
+
+def verdict(summary: dict) -> dict:
+    """Which controller wins on the nominal motor (smallest mean |e|) and which over the draws
+    (fewest lost runs, then the smallest 95th percentile of mean |e|), from `summarise` rows."""
+    nominal = {k: v["nominal"]["mean_abs_error"] for k, v in summary.items() if v.get("nominal")}
+    sweep = {k: (v["lost_rate"], v["measures"]["mean_abs_error"]["p95"]) for k, v in summary.items()}
+    best_nominal = min(nominal, key=nominal.get)
+    best_sweep = min(sweep, key=sweep.get)
+    return {"nominal": best_nominal, "nominal_mean_abs_error": nominal, "sweep": best_sweep,
+            "sweep_lost_rate_p95": {k: list(v) for k, v in sweep.items()}}
+
+
+def verdict_lines(summary: dict, draws: int) -> list[str]:
+    v = verdict(summary)
+    lnoc = [k for k in summary if k.startswith("LNOC")]
+    best_lnoc_nom = min(lnoc, key=lambda k: v["nominal_mean_abs_error"].get(k, float("inf")))
+    best_lnoc_sweep = min(lnoc, key=lambda k: tuple(v["sweep_lost_rate_p95"][k]))
+    n, s = v["nominal"], v["sweep"]
+    lost, p95 = v["sweep_lost_rate_p95"][s]
+    lost_l, p95_l = v["sweep_lost_rate_p95"][best_lnoc_sweep]
+    return [f"nominal motor: {n} wins (mean |e| {v['nominal_mean_abs_error'][n]:.4g} rad; the best LNOC, "
+            f"{best_lnoc_nom}, {v['nominal_mean_abs_error'][best_lnoc_nom]:.4g} rad)",
+            f"over {draws} drawn motors: {s} wins (lost {100 * lost:.1f} %, 95th percentile of mean |e| {p95:.4g} rad; "
+            f"the best LNOC, {best_lnoc_sweep}: lost {100 * lost_l:.1f} %, {p95_l:.4g} rad)"]
