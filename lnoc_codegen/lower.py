@@ -61,6 +61,67 @@ def share_coefficients(expr):
     return sp.Add(*terms, evaluate=False)
 
 
+def _factors(term) -> tuple:
+    """(numeric coefficient, [non-numeric factors with multiplicity]) of a product term."""
+    c, rest = term.as_coeff_Mul()
+    out = []
+    for f in (rest.args if rest.is_Mul else (rest,)):
+        if f.is_Pow and f.exp.is_Integer and 2 <= int(f.exp) <= 4:
+            out += [f.base] * int(f.exp)
+        elif f != 1:
+            out.append(f)
+    return c, out
+
+
+def _product(c, factors):
+    args = ([] if c == 1 else [c]) + list(factors)
+    if not args:
+        return sp.S.One
+    if len(args) == 1:
+        return args[0]
+    return sp.Mul(*args, evaluate=False)
+
+
+def factor_common(expr):
+    """Greedy factoring of sums of products: the factor (a symbol or subexpression, not a
+    number) that most terms of a sum share is taken out, f a + f b + c -> f (a + b) + c, and
+    both parts are factored again, bottom-up (a multivariate Horner scheme): k terms sharing
+    f cost one multiplication by f instead of k.  Never more operations; in floating point
+    it rounds once where it rounded k times, as share_coefficients."""
+    if not isinstance(expr, sp.Basic) or expr.is_Atom:
+        return expr
+    args = tuple(factor_common(a) for a in expr.args)
+    if args != expr.args:
+        expr = expr.func(*args, evaluate=False) if (expr.is_Add or expr.is_Mul) else expr.func(*args)
+    if not expr.is_Add or len(expr.args) < 2:
+        return expr
+    return _factor_sum([_factors(t) for t in expr.args])
+
+
+def _factor_sum(terms):
+    """terms: [(coefficient, [factors])] of a sum; the factored sum."""
+    counts: dict = {}
+    for _, fs in terms:
+        for f in set(fs):
+            counts[f] = counts.get(f, 0) + 1
+    best = max(counts.items(), key=lambda kv: (kv[1], -len(str(kv[0])), str(kv[0])), default=(None, 0))
+    if best[1] < 2:
+        return sp.Add(*[_product(c, fs) for c, fs in terms], evaluate=False)
+    f = best[0]
+    inner, rest = [], []
+    for c, fs in terms:
+        if f in fs:
+            fs = list(fs)
+            fs.remove(f)
+            inner.append((c, fs))
+        else:
+            rest.append((c, fs))
+    grouped = sp.Mul(f, _factor_sum(inner), evaluate=False)
+    if not rest:
+        return grouped
+    return sp.Add(grouped, _factor_sum(rest), evaluate=False)
+
+
 def next_symbol(state: sp.Symbol) -> sp.Symbol:
     return sp.Symbol(f"next_{state.name}", real=True)
 
@@ -92,6 +153,6 @@ def lower(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
             place(e)
             lb.lines.append(Line(target, e, kind))
         for line in lb.lines:
-            line.expr = share_coefficients(line.expr)
+            line.expr = share_coefficients(factor_common(line.expr))
         out.append(lb)
     return out

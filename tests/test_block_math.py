@@ -216,3 +216,26 @@ def test_the_networks_sigmoid_is_the_logistic_function():
         assert abs(f(float(v)) - exact) <= bound + 1e-16, v
     # the linear piece is taken where it is meant to be: exactly 1/2 + x/4 there
     assert f(0.005) == 0.5 + 0.005 / 4
+
+
+def test_lowering_factors_sums_without_changing_their_value():
+    """share_coefficients and factor_common (lnoc_codegen/lower.py): the lowered form of a sum
+    equals it for random values (relative 1e-14) and never costs more multiplications; on
+    a*b*x*y - a*c*y - b*d + 2*x*y the greedy factoring needs 5 multiplications of 8 (mutation caught: taking
+    the factor out of every term, also of those that lack it)."""
+    from lnoc_codegen.flops import count
+    from lnoc_codegen.lower import factor_common, share_coefficients
+
+    a, b, c, d, x, y = sp.symbols("a b c d x y", real=True)
+    exprs = [a * b * x * y - a * c * y - b * d + 2 * x * y, 2 * a + 2 * b - 3 * c + 3 * d + x,
+             sp.Float(1.6e-5) * a ** 2 + sp.Float(1.6e-5) * b ** 2 + sp.Float(1e-6), a * x ** 2 + b * x + 1,
+             sp.sin(a * x + a * y) + x * y * sp.cos(a * x + a * y)]
+    rng = np.random.default_rng(2)
+    for e in exprs:
+        low = share_coefficients(factor_common(e))
+        assert count(low).mul <= count(e).mul
+        f, g = sp.lambdify([a, b, c, d, x, y], e), sp.lambdify([a, b, c, d, x, y], low)
+        for v in rng.uniform(-3, 3, (50, 6)):
+            assert g(*v) == pytest.approx(f(*v), rel=1e-14, abs=1e-14)
+    low = factor_common(exprs[0])
+    assert (count(exprs[0]).mul, count(low).mul) == (8, 5)

@@ -34,8 +34,8 @@ def test_flops_json_contract(capsys):
 
 # FLOPs per step of every shipped example, pinned: a change of the lowering (or of a block's
 # equations) that changes the count must change this table on purpose (`lnoc flops X --json`)
-FLOPS = {"dc_motor": 35, "example1": 41, "example2": 52, "vanderpol": 49, "linear": 73, "vessel": 216,
-         "vessel_noisy": 216, "dc_motor_nn": 291, "dc_motor_pid": 19, "ch4_sim": 6188}
+FLOPS = {"dc_motor": 35, "example1": 41, "example2": 52, "vanderpol": 49, "linear": 71, "vessel": 209,
+         "vessel_noisy": 209, "dc_motor_nn": 291, "dc_motor_pid": 19, "ch4_sim": 6188}
 
 
 @pytest.mark.parametrize("name", sorted(FLOPS))

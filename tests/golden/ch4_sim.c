@@ -886,7 +886,7 @@ LNOC_INLINE void ch4_sim_update_(ch4_sim_state_t *state, const ch4_sim_inputs_t 
     const LNOC_REAL aux_t0 = -in->dy1 + LNOC_MUL2K(LNOC_F(2.0), state->aux_yhat0 - in->y, 1);
     const LNOC_REAL s = aux_t0 + state->aux_yhat1;
     const LNOC_REAL aux_rate = F_nn + Fp_used*u + LNOC_MUL2K(LNOC_F(2.0), -state->aux_yhat1 + in->dy1 - LNOC_TANH(LNOC_F(1.5)*s), 1);
-    const LNOC_REAL aux_G = LNOC_F(5.0)*net_sigma2*((u*u) + LNOC_F(1.0));
+    const LNOC_REAL aux_G = LNOC_F(5.0)*net_sigma2*(u*u + LNOC_F(1.0));
     const LNOC_REAL aux_t1 = LNOC_F(1e-06)*aux_G;
     const LNOC_REAL aux_t2 = LNOC_F(0.001)*aux_rate;
     const LNOC_REAL s_next = (aux_t0 + aux_t2 + LNOC_F(1.002)*state->aux_yhat1)/(aux_t1 + LNOC_F(1.0));

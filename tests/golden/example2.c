@@ -515,7 +515,7 @@ LNOC_INLINE unsigned example2_output_(example2_state_t *state, const example2_in
     const LNOC_REAL law_e1 = -dy1 + ref1;
     const LNOC_REAL law_e2 = -W1phi1 + ref2;
     const LNOC_REAL law_n = LNOC_F(9.25925925925926)*law_e0 + LNOC_F(4.166666666666667)*law_e1 + law_e2;
-    const LNOC_REAL u_raw = W2phi2*law_n/((W2phi2*W2phi2) + LNOC_F(5e-07));
+    const LNOC_REAL u_raw = W2phi2*law_n/(W2phi2*W2phi2 + LNOC_F(5e-07));
 
     /* saturation: no saturation */
     LNOC_BLOCK_HOOK(EXAMPLE2_BLOCK_SATURATION);

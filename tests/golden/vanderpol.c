@@ -506,7 +506,7 @@ LNOC_INLINE unsigned vanderpol_output_(vanderpol_state_t *state, const vanderpol
 
     /* law: LNOC law (3.13), rho = 2, T = 0.3, Q = 2, nu = 1e-06 (tikhonov) */
     LNOC_BLOCK_HOOK(VANDERPOL_BLOCK_LAW);
-    const LNOC_REAL phi1_0 = dy1*(LNOC_F(1.0) - (in->y*in->y));
+    const LNOC_REAL phi1_0 = dy1*(-in->y*in->y + LNOC_F(1.0));
     const LNOC_REAL law_t0 = -in->y;
     const LNOC_REAL phi1_1 = law_t0;
     const LNOC_REAL W1phi1 = state->W1_0_0*phi1_0 + state->W1_0_1*phi1_1;
@@ -515,7 +515,7 @@ LNOC_INLINE unsigned vanderpol_output_(vanderpol_state_t *state, const vanderpol
     const LNOC_REAL law_e1 = -dy1 + ref1;
     const LNOC_REAL law_e2 = -W1phi1 + ref2;
     const LNOC_REAL law_n = LNOC_F(37.03703703703704)*law_e0 + LNOC_F(8.333333333333334)*law_e1 + law_e2;
-    const LNOC_REAL u_raw = W2phi2*law_n/((W2phi2*W2phi2) + LNOC_F(5e-07));
+    const LNOC_REAL u_raw = W2phi2*law_n/(W2phi2*W2phi2 + LNOC_F(5e-07));
 
     /* saturation: no saturation */
     LNOC_BLOCK_HOOK(VANDERPOL_BLOCK_SATURATION);
