@@ -201,3 +201,22 @@ def test_results_table_header_is_the_columns(tmp_path, capsys):
     out.write_text("a,b\n1,2\n")
     code = main(["sweep", "dc_motor", "--out", str(out)])
     assert code == 2 and "--out" in capsys.readouterr().err and out.read_text() == "a,b\n1,2\n"
+
+
+def test_nmpc_on_the_nominal_draw_is_the_nominal_nmpc():
+    # draw 0 is the reference motor: the NMPC closed around it, predicting with the draw's own
+    # motor, gives tests/test_nmpc.py's nominal NMPC T = 10 ms (1 s: mean |e| 0.3407); a draw's
+    # motor changes it (mutation caught: the loop closed around the reference motor whatever the draw)
+    from host_tools.sweep.nmpc_draws import nmpc_draw
+
+    r0 = nmpc_draw(0, seconds=1.0)
+    assert r0["mean_abs_error"] == pytest.approx(0.3407, rel=0.05) and r0["solve_ms"]["failed"] == 0
+    r3 = nmpc_draw(3, seconds=1.0)
+    assert abs(r3["mean_abs_error"] - r0["mean_abs_error"]) > 0.05
+
+
+def test_nmpc_option_is_for_the_study_only(capsys):
+    from host_tools.cli import main
+
+    assert main(["sweep", "dc_motor", "--nmpc", "2", "--no-progress"]) == 2
+    assert "--nmpc" in capsys.readouterr().err

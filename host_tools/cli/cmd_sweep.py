@@ -53,6 +53,10 @@ def register(sub) -> None:
                    help="worker processes of the local cluster (default: one per core)")
     p.add_argument("--plot", default=None, metavar="FIG.png", help="write the distributions per controller")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--nmpc", type=non_negative_int, default=0, metavar="K",
+                   help="the study only: also the receding-horizon optimum (NMPC, CasADi/Ipopt, the draw's own motor "
+                        "and the true state) on draws 0..K-1, in this process, beside the embedded controllers "
+                        "(seconds a run)")
     add_json(p)
     p.set_defaults(func=run)
 
@@ -163,6 +167,8 @@ def run(args) -> int:
     from host_tools.sweep.engine import run_sweep
 
     _check(args)
+    if args.nmpc and study.NAME not in args.targets:
+        raise ModelError("--nmpc", "runs on the DC-motor study's draws only", f"use it with {study.NAME}")
     seeds = parse_seeds(args.seeds)
     if study.NAME in args.targets:
         name = study.NAME
@@ -191,6 +197,16 @@ def run(args) -> int:
                     "scheduler": r.scheduler, "errors": errors, "notes": notes, "summary": s})
     else:
         print(summary.format_summary(s))
+    if args.nmpc:
+        from host_tools.sweep.nmpc_draws import nmpc_draw, table
+
+        rows = [nmpc_draw(k, 8.0 if args.seconds is None else args.seconds, draw_seed=args.draw_seed)
+                for k in range(args.nmpc)]
+        if args.json:
+            print_json({"nmpc": rows})
+        else:
+            print(f"\nthe receding-horizon optimum on draws 0..{args.nmpc - 1} (host_tools/sweep/nmpc_draws.py)")
+            print(table(rows, r.rows))
     if errors:
         info(f"{errors} runs raised: their rows in {out} have the error")
     return 1 if errors else 0

@@ -232,9 +232,11 @@ class NmpcController:
 
     status = 0
 
-    def __init__(self, model, horizon: Horizon, scenario=None):
+    def __init__(self, model, horizon: Horizon, scenario=None, predict=None):
+        """predict: (f, y) CasADi functions of the plant to predict with (default: the
+        scenario's plant, prediction_model)."""
         sc = scenario or scenario_of(model)
-        f, y = prediction_model(model, sc)
+        f, y = predict or prediction_model(model, sc)
         self.h, self.horizon = float(model.h), horizon
         self.problem = ShootingProblem(f, y, len(model.plant.states), horizon, sc.latency, self.h)
         self._yd = sp.lambdify(t_sym, sp.sympify(model.reference), "numpy")
@@ -265,11 +267,13 @@ class NmpcController:
                 "failed": int(sum(not v["success"] for v in self.solves))}
 
 
-def run_nmpc(model, controller: NmpcController, seconds: float, scenario=None) -> Trajectory:
+def run_nmpc(model, controller: NmpcController, seconds: float, scenario=None, plant=None) -> Trajectory:
     """The closed loop of host_tools.sil.run.run_closed_loop with an NMPC controller:
-    the same plant, RK4 sub-steps and actuation latency (run.py's `_advance`)."""
+    the same plant (or `plant`, e.g. a perturbed motor), RK4 sub-steps and actuation
+    latency (run.py's `_advance`)."""
     sc = scenario or scenario_of(model)
-    plant = sc.make_plant(model, None, 0) if sc.plant is not None else _symbolic_plant(model, sc)
+    if plant is None:
+        plant = sc.make_plant(model, None, 0) if sc.plant is not None else _symbolic_plant(model, sc)
     h = float(model.h)
     n = max(1, int(round(seconds / h)))
     controller.reset()
