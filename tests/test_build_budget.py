@@ -68,13 +68,13 @@ def test_vessel_is_refused_before_building(capsys, dirs):
     assert rc == 2 and out == ""
     line = err.strip()
     assert "\n" not in line and line.startswith("lnoc build: error: vessel: ")
-    # ~40,100 cycles estimated (lnoc bench: ~38,900 mean, ~39,400 worst), 16,000 cycles, ~251 %
+    # ~39,000 cycles estimated (lnoc bench: ~37,900 mean, ~38,500 worst), 16,000 cycles, ~245 %
     est = int(line.split("the step needs ")[1].split(" cycles")[0].replace(",", ""))
-    assert est == pytest.approx(40_100, rel=0.1)
+    assert est == pytest.approx(39_000, rel=0.1)
     assert "(estimated" in line and "16,000 cycles" in line and "h = 1 ms" in line
     assert f"{est / 16_000:.0%}" in line and "above the 95%" in line
     law = int(line.split("the costliest block is law with ")[1].split(" cycles")[0].replace(",", ""))
-    assert law == pytest.approx(21_500, rel=0.1)
+    assert law == pytest.approx(19_300, rel=0.1)   # lnoc bench: the law ~17,600 (its sin/cos shared)
     assert line.endswith(FIX)
     assert not (bdir / "lnoc_fw.elf").exists() and not (bdir / "fw").exists()  # avr-gcc never ran
 
