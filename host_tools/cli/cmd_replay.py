@@ -27,24 +27,20 @@ def register(sub) -> None:
 
 
 def read_inputs(path: Path, names: list[str]) -> tuple[list[float], list[dict]]:
+    """t and the controller inputs of every line (the python and avr-sim targets); the header's
+    problems are refused as the host targets refuse them (creplay.read_header)."""
+    from host_tools.sil.creplay import read_header
+
+    read_header(path, names)
     try:
         with path.open(newline="") as f:
-            reader = csv.DictReader(f)
-            cols = reader.fieldnames or []
-            missing = [n for n in ["t", *names] if n not in cols]
-            if missing:
-                raise ModelError("--inputs", f"{path} lacks columns {missing}", f"give columns t,{','.join(names)}")
             ts, rows = [], []
-            for i, row in enumerate(reader, start=2):
+            for i, row in enumerate(csv.DictReader(f), start=2):
                 try:
                     ts.append(float(row["t"]))
                     rows.append({n: float(row[n]) for n in names})
                 except (TypeError, ValueError):
                     raise ModelError("--inputs", f"line {i} of {path} is not numeric", "fix or drop that line") from None
-    except FileNotFoundError:
-        raise ModelError("--inputs", f"{path} does not exist", "give an existing CSV file") from None
-    except IsADirectoryError:
-        raise ModelError("--inputs", f"{path} is a directory", "give a CSV file") from None
     except UnicodeDecodeError:
         raise ModelError("--inputs", f"{path} is not UTF-8 text", "save the CSV as UTF-8") from None
     return ts, rows
