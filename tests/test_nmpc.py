@@ -128,3 +128,14 @@ def test_sil_vs_nmpc_refuses_an_unsupported_model(capsys):
     assert main(["sil", "vessel", "--vs", "nmpc"]) == 2
     err = capsys.readouterr().err
     assert "--vs" in err and "dc_motor" in err and "example1" in err and "vanderpol" in err
+
+
+def test_sil_vs_nmpc_on_a_users_own_model(capsys):
+    # a model file of the user's (tests/plants/pendulum.py: its own sympy plant and an I/O map)
+    # compares like a shipped one: its LNOC and the NMPC at its own T (mutation caught: the
+    # comparison limited to the shipped names again)
+    assert main(["sil", "tests/plants/pendulum.py", "--vs", "nmpc", "--seconds", "1.0", "--no-variants",
+                 "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["comparison"]
+    assert [r["controller"] for r in rows] == ["LNOC (the model: T=300ms)", "NMPC T=300ms"]
+    assert rows[1]["solve_ms"]["failed"] == 0 and rows[1]["J_mean"] < rows[0]["J_mean"]

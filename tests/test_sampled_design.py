@@ -53,3 +53,14 @@ def test_design_refuses_a_model_without_an_lnoc_law(capsys):
         sd.design("dc_motor_pid")
     assert main(["check", "dc_motor_pid", "--design"]) == 2
     assert "--design" in capsys.readouterr().err
+
+
+def test_a_users_model_file_goes_through_the_design(tmp_path):
+    # tests/plants/pendulum.py (the user's own plant and I/O map) is sampling-safe as written;
+    # the same model with T = h gets the horizon rule's T (mutation caught: the rule applied
+    # only to shipped names)
+    d = sd.design("tests/plants/pendulum.py")
+    assert d["sets"] == [] and d["closed_loop"]["model"] == d["closed_loop"]["designed"]
+    d = sd.design("tests/plants/pendulum.py", sets=["law.T=0.001"])
+    assert d["sets"][0] == "law.T=0.01"
+    assert d["closed_loop"]["designed"]["mean_abs_error"] < d["closed_loop"]["model"]["mean_abs_error"]

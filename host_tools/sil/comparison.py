@@ -61,14 +61,28 @@ def performance(model) -> tuple[float, float]:
     """The one (T, Q) of J for every row: the LNOC model's own (3.3)."""
     law = model.law
     if not isinstance(law, LnocLaw):
-        raise ModelError("--vs", f"{model.name} is not an LNOC model", f"use one of {', '.join(SUPPORTED)}")
+        raise ModelError("--vs", f"{model.name} is not an LNOC model (its law is {type(law).__name__})",
+                         "compare a model whose law is LnocLaw: its T and Q define the cost the NMPC minimises")
     return float(law.T), float(np.mean(law.Q)) if isinstance(law.Q, (list, tuple)) else float(law.Q)
 
 
+DEFAULT_HORIZONS = [(None, 20, 4)]   # any other model: the NMPC at the model's own T, 20 intervals
+
+
 def supported(model) -> None:
-    """ModelError naming --vs unless the NMPC comparison covers this model."""
-    if model.name not in SUPPORTED:
-        raise ModelError("--vs", f"nmpc is not supported for {model.name}", f"use one of {', '.join(SUPPORTED)}")
+    """ModelError naming --vs unless the NMPC comparison covers this model: an LNOC law (its
+    T and Q define J) on one input and one output, closed around the reference motor or the
+    model's own sympy plant (nmpc.prediction_model) -- a shipped example or a user's file."""
+    performance(model)
+    from host_tools.scenario import scenario_of
+
+    if len(model.plant.inputs) != 1 or len(model.plant.outputs) != 1:
+        raise ModelError("--vs", f"{model.name} has {len(model.plant.inputs)} inputs and {len(model.plant.outputs)} "
+                                 "outputs: the NMPC reference handles one of each",
+                         f"compare a single-input, single-output model (e.g. {', '.join(SUPPORTED)})")
+    from host_tools.sil.nmpc import prediction_model
+
+    prediction_model(model, scenario_of(model))   # ModelError for a plant it cannot predict
 
 
 def comparison(model_ref, seconds: float | None = None, seed: int = 0, sets=(), real: str = "float",
@@ -89,7 +103,7 @@ def comparison(model_ref, seconds: float | None = None, seed: int = 0, sets=(), 
         rows.append(_row(label, traj, sc, common, summary["saturation_fraction"], config=_config(m)))
         trajectories[label] = traj
     u_max = model.saturation or _peak_input(trajectories[rows[0]["controller"]])
-    for T, N, M in NMPC_HORIZONS[model.name]:
+    for T, N, M in NMPC_HORIZONS.get(model.name, DEFAULT_HORIZONS):
         T = common[0] if T is None else float(designed_lnoc().law.T) if T == "designed" else T
         horizon = Horizon(T=T, Q=common[1], intervals=N, u_max=u_max, rk4_steps=M)
         label = f"NMPC T={T * 1e3:g}ms"
@@ -114,7 +128,8 @@ def _nmpc_row(label, model, sc, horizon: Horizon, seconds: float, common) -> tup
 
 def embedded_controllers(model, seed: int) -> list[tuple[str, object]]:
     """(label, model) of the controllers that run on the chip, the model's own first."""
-    out = [(f"LNOC (thesis: T={float(model.law.T) * 1e3:g}ms)", model)]
+    whose = "thesis" if model.name in SUPPORTED else "the model"   # a user's file is not the thesis's
+    out = [(f"LNOC ({whose}: T={float(model.law.T) * 1e3:g}ms)", model)]
     if model.name == "dc_motor":
         ref = model.source.ref if model.source is not None else "dc_motor"
         pid = "lnoc_codegen.examples.dc_motor_pid"

@@ -301,8 +301,10 @@ def run_nmpc(model, controller: NmpcController, seconds: float, scenario=None, p
 
 
 def _symbolic_plant(model, sc):
-    """The model's own plant as the SIL simulates it, without an I/O map's sensors."""
+    """The model's own plant as the SIL simulates it: its sensors and, when the model declares
+    an I/O map, its actuators (PWM, limits) as the embedded controllers meet them (the NMPC
+    reads the true state, not the sensors)."""
     from host_tools.sil.plants import SymbolicPlant
-    from types import SimpleNamespace
+    from lnoc_codegen.api import compose
 
-    return SymbolicPlant(model, SimpleNamespace(sensors={}), substeps=sc.substeps, noise=0.0)
+    return SymbolicPlant(model, compose(model), substeps=sc.substeps, noise=0.0)
