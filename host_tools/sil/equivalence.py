@@ -10,7 +10,8 @@ error is normalised by that signal's peak magnitude over the run.
 Float tolerance.  The law (3.13) multiplies each error E_j by g_j = v_j/kappa
 and divides by M = W2^ phi2.  A float32 rounding of each operand (unit
 roundoff 2^-24) therefore moves u by up to eps * sum_j g_j (|Y_d,j| + |Y^_j|) / |M|;
-relative to the peak of u that is the tolerance the harness derives.  For
+relative to the peak of u that is the tolerance the harness derives, with min |M| over the
+steps the law drives (a saturated step's u is the bound, whatever the rounding).  For
 T = 0.6 (example1) it is ~1e-6 and the fixed 1e-3 of the acceptance criterion
 applies; for T = 1 ms (dc_motor) g_0 = 10/(3T^2) = 3.3e6 and it is ~1e-3..1e-2:
 on the chip, in float, the law's output carries that much rounding noise.
@@ -48,17 +49,25 @@ def derived_float_tolerance(model, ref_outputs: dict, ref_states: dict) -> float
         else:
             own = ref  # W1^ phi1 tracks y^(rho)
         peaks.append(ref + own)
-    m_min = (max(float(np.min(np.abs(ref_outputs["Fp_used"]))), model.aux.d0) if "Fp_used" in ref_outputs
-             else _min_abs_M(model, ref_states))
+    # a saturated step's u is the bound whatever u_raw's rounding: only the steps the law
+    # actually drives (|u_raw| within the saturation) carry the 1/|M| amplification
+    driven = np.ones(len(ref_outputs["u"]), dtype=bool)
+    if model.saturation and "u_raw" in ref_outputs:
+        driven = np.abs(ref_outputs["u_raw"]) <= float(model.saturation) * (1 + 1e-6)
+        if not driven.any():
+            return 0.0
+    m_min = (max(float(np.min(np.abs(ref_outputs["Fp_used"][driven]))), model.aux.d0) if "Fp_used" in ref_outputs
+             else _min_abs_M(model, ref_states, driven))
     u_peak = max(float(np.max(np.abs(ref_outputs["u"]))), 1e-30)
     return EPS32 * sum(gj * pj for gj, pj in zip(g, peaks)) / m_min / u_peak
 
 
-def _min_abs_M(model, states: dict) -> float:
+def _min_abs_M(model, states: dict, driven) -> float:
     names = [f"W2_0_{i}" for i in range(len(model.aux.phi2))]
-    # phi2 = 1 in the shipped examples with a large gain; use the estimates' range,
-    # floored by the regularisation so the bound stays finite
+    # phi2 = 1 in the shipped examples with a large gain; use the estimates' range on the
+    # driven steps, floored by the regularisation so the bound stays finite
     vals = np.abs(np.sum([states[n] for n in names if n in states], axis=0))
+    vals = vals[driven] if vals.size else vals
     return max(float(np.min(vals)) if vals.size else 1.0, model.law.nu)
 
 
