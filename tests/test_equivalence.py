@@ -39,3 +39,16 @@ def test_equivalence_detects_a_wrong_build(gen_cache):
     bad = {k: v * (1 + 1e-6) for k, v in ref_o.items()}
     err, _ = max_rel_error(bad, ref_o)
     assert err > 1e-9 and np.isclose(err, 1e-6, rtol=1e-3)
+
+
+def test_a_saturated_law_does_not_widen_the_float_tolerance(gen_cache):
+    """dc_motor_nn's law saturates on every step of this run: u is the bound whatever the
+    rounding of u_raw = n / F', so the derived bound (which divides by min |F'| = d0 = 1e-4)
+    must not apply: the tolerance is the fixed 1e-3 and the float build meets it (mutation
+    caught: min |M| over every step, which made it 2.4e3, a check that could not fail)."""
+    model, gen = gen_cache("dc_motor_nn")
+    traj = run_closed_loop(model, 3.0, gen=gen)
+    eq = equivalence(model, gen, traj.inputs)
+    assert eq["float_tolerance"] == 1e-3
+    assert 0 < eq["c_float_vs_ref_double_max_rel"] <= 1e-3, eq
+    assert eq["c_double_vs_ref_double_max_rel"] <= 1e-9, eq
