@@ -220,3 +220,5 @@ def test_nmpc_option_is_for_the_study_only(capsys):
 
     assert main(["sweep", "dc_motor", "--nmpc", "2", "--no-progress"]) == 2
     assert "--nmpc" in capsys.readouterr().err
+    assert main(["sweep", "dc_motor-study", "--draws", "3", "--nmpc", "9", "--no-progress"]) == 2
+    assert "--nmpc 4 or fewer" in capsys.readouterr().err

@@ -169,6 +169,10 @@ def run(args) -> int:
     _check(args)
     if args.nmpc and study.NAME not in args.targets:
         raise ModelError("--nmpc", "runs on the DC-motor study's draws only", f"use it with {study.NAME}")
+    draws = study.DRAWS if args.draws is None else args.draws
+    if args.nmpc > draws + 1:
+        raise ModelError("--nmpc", f"{args.nmpc} draws asked, the sweep has {draws + 1} (the nominal and {draws})",
+                         f"give --nmpc {draws + 1} or fewer (about 30 s each)")
     seeds = parse_seeds(args.seeds)
     if study.NAME in args.targets:
         name = study.NAME
