@@ -38,6 +38,9 @@ def _values():
     vals = list(rng.standard_normal(20000) * 10.0 ** rng.integers(-12, 12, 20000))
     vals += [float(np.float32(v)) for v in rng.uniform(-50, 50, 20000)]          # the float build's outputs
     vals += list(np.frombuffer(rng.integers(0, 2**63, 20000, dtype=np.int64).tobytes(), dtype=np.float64))
+    # every power of two and its neighbours: below 2^k the gap between doubles halves, the case
+    # a one-sided tolerance gets wrong (2^-24 once printed as ...062e-08, which is not 2^-24)
+    vals += [2.0 ** k for k in range(-1000, 1001)] + [math.nextafter(2.0 ** k, 0) for k in range(-1000, 1001)]
     vals += [0.1, 0.2, 0.3, 0.1 + 0.2, 1 / 3, 2 / 3, 1e16, 9999999999999998.0, 1e-4, 9.999999999999999e-05, 1e-5,
              123456789012345680.0, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, 1.0, 3.5, -2.5e-07,
              0.001, 100.0, 1e22, 1e23, 4.35, 0.1 * 3, 2.0 ** -30, 2.0 ** 60, 255.0 / 12.0]
@@ -45,7 +48,8 @@ def _values():
 
 
 def test_formatter_round_trips_every_double_exactly(fmt):
-    # mutation caught: the 0.49-ulp margin (0.98 half-ulp) raised to 1.2 half-ulp (a shorter, wrong text is written)
+    # mutations caught: the 0.49-ulp margin (0.98 half-ulp) raised to 1.2 half-ulp; the upper
+    # half-gap used below a power of two (a shorter, wrong text is written)
     bad = [(v, fmt(v)) for v in _values() if float(fmt(v)) != v or struct.pack("<d", float(fmt(v))) != struct.pack("<d", v)]
     assert not bad, bad[:5]
 
@@ -61,6 +65,7 @@ def test_float32_formatter_is_numpys_shortest_text(fmt32):
     rng = np.random.default_rng(11)
     vals = np.concatenate([rng.standard_normal(20000).astype(np.float32) * np.float32(10.0) ** rng.integers(-30, 30, 20000).astype(np.float32),
                            np.frombuffer(rng.integers(0, 2**31, 20000, dtype=np.int32).tobytes(), dtype=np.float32),
+                           np.array([2.0 ** k for k in range(-126, 128)], dtype=np.float32),
                            np.array([0.1, 3.5, 1e-4, 9.9999997e-05, 16777216.0, 3.4028235e38, 1.1754944e-38, 1e-45, 7.0,
                                      255.0 / 12.0, 0.3, 1e16, 1e17], dtype=np.float32)])
     vals = vals[np.isfinite(vals)]

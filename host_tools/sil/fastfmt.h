@@ -121,12 +121,14 @@ static int lnoc_fmt(double x, char *buf)
     if (LDBL_MANT_DIG < 64 || !(ax >= 1e-300 && ax <= 1e300)) return snprintf(buf, LNOC_FMT_MAX, "%.17g", x);
     lnoc_fmt_init();
     int e2;
-    (void)frexp(ax, &e2);                      /* 2^(e2-1) <= ax < 2^e2 */
+    const double mant = frexp(ax, &e2);        /* 2^(e2-1) <= ax < 2^e2 */
     int k = (int)floor((double)(e2 - 1) * 0.30102999566398120);
     long double m = (long double)ax * lnoc_p10(16 - k);
     if (m >= 1e17L) { ++k; m = (long double)ax * lnoc_p10(16 - k); }
     else if (m < 1e16L) { --k; m = (long double)ax * lnoc_p10(16 - k); }
-    const long double half_ulp = ldexpl(1.0L, e2 - 54) * lnoc_p10(16 - k);
+    /* the half-gap to the next double; below a power of two the gap is half as wide, and a
+     * candidate may lie on either side, so the narrower one bounds it there */
+    const long double half_ulp = ldexpl(1.0L, mant == 0.5 ? e2 - 55 : e2 - 54) * lnoc_p10(16 - k);
     /* D17 = round(m) (m < 1.1e17 < 2^63: exact conversion); the 15- and 16-digit candidates
      * round m itself (not D17: rounding twice picks the wrong neighbour), through 1/100 and
      * 1/10 in long double, which can miss the nearest by a unit only within 1e-19 of a tie:
@@ -155,12 +157,12 @@ static int lnoc_fmt_f32(float xf, char *buf)
     if (!(ax >= 1.2e-38)) return snprintf(buf, LNOC_FMT_MAX, "%.9g", x);   /* subnormal: exact, not shortest */
     lnoc_fmt_init();
     int e2;
-    (void)frexp(ax, &e2);
+    const double mant = frexp(ax, &e2);
     int k = (int)floor((double)(e2 - 1) * 0.30102999566398120);
     double m = ax * (double)lnoc_p10(8 - k);
     if (m >= 1e9) { ++k; m = ax * (double)lnoc_p10(8 - k); }
     else if (m < 1e8) { --k; m = ax * (double)lnoc_p10(8 - k); }
-    const double tol = (1.0 - 1e-6) * ldexp(1.0, e2 - 25) * (double)lnoc_p10(8 - k);
+    const double tol = (1.0 - 1e-6) * ldexp(1.0, mant == 0.5 ? e2 - 26 : e2 - 25) * (double)lnoc_p10(8 - k);
     static const double inv10[9] = {1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8};
     int64_t best = (int64_t)(m + 0.5), q = 1;
     int nd = 9;
