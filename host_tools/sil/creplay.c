@@ -233,6 +233,7 @@ int32_t creplay_csv(const char *in_path, const char *out_path, const char *heade
     int32_t rc = 0;
     if (cr_write_all(p->fd, header, strlen(header)) || cr_write_all(p->fd, "\n", 1)) rc = -2;
     pthread_t helper;
+    lnoc_fmt_init();   /* the formatters' power table, filled before a second thread can read it */
     const int threaded = rc == 0 && two_threads && pthread_create(&helper, NULL, cr_helper, p) == 0;
 
     char *line = NULL;
