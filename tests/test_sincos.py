@@ -65,3 +65,32 @@ def test_beyond_the_table_range_and_non_finite(sincos):
     f32 = lambda v: struct.unpack("f", struct.pack("f", v))[0]
     assert s[0] == pytest.approx(f32(math.sin(2.0 ** 23)), abs=1e-6) and c[1] == pytest.approx(math.cos(-3e9), abs=1e-3)
     assert math.isnan(s[2]) and math.isnan(c[2]) and math.isnan(s[3]) and math.isnan(c[3])
+
+
+def test_a_pair_is_printed_only_in_its_own_block(monkeypatch, tmp_path):
+    # vessel's law pairs sin x3 and cos x3; a later block (the auxiliary system, in another C
+    # function) that takes sin x3 must call LNOC_SIN itself, not read the law's pair (mutation
+    # caught: the printer's pairs kept from one block to the next: 'law_sc0' undeclared)
+    import importlib
+
+    import sympy as sp
+
+    from lnoc_codegen.lower import Line
+
+    emit = importlib.import_module("lnoc_codegen.backends.c.emit")
+    lower = emit.lower
+
+    def with_probe(program, cse=True):
+        blocks = lower(program, cse)
+        x3 = next(i.symbol for i in program.inputs if i.name == "x3")
+        next(b for b in blocks if b.name == "aux").lines.insert(0, Line(sp.Symbol("aux_probe", real=True),
+                                                                        sp.sin(x3), "signal"))
+        return blocks
+
+    monkeypatch.setattr(emit, "lower", with_probe)
+    gen = generate(load("vessel"), tmp_path / "gen")
+    text = gen.c_file.read_text()
+    assert "aux_probe = LNOC_SIN(in->x3)" in text and "lnoc_sincos_(in->x3)" in text
+    for real in ("float", "double"):
+        subprocess.run(["gcc", "-std=c99", "-O0", f"-DLNOC_REAL={real}", "-c", str(gen.c_file), "-o",
+                        str(tmp_path / f"v_{real}.o")], check=True)

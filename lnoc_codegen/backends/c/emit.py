@@ -57,6 +57,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
                                 "raw": _layer_forward(lb.layer, printer, program.name)})
             continue
         sincos = []
+        printer.paired.clear()   # a pair is computed in its own block: another block prints sin and cos
         for k, (arg, sin_e, cos_e) in enumerate(_sincos_pairs(lb)):
             var = f"{lb.name}_sc{k}"
             printer.paired.update({sin_e: f"{var}.s", cos_e: f"{var}.c"})
