@@ -222,3 +222,15 @@ def test_nmpc_option_is_for_the_study_only(capsys):
     assert "--nmpc" in capsys.readouterr().err
     assert main(["sweep", "dc_motor-study", "--draws", "3", "--nmpc", "9", "--no-progress"]) == 2
     assert "--nmpc 4 or fewer" in capsys.readouterr().err
+
+
+def test_another_file_is_refused_untouched(tmp_path, capsys):
+    # mutation caught: the partial last line cut before the header is checked (the user's file
+    # lost its last line)
+    from host_tools.cli import main
+
+    other = tmp_path / "notmine.csv"
+    other.write_bytes(b"key,a\nlast line no newline")
+    assert main(["sweep", "dc_motor", "--out", str(other), "--no-progress"]) == 2
+    assert "not a results table" in capsys.readouterr().err
+    assert other.read_bytes() == b"key,a\nlast line no newline"

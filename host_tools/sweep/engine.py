@@ -248,6 +248,14 @@ class ResultsTable:
     def _read(self) -> bool:
         """The complete rows of the file; False when it has not even a complete header."""
         data = self.path.read_bytes()
+        # another file is refused before anything in it is touched: its first line must be the
+        # header (or, with no line yet, the start of it: killed while writing it)
+        first = data.split(b"\n", 1)[0].rstrip(b"\r").decode(errors="replace")
+        ours = (next(csv.reader([first]), []) == COLUMNS if b"\n" in data
+                else ",".join(COLUMNS).startswith(first))
+        if data and not ours:
+            raise ModelError("--out", f"{self.path} is not a results table of this lnoc sweep (other columns)",
+                             "give a new file, or delete it to start over")
         end = data.rfind(b"\n") + 1
         if end < len(data):   # killed mid-row: drop the partial line (that cell runs again)
             with open(self.path, "r+b") as f:
