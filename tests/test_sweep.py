@@ -234,3 +234,17 @@ def test_another_file_is_refused_untouched(tmp_path, capsys):
     assert main(["sweep", "dc_motor", "--out", str(other), "--no-progress"]) == 2
     assert "not a results table" in capsys.readouterr().err
     assert other.read_bytes() == b"key,a\nlast line no newline"
+
+
+def test_an_edited_model_file_is_a_new_cell(tmp_path):
+    # a rerun after editing the model must not return the old file's results (mutation caught:
+    # the key without the model file's hash)
+    from host_tools.sweep.engine import Cell, Controller, source_hash
+
+    model = tmp_path / "m.py"
+    model.write_text("from lnoc_codegen.examples.dc_motor import build\n")
+    before = Cell(Controller("m", str(model)), None).key
+    source_hash.cache_clear()
+    model.write_text("from lnoc_codegen.examples.dc_motor import build  # edited\n")
+    after = Cell(Controller("m", str(model)), None).key
+    assert before != after and Controller("x", "dc_motor").source != ""

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -66,6 +67,11 @@ class Controller:
     sets: tuple = ()
     overrides: tuple = ()
     performance: tuple | None = None
+    source: str = ""   # the model file's hash, taken where the sweep is built (source_hash)
+
+    def __post_init__(self):
+        if not self.source:
+            object.__setattr__(self, "source", source_hash(self.ref))
 
     def load(self, seed: int = 0):
         from lnoc_codegen.loader import load
@@ -74,7 +80,34 @@ class Controller:
 
     def spec(self) -> dict:
         return {"label": self.label, "ref": self.ref, "sets": list(self.sets),
-                "overrides": repr(sorted(self.overrides, key=lambda kv: kv[0])), "performance": self.performance}
+                "overrides": repr(sorted(self.overrides, key=lambda kv: kv[0])), "performance": self.performance,
+                "source": self.source}
+
+
+@functools.lru_cache(maxsize=None)
+def source_hash(ref: str) -> str:
+    """sha256 of the file a model reference names (a model file, a shipped example's module, a
+    package.module's file), so that a cell's key changes when its model is edited; "" when no
+    file is found."""
+    import importlib.util
+
+    from lnoc_codegen.loader import SHIPPED_PACKAGE, is_file_ref, shipped_names
+
+    spec = str(ref).partition(":")[0]
+    path = None
+    if is_file_ref(spec):
+        path = Path(spec)
+    else:
+        name = f"{SHIPPED_PACKAGE}.{spec}" if spec in shipped_names() else spec
+        try:
+            found = importlib.util.find_spec(name)
+        except (ImportError, ValueError):
+            found = None
+        path = Path(found.origin) if found is not None and found.origin else None
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path is not None else ""
+    except OSError:
+        return ""
 
 
 @dataclasses.dataclass(frozen=True)
