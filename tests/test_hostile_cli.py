@@ -139,3 +139,20 @@ def test_hostile_command_lines(tmp_path_factory):
     check()
     print("hostile command lines per subcommand:", dict(sorted(counts.items())), "total", sum(counts.values()))
     assert sum(counts.values()) >= EXAMPLES
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["sweep", "dc_motor", "--seeds", "0-100000000"], "--seeds"),
+    (["sweep", "dc_motor", "--draws", "100000000"], "--draws"),
+    (["sweep", "dc_motor-study", "--seconds", "1e9"], "--seconds"),
+    (["demo", "--draws", "100000"], "--draws"),
+    (["bench", "--host", "--vs", "casadi"], "--vs"),
+    (["bench", "--host", "--steps", "10"], "--steps"),
+    (["generate", "--all", "--set", "law.T=0.5"], "--set"),
+])
+def test_this_sessions_options_refuse_hostile_values_in_one_line(argv, field, capsys):
+    # each before anything runs (mutation caught: any of the bounds removed: a MemoryError, an
+    # hour-long run or an option silently ignored)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"error: {field}" in err and "Fix:" in err

@@ -94,6 +94,13 @@ def run(args) -> int:
 
     if args.host:
         from host_tools.sil.hostbench import closed_loop_bench, format_host, replay_bench
+        from lnoc_codegen.errors import ModelError
+
+        if args.vs:
+            raise ModelError("--vs", "compares cycles on the chip, --host the host paths", "give one of --host and --vs")
+        if args.steps != BENCH_STEPS:
+            raise ModelError("--steps", "sets the chip's replay, --host runs 1e6 replay steps and 2e6 closed-loop "
+                                        "steps", "leave --steps out with --host")
 
         ref = args.examples[0] if args.examples else "dc_motor"
         r = {"replay": replay_bench(ref), "closed_loop": closed_loop_bench(ref)}

@@ -43,6 +43,10 @@ def run(args) -> int:
         from lnoc_codegen.errors import ModelError
 
         raise ModelError("--seconds", f"{args.seconds:g} s is out of range", "give 0 < S <= 600")
+    if args.draws > 10_000:
+        from lnoc_codegen.errors import ModelError
+
+        raise ModelError("--draws", f"{args.draws:,} draws in the demo", "give at most 10,000 (or lnoc sweep)")
     model = load(args.example)
     args.out.mkdir(parents=True, exist_ok=True)
     section(f"codegen: {args.example}")

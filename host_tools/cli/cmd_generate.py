@@ -37,6 +37,10 @@ def run(args) -> int:
         raise ModelError("MODEL", "no model given", "name a model (a shipped name or path/to/model.py) or --all")
     if len(refs) > 1 and (args.dump or args.json):
         raise ModelError("--dump" if args.dump else "--json", "works with one model", "name one model")
+    if len(refs) > 1 and args.sets:
+        raise ModelError("--set", "applies to one model's fields, and the models differ", "name one model with --set")
+    if len(refs) > 1 and args.out is not None and args.out.exists() and not args.out.is_dir():
+        raise ModelError("--out", f"{args.out} is a file; several models go to OUT/<name>", "give a directory")
     t0 = time.perf_counter()
     for ref in refs:
         out = args.out / _stem(ref) if (args.out is not None and len(refs) > 1) else args.out

@@ -92,6 +92,8 @@ def parse_seeds(text: str) -> list[int]:
     try:
         if "-" in text:
             lo, hi = (int(v) for v in text.split("-", 1))
+            if hi - lo >= MAX_SEEDS:
+                raise ModelError("--seeds", f"{hi - lo + 1:,} seeds", f"give at most {MAX_SEEDS:,}")
             seeds = list(range(lo, hi + 1))
         else:
             seeds = [int(v) for v in text.split(",")]
@@ -99,13 +101,22 @@ def parse_seeds(text: str) -> list[int]:
         seeds = []
     if not seeds or min(seeds) < 0:
         raise ModelError("--seeds", f"{text!r} is not a list of seeds >= 0", "give e.g. --seeds 0,1,2 or --seeds 0-9")
+    if len(seeds) > MAX_SEEDS:
+        raise ModelError("--seeds", f"{len(seeds):,} seeds", f"give at most {MAX_SEEDS:,}")
     return seeds
+
+
+MAX_SEEDS, MAX_DRAWS, MAX_SECONDS = 10_000, 100_000, 3600.0
 
 
 def _check(args) -> None:
     """The options that cannot go together, before anything is loaded."""
     from host_tools.sweep import study
 
+    if args.draws is not None and args.draws > MAX_DRAWS:
+        raise ModelError("--draws", f"{args.draws:,} draws", f"give at most {MAX_DRAWS:,} (split a larger study)")
+    if args.seconds is not None and args.seconds > MAX_SECONDS:
+        raise ModelError("--seconds", f"{args.seconds:g} s a run", f"give at most {MAX_SECONDS:g} s")
     if args.scheduler and args.workers:
         raise ModelError("--workers", "sizes the local cluster, and --scheduler names an existing one",
                          "give one of --scheduler and --workers")
@@ -195,22 +206,21 @@ def run(args) -> int:
         summary.plot(r.rows, args.plot, f"{name}: {len(r.rows)} runs")
         info(f"wrote {args.plot}")
     errors = sum(bool(row.get("error")) for row in r.rows)
-    if args.json:
-        print_json({"sweep": name, "out": str(out), "runs": len(r.rows), "computed": r.computed, "skipped": r.skipped,
-                    "wall_seconds": r.wall_seconds, "runs_per_second": rate, "workers": r.workers,
-                    "scheduler": r.scheduler, "errors": errors, "notes": notes, "summary": s})
-    else:
-        print(summary.format_summary(s))
+    nmpc = []
     if args.nmpc:
         from host_tools.sweep.nmpc_draws import nmpc_draw, table
 
-        rows = [nmpc_draw(k, 8.0 if args.seconds is None else args.seconds, draw_seed=args.draw_seed)
+        nmpc = [nmpc_draw(k, 8.0 if args.seconds is None else args.seconds, draw_seed=args.draw_seed)
                 for k in range(args.nmpc)]
-        if args.json:
-            print_json({"nmpc": rows})
-        else:
+    if args.json:
+        print_json({"sweep": name, "out": str(out), "runs": len(r.rows), "computed": r.computed, "skipped": r.skipped,
+                    "wall_seconds": r.wall_seconds, "runs_per_second": rate, "workers": r.workers,
+                    "scheduler": r.scheduler, "errors": errors, "notes": notes, "summary": s, "nmpc": nmpc})
+    else:
+        print(summary.format_summary(s))
+        if nmpc:
             print(f"\nthe receding-horizon optimum on draws 0..{args.nmpc - 1} (host_tools/sweep/nmpc_draws.py)")
-            print(table(rows, r.rows))
+            print(table(nmpc, r.rows))
     if errors:
         info(f"{errors} runs raised: their rows in {out} have the error")
     return 1 if errors else 0
