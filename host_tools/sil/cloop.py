@@ -182,38 +182,46 @@ def _compile(cmd: list[str], target: Path) -> None:
             os.unlink(tmp)
 
 
+def library_dir(gen, kind: str, real: str, glue_name: str, glue_text: str, sources: list[Path], flags: list[str]):
+    """(directory, shared library, built already) of a host library of `kind` for `gen` in
+    `real`, keyed by everything that goes into it (the glue, the generated step, the sources,
+    the flags); a new directory gets the glue header written and the step's object compiled
+    with the SIL's host flags (the same machine code as the step CController loads)."""
+    for src in sources:
+        if not src.is_file():
+            raise ToolError(f"{src} is missing: it must be installed as package data of host_tools.sil "
+                            "(pyproject.toml [tool.setuptools.package-data]); reinstall lnoc")
+    key = "\0".join([glue_text, gen.c_file.read_text(), gen.h_file.read_text(), *(f.read_text() for f in sources),
+                     real, " ".join(STEP_CFLAGS + flags)])
+    tag = hashlib.sha256(key.encode()).hexdigest()[:12]
+    out = gen.out_dir / kind / f"{gen.program.name}_{real}_{tag}"
+    so = out / f"lib{gen.program.name}_{kind}_{real}.so"
+    if so.exists():
+        return out, so, True
+    out.mkdir(parents=True, exist_ok=True)
+    (out / glue_name).write_text(glue_text)
+    _compile(["gcc", *STEP_CFLAGS, f"-DLNOC_REAL={real}", "-I", str(gen.out_dir), "-c", str(gen.c_file)],
+             out / "step.o")
+    return out, so, False
+
+
 def build_cloop(gen, plant: CPlant, real: str) -> Path:
     """The shared library of the C loop for `gen` on `plant` in `real` ("float" or "double"), cached."""
     if real not in ("float", "double"):
         raise ModelError("--real", f"unknown arithmetic {real!r}", "use float or double")
-    if not CLOOP_C.is_file():
-        raise ToolError(f"{CLOOP_C} is missing: the C loop's source must be installed as package data of "
-                        "host_tools.sil (pyproject.toml [tool.setuptools.package-data]); reinstall lnoc")
-    text = glue(gen, plant)
-    step_c = gen.c_file.read_text()
-    extra = "".join(src.read_text() for src, _ in plant.sources)
-    extra += "".join(f.read_text() for d in plant.include_dirs for f in sorted(Path(d).glob("*.h")))
-    key = "\0".join([text, step_c, gen.h_file.read_text(), CLOOP_C.read_text(), extra, real,
-                     " ".join(STEP_CFLAGS + LOOP_CFLAGS)])
-    tag = hashlib.sha256(key.encode()).hexdigest()[:12]
-    out = gen.out_dir / "cloop" / f"{gen.program.name}_{real}_{tag}"
-    so = out / f"lib{gen.program.name}_cloop_{real}.so"
-    if so.exists():
+    headers = [f for d in plant.include_dirs for f in sorted(Path(d).glob("*.h"))]
+    out, so, built = library_dir(gen, "cloop", real, "cloop_glue.h", glue(gen, plant),
+                                 [CLOOP_C, *[src for src, _ in plant.sources], *headers], LOOP_CFLAGS)
+    if built:
         return so
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "cloop_glue.h").write_text(text)
-    real_def = f"-DLNOC_REAL={real}"
-    objs = []
-    step_o = out / "step.o"
-    _compile(["gcc", *STEP_CFLAGS, real_def, "-I", str(gen.out_dir), "-c", str(gen.c_file)], step_o)
-    objs.append(step_o)
+    objs = [out / "step.o"]
     for i, (src, std) in enumerate(plant.sources):
         o = out / f"plant{i}.o"
         _compile(["gcc", f"-std={std}", "-O2", "-fPIC", "-c", str(src)], o)
         objs.append(o)
     incs = [a for d in [out, gen.out_dir, *plant.include_dirs] for a in ("-I", str(d))]
     loop_o = out / "cloop.o"
-    _compile(["gcc", *LOOP_CFLAGS, real_def, *incs, "-c", str(CLOOP_C)], loop_o)
+    _compile(["gcc", *LOOP_CFLAGS, f"-DLNOC_REAL={real}", *incs, "-c", str(CLOOP_C)], loop_o)
     objs.append(loop_o)
     _compile(["gcc", "-shared", *map(str, objs), "-lm"], so)
     return so

@@ -78,30 +78,17 @@ static void cr_load_inputs(cr_inputs_t *in, const double *m)
 
 def build_replay(gen, real: str) -> Path:
     """The shared library of the batched replay for `gen` in `real` ("float" or "double"), cached."""
-    from host_tools.sil.cloop import STEP_CFLAGS, _compile
+    from host_tools.sil.cloop import _compile, library_dir
 
     _check_real(real)
-    for src in (CREPLAY_C, FASTFMT_H):
-        if not src.is_file():
-            raise ToolError(f"{src} is missing: it must be installed as package data of host_tools.sil "
-                            "(pyproject.toml [tool.setuptools.package-data]); reinstall lnoc")
-    text = glue(gen)
-    key = "\0".join([text, gen.c_file.read_text(), gen.h_file.read_text(), CREPLAY_C.read_text(),
-                     FASTFMT_H.read_text(), real, " ".join(STEP_CFLAGS + LOOP_CFLAGS)])
-    tag = hashlib.sha256(key.encode()).hexdigest()[:12]
-    out = gen.out_dir / "creplay" / f"{gen.program.name}_{real}_{tag}"
-    so = out / f"lib{gen.program.name}_creplay_{real}.so"
-    if so.exists():
+    out, so, built = library_dir(gen, "creplay", real, "creplay_glue.h", glue(gen), [CREPLAY_C, FASTFMT_H],
+                                 LOOP_CFLAGS)
+    if built:
         return so
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "creplay_glue.h").write_text(text)
-    real_def = f"-DLNOC_REAL={real}"
-    fmt_def = f"-DCR_FLOAT={1 if real == 'float' else 0}"
-    step_o, loop_o = out / "step.o", out / "creplay.o"
-    _compile(["gcc", *STEP_CFLAGS, real_def, "-I", str(gen.out_dir), "-c", str(gen.c_file)], step_o)
-    _compile(["gcc", *LOOP_CFLAGS, real_def, fmt_def, "-I", str(out), "-I", str(gen.out_dir), "-I", str(HERE),
-              "-c", str(CREPLAY_C)], loop_o)
-    _compile(["gcc", "-shared", "-pthread", str(step_o), str(loop_o), "-lm"], so)
+    loop_o = out / "creplay.o"
+    _compile(["gcc", *LOOP_CFLAGS, f"-DLNOC_REAL={real}", f"-DCR_FLOAT={1 if real == 'float' else 0}",
+              "-I", str(out), "-I", str(gen.out_dir), "-I", str(HERE), "-c", str(CREPLAY_C)], loop_o)
+    _compile(["gcc", "-shared", "-pthread", str(out / "step.o"), str(loop_o), "-lm"], so)
     return so
 
 
