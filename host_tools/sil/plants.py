@@ -77,6 +77,10 @@ class ReferenceDCMotor:
     v_supply = _rig.outputs["u"].v_supply
     cpr = _rig.inputs["theta"].cpr
     del _rig
+    # what a perturbed motor (host_tools/sweep/motor.py) changes: the firmware scales its PWM to
+    # the rig's supply v_rig whatever the bridge delivers, and a load torque acts once switched on
+    v_rig = v_supply
+    load, _load_on = 0.0, False
 
     def __init__(self, *_args):
         self.x0 = [0.0, 0.0]
@@ -84,13 +88,14 @@ class ReferenceDCMotor:
     def pwm(self, u: float) -> float:
         if not math.isfinite(u):
             return 0.0
-        value = min(int(math.floor(255.0 * abs(u) / self.v_supply)), 255)
+        value = min(int(math.floor(255.0 * abs(u) / self.v_rig)), 255)
         return math.copysign(self.v_supply * value / 255.0, u)
 
     def rhs(self, x, u_pwm):
         _, w = x
+        c3 = self.c3 - self.load if self._load_on else self.c3
         u_eff = math.copysign(max(abs(u_pwm) - self.u_dz, 0.0), u_pwm)
-        return [w, -self.c1 * w + self.c2 * u_eff + self.c3 - self.tau_c * math.tanh(w / self.omega_s)]
+        return [w, -self.c1 * w + self.c2 * u_eff + c3 - self.tau_c * math.tanh(w / self.omega_s)]
 
     def apply(self, u) -> float:
         """u: the controller's voltage (a float, or a one-element list)."""

@@ -122,18 +122,6 @@ class PerturbedDCMotor(ReferenceDCMotor):
         self._k, self._load_on = 0, False
         self._rng = random.Random(draw.noise_seed)
 
-    def pwm(self, u: float) -> float:
-        if not math.isfinite(u):
-            return 0.0
-        value = min(int(math.floor(255.0 * abs(u) / self.v_rig)), 255)
-        return math.copysign(self.v_supply * value / 255.0, u)
-
-    def rhs(self, x, u_pwm):
-        _, w = x
-        c3 = self.c3 - self.load if self._load_on else self.c3
-        u_eff = math.copysign(max(abs(u_pwm) - self.u_dz, 0.0), u_pwm)
-        return [w, -self.c1 * w + self.c2 * u_eff + c3 - self.tau_c * math.tanh(w / self.omega_s)]
-
     def measure(self, x) -> dict:
         self._load_on = self._k * self.h >= self.load_time - 0.5 * self.h
         self._k += 1
