@@ -15,8 +15,10 @@ from lnoc_codegen import ir
 def test_split_modulus_takes_the_fewest_entries():
     assert ir.split_modulus(10000) == (200, 50)         # 200 + 2 * 50 = 300 entries
     assert ir.split_modulus(9973) == ()                 # a prime has no split
-    q1, q2 = ir.split_modulus(2000 * 3)
-    assert q1 * q2 == 6000 and (q1 if q1 % 4 == 0 else 2 * q1) + 2 * q2 <= ir.SPLIT_MAX
+    # 6000: 120 + 2 x 50 = 220 entries (100 + 2 x 60 ties it; 200 + 2 x 30 = 260, 240 + 2 x 25 = 290)
+    assert ir.split_modulus(6000) == (120, 50)
+    # 1250 = 50 x 25: 4 does not divide 50, so the coarse cosines get their own table: 100 + 50
+    assert ir.split_modulus(1250) == (50, 25)
 
 
 def _sweep(ctrl, ph, counts, inputs):
