@@ -41,6 +41,18 @@ class GeneratedCode:
         return self.out_dir / f"{self.program.name}.interface.json"
 
 
+@dataclass
+class GeneratedSystem:
+    """What `generate` wrote for a SystemModel with several controllers: one GeneratedCode each."""
+
+    codes: list
+    out_dir: Path
+
+    @property
+    def programs(self) -> list:
+        return [c.program for c in self.codes]
+
+
 def validate(model: LnocModel) -> Facts:
     """Every check of the model's family; raises ModelError naming the field and the fix."""
     return _validate(model)
@@ -74,14 +86,27 @@ def generate(model: LnocModel, out_dir: str | Path | None = None, real: str = "f
     into out_dir (default build/<name>/gen).  out_hint: the --out to name in the
     regeneration command of the header (default: none)."""
     config = config or CConfig(real=real)
+    from lnoc_codegen.model import SystemModel
+
+    if isinstance(model, SystemModel):   # one controller per agent: each its own C pair, side by side
+        from lnoc_codegen.compose import programs
+
+        out_dir = Path(out_dir if out_dir is not None else BUILD_ROOT / model.name / "gen")
+        codes = [emit_program(p, model, out_dir, config, out_hint) for p in programs(model)]
+        return codes[0] if len(codes) == 1 else GeneratedSystem(codes, out_dir)
     program = compose(model)
+    return emit_program(program, model, out_dir, config, out_hint)
+
+
+def emit_program(program: ir.StepProgram, model, out_dir, config: CConfig, out_hint: str | None = None):
+    """Write one program's <name>.h, .c, .json and .interface.json into out_dir."""
     program.meta.update(provenance(model, out_hint))
     counts = count_program(program, cse=config.cse)
     out_dir = Path(out_dir if out_dir is not None else BUILD_ROOT / model.name / "gen")
     paths = emit(program, counts, config).write(out_dir)
     h_file = next(p for p in paths if p.suffix == ".h")
     c_file = next(p for p in paths if p.suffix == ".c")
-    (out_dir / f"{model.name}.json").write_text(program.to_json())
+    (out_dir / f"{program.name}.json").write_text(program.to_json())
     return GeneratedCode(program, counts, c_file, h_file, out_dir)
 
 

@@ -10,7 +10,28 @@ from lnoc_codegen.families import family_of
 from lnoc_codegen.model import LnocModel
 
 
+def programs(model) -> list[ir.StepProgram]:
+    """Every StepProgram a model compiles to: one for an LnocModel; for a SystemModel its
+    family's (one per agent for consensus, one for a manipulator)."""
+    from lnoc_codegen.model import SystemModel
+
+    if isinstance(model, SystemModel):
+        return family_of(model).programs(model)
+    return [compose(model)]
+
+
 def compose(model: LnocModel) -> ir.StepProgram:
+    """The model's StepProgram (a SystemModel with several controllers: use programs())."""
+    from lnoc_codegen.model import SystemModel
+
+    if isinstance(model, SystemModel):
+        progs = family_of(model).programs(model)
+        if len(progs) != 1:
+            from lnoc_codegen.errors import ModelError
+
+            raise ModelError("model", f"{model.name} has {len(progs)} controllers, not one",
+                             "use lnoc_codegen.compose.programs(model) (lnoc generate writes them all)")
+        return progs[0]
     family = family_of(model)
     program = family.compose(model, family.validate(model))
     # the ranges the model declares for its inputs: outside them the step refuses the input

@@ -68,9 +68,9 @@ def _quote(word: str) -> str:
 
 
 def shipped_names() -> tuple[str, ...]:
-    from lnoc_codegen.examples import NAMES
+    from lnoc_codegen.examples import NAMES, SYSTEM_NAMES
 
-    return NAMES
+    return NAMES + tuple(n for n in SYSTEM_NAMES if importlib.util.find_spec(f"{SHIPPED_PACKAGE}.{n}") is not None)
 
 
 def is_file_ref(spec: str) -> bool:
@@ -81,9 +81,9 @@ def load(ref, seed: int = 0, sets=(), **overrides):
     """The LnocModel a reference names, built with `seed` and the builder's keyword
     `overrides`, then the dotted `sets` ("law.T=0.01") applied; not yet validated.
     `model.source` records where it came from."""
-    from lnoc_codegen.model import LnocModel
+    from lnoc_codegen.model import LnocModel, SystemModel
 
-    if isinstance(ref, LnocModel):
+    if isinstance(ref, (LnocModel, SystemModel)):
         return apply_sets(ref, sets)
     if not isinstance(ref, (str, Path)) or not str(ref).strip():
         raise ModelError("model", f"{ref!r} is not a model reference",
@@ -110,7 +110,7 @@ def load(ref, seed: int = 0, sets=(), **overrides):
         except Exception as exc:  # noqa: BLE001 - the user's code: report its own line
             raise ModelError(f"model {ref!r}", f"{function}() raised {_user_frame(exc, path)}",
                              "correct the model file") from None
-    if not isinstance(model, LnocModel):
+    if not isinstance(model, (LnocModel, SystemModel)):
         raise ModelError(f"model {ref!r}", f"{function}() returned {type(model).__name__}, not an LnocModel",
                          "return lnoc_codegen.model.LnocModel(...) from it")
     model.source = ModelSource(ref, module, function, path, file_hash, seed, tuple(sets))

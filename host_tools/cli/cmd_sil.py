@@ -26,7 +26,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from host_tools.sil.report import format_report, plot as plot_png, sil_report
+    import importlib
+
+    from host_tools.sil.report import sil_report
 
     plot = check_output_file("--plot", args.plot, ".png") if args.plot else None
     if args.vs:
@@ -40,6 +42,9 @@ def run(args) -> int:
 
         r["comparison"] = comparison(args.example, args.seconds, args.seed, sets=args.sets, real=args.real,
                                      progress=lambda label: info(f"comparison: {label}"))
+    # a SystemModel's report names its family, whose module formats and plots it
+    sil_module = importlib.import_module(f"host_tools.sil.{r.get('system_family') or 'report'}")
+    format_report, plot_png = sil_module.format_report, sil_module.plot
     if plot:
         plot_png(traj, r, str(plot))
         info(f"plot written to {plot}")

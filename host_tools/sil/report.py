@@ -34,7 +34,7 @@ from host_tools.scenario import scenario_of
 from lnoc_codegen.api import check
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.loader import load
-from lnoc_codegen.model import LnocLaw
+from lnoc_codegen.model import LnocLaw, SystemModel
 
 
 EQUIVALENCE_STEPS = 20000  # the open-loop replay covers the first 20 s at 1 kHz
@@ -101,6 +101,8 @@ def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool 
     if real not in REALS:
         raise ModelError("--real", f"unknown {real!r}", f"use one of {', '.join(REALS)}")
     model = load(ref, seed=seed, sets=sets)
+    if isinstance(model, SystemModel):   # several controllers, or a manipulator: its family's SIL
+        return system_sil(model).sil_report(model, seconds, seed, variants=variants, out_dir=out_dir, real=real)
     name = model.source.ref if model.source is not None else model.name
     sc = scenario_of(model)
     seconds = float(seconds if seconds is not None else sc.seconds)
@@ -151,6 +153,13 @@ def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool 
     # the columns of format_report's table, in its order and with its labels
     report.runs = {("LNOC" if runs else name): (traj, gen.program), **runs}
     return report, traj
+
+
+def system_sil(model):
+    """host_tools/sil/<family>.py of a SystemModel: sil_report, format_report, plot."""
+    import importlib
+
+    return importlib.import_module(f"host_tools.sil.{model.family}")
 
 
 def _slug(text: str) -> str:

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 NAMES = ("example1", "example2", "vanderpol", "dc_motor", "dc_motor_pid", "vessel", "vessel_noisy", "linear", "ch4_sim",
          "dc_motor_nn")
+# SystemModels (lnoc_codegen.model.SystemModel): several controllers, or a manipulator; the
+# commands that take one controller (pil, bench, replay, ...) refuse them or run each agent
+SYSTEM_NAMES = ("consensus10", "puma_minnorm", "puma_repetitive", "puma_d6_jump", "puma_d6_wear", "jaco2_circle")
 
 
 def load(name: str, seed: int = 0, **overrides):

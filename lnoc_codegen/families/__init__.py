@@ -9,6 +9,10 @@ system, behind one interface:
 sliding_mode    chapter 3: output feedback, sliding-mode auxiliary system (3.8)
 state_feedback  chapter 2: full state, auxiliary system (2.23), law (2.26)
 model_free      chapter 4: sigmoid network (4.16) learnt by the auxiliary system (4.13)
+
+Two families take a SystemModel instead (named by the model's class, not its aux):
+consensus       chapter 5: one controller per agent of a multi-agent system (5.5), (5.13)
+projection      chapter 6: the adaptive projection network of a redundant manipulator (6.9)
 """
 from __future__ import annotations
 
@@ -17,6 +21,7 @@ import importlib
 from lnoc_codegen.errors import ModelError
 
 FAMILIES = ("sliding_mode", "state_feedback", "model_free")
+SYSTEM_FAMILIES = ("consensus", "projection")
 
 
 def family(name: str):
@@ -24,7 +29,11 @@ def family(name: str):
 
 
 def family_of(model):
-    """The family module whose auxiliary system the model uses."""
+    """The family module whose auxiliary system the model uses (a SystemModel names its own)."""
+    from lnoc_codegen.model import SystemModel
+
+    if isinstance(model, SystemModel):
+        return family(model.family)
     aux = getattr(model, "aux", None)
     for name in FAMILIES:
         mod = family(name)
