@@ -71,8 +71,10 @@ def _add_budget(rep: DesignReport, model: LnocModel, program: ir.StepProgram | N
         from lnoc_codegen import budget
     except ImportError:  # pragma: no cover - the estimate is optional
         return
-    program = program or compose(model)
-    rep.findings += budget.budget_findings(program)
+    from lnoc_codegen.compose import programs
+
+    for prog in [program] if program is not None else programs(model):
+        rep.findings += budget.budget_findings(prog)
 
 
 def flops(model: LnocModel, cse: bool = True) -> dict:

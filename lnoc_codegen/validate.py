@@ -78,8 +78,9 @@ class Facts:
 def validate(model: LnocModel) -> Facts:
     """Every check of the model's family; ModelError naming the field and the fix."""
     from lnoc_codegen.families import family_of
+    from lnoc_codegen.model import SystemModel
 
-    if not isinstance(model, LnocModel):
+    if not isinstance(model, (LnocModel, SystemModel)):
         raise ModelError("model", f"{type(model).__name__} is not an LnocModel", "build an lnoc_codegen.model.LnocModel")
     return family_of(model).validate(model)
 
