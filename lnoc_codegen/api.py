@@ -78,8 +78,14 @@ def _add_budget(rep: DesignReport, model: LnocModel, program: ir.StepProgram | N
 
 
 def flops(model: LnocModel, cse: bool = True) -> dict:
-    """FLOPs per step and per block (section 2.4.4), math calls by name."""
-    return count_program(compose(model), cse=cse)
+    """FLOPs per step and per block (section 2.4.4), math calls by name; for a SystemModel with
+    several controllers {"controllers": {name: counts}}."""
+    from lnoc_codegen.compose import programs
+
+    progs = programs(model)
+    if len(progs) > 1:
+        return {"controllers": {p.name: count_program(p, cse=cse) for p in progs}}
+    return count_program(progs[0], cse=cse)
 
 
 def generate(model: LnocModel, out_dir: str | Path | None = None, real: str = "float",

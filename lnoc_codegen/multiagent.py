@@ -88,7 +88,10 @@ class ConsensusAux:
     initial estimates: gamma, nu = [nu_0 .. nu_(sigma-1)] with nu_(sigma-1) = 1, K1 and K2
     (the diagonal gains k_1ii, k_2ii: one number for all agents, or one per agent),
     omega_0 and b_0 (one list per agent), scheme "implicit" (default: a backward-Euler step
-    of the learning, stable for any gain; blocks/sliding_aux.py) or "euler" (the thesis)."""
+    of the learning, stable for any gain; blocks/sliding_aux.py) or "euler" (the thesis).
+    b_box: (lo, hi) with 0 < lo, a box every element of b^_i is projected onto after each
+    step (beyond the thesis: section 5.1's g_i > 0 as prior knowledge, so that the law's
+    division by b^_i . varphi_i never meets zero; docs/consensus.md); None: none (the thesis)."""
 
     gamma: float
     nu: Sequence[float]
@@ -97,6 +100,7 @@ class ConsensusAux:
     omega_0: Sequence[Sequence[float]]
     b_0: Sequence[Sequence[float]]
     scheme: str = "implicit"
+    b_box: Optional[tuple] = None
 
     def per_agent(self, gain, i: int) -> float:
         return float(gain[i]) if isinstance(gain, (list, tuple)) else float(gain)

@@ -30,6 +30,16 @@ def run(args) -> int:
 
     model = load_model(args)
     counts = api.flops(model)
+    if "controllers" in counts:   # one controller per agent
+        if args.json:
+            print_json(counts)
+            return 0
+        print(f"FLOPs per step of each controller of {args.example} (one +, -, * or / = one FLOP)")
+        for name, c in counts["controllers"].items():
+            calls = ", ".join(f"{k} x{v}" for k, v in c["functions"].items()) or "none"
+            blocks = ", ".join(f"{b} {n}" for b, n in c["blocks"].items())
+            print(f"  {name:<18}{c['total']:>6}  ({blocks}; math calls: {calls})")
+        return 0
     cmp = thesis_comparison(model, counts)
     if args.json:
         print_json(counts | ({"thesis_comparison": cmp} if cmp else {}))

@@ -1,6 +1,8 @@
 """lnoc generate: emit <name>.h/.c, the intermediate form and the interface description."""
 from __future__ import annotations
 
+import json
+
 from pathlib import Path
 
 from host_tools.cli.common import add_example, add_json, info, load_model, print_json
@@ -56,6 +58,25 @@ def _stem(ref: str) -> str:
     return Path(ref.split(":")[0]).stem
 
 
+def _generated_system(args, ref: str, model, gen, design) -> int:
+    if args.dump:
+        print(json.dumps([json.loads(c.json_file.read_text()) for c in gen.codes], indent=1))
+        return 0
+    if args.json:
+        print_json({"example": ref, "model": model.name, "design": design.to_dict(),
+                    "controllers": [{"name": c.program.name, "files": [str(c.h_file), str(c.c_file),
+                                                                      str(c.interface_file)],
+                                     "flops": c.flops, "hash": c.program.meta["hash"]} for c in gen.codes]})
+        return 0
+    print(f"generated {len(gen.codes)} controllers of {model.name} in {gen.out_dir} (model hash "
+          f"{gen.codes[0].program.meta['hash']}):")
+    for c in gen.codes:
+        print(f"  {c.h_file.name} and {c.c_file.name}: {c.flops['total']} FLOPs per step")
+    if len(args.example) <= 1 and not args.all:
+        info(design.text())
+    return 0
+
+
 def _generate_one(args, ref: str, out) -> int:
     from lnoc_codegen import api
 
@@ -65,6 +86,8 @@ def _generate_one(args, ref: str, out) -> int:
         raise CheckFailed("design check failed:\n" + design.text())
     gen = api.generate(model, out, config=CConfig(real=args.real, cse=not args.no_cse),
                        out_hint=str(out) if out is not None else None)
+    if isinstance(gen, api.GeneratedSystem):   # one controller per agent
+        return _generated_system(args, ref, model, gen, design)
     if args.dump:
         print(gen.json_file.read_text())
         return 0

@@ -14,7 +14,11 @@ Not in the text, chosen here (docs/consensus.md):
 - the graph.  Figure 5.2 is not reproduced in the text; the default is a ring 1-2-..-10-1
   plus three chords 1-6, 3-8, 5-10 (lambda_2 = 1.065, lambda_n = 5.473).  `graph="ring"`
   and `graph="path"` are the other shipped options, or pass any Graph;
-- x(0): the agents start at the x_i(0) below, at rest;
+- x(0): the agents start at the x_i(0) below (in [-1.5, 1.5]), at rest;
+- a box b^_i in [2, 100] (beyond the thesis, `b_box=None` removes it).  The draws from (0, 5)
+  put b_i / b^_i up to ~30 (b_i is 5..18): the law's effective feedback gain is then too high
+  for 100 Hz sampling and the loop diverges within a second (seed 0); section 5.1's g_i > 0,
+  with a lower bound, is the prior knowledge the box uses;
 - the step: h = 10 ms (100 Hz).  The ten-board PIL sends every agent's state to its
   neighbours once a period over 115200-baud UARTs, which carry about 115 bytes in 10 ms;
   at 1 ms the frames would not fit.
@@ -24,6 +28,11 @@ Not in the text, chosen here (docs/consensus.md):
 With T = 2 and this graph, T is above Remark 2's bound 1.873 s: L0 is indefinite, so J(t) of
 (5.2) is not a performance index at T = 2 (reported by `lnoc check`); the protocol is
 stable (Theorem 1: every mode of (5.7) is in the left half-plane, and under sampling at h).
+
+With the thesis's gamma = 6 the estimates learn slowly once the agents gather: near
+agreement s ~ W~ phi / gamma, so W^' = -K s phi moves at K phi^2 / gamma, and phi is small at
+the agreed value.  The spread at 30 s is 0.062 (seed 0; 0.014 .. 0.15 over seeds 0-9); the
+variant gamma = 2 learns three times faster (docs/consensus.md).
 """
 from __future__ import annotations
 
@@ -34,7 +43,8 @@ from lnoc_codegen.multiagent import Agent, ConsensusAux, ConsensusModel, Graph
 
 N = 10
 SIGMA = 3
-X0 = [2.0, -1.5, 3.0, -2.5, 1.0, -3.0, 2.5, -0.5, 1.5, -1.0]
+X0 = [1.0, -0.75, 1.5, -1.25, 0.5, -1.5, 1.25, -0.25, 0.75, -0.5]
+B_BOX = (2.0, 100.0)
 
 
 def _agent(i: int) -> Agent:
@@ -65,12 +75,17 @@ GRAPHS = {
 }
 
 
-def aux(seed: int, scheme: str = "implicit") -> ConsensusAux:
+def aux(seed: int, scheme: str = "implicit", b_box=B_BOX, gamma: float = 6.0) -> ConsensusAux:
+    """The thesis's auxiliary system; the initial estimates drawn from (0, 5) with the seed, those
+    of b_i then projected onto b_box (what the box does to them at the first step anyway)."""
     rng = np.random.default_rng(seed)
     agents = [_agent(i) for i in range(1, N + 1)]
     omega_0 = [[float(v) for v in rng.uniform(0.0, 5.0, size=len(a.omega))] for a in agents]
     b_0 = [[float(v) for v in rng.uniform(0.0, 5.0, size=len(a.b))] for a in agents]
-    return ConsensusAux(gamma=6.0, nu=[6.0, 5.0, 1.0], K1=8.0, K2=8.0, omega_0=omega_0, b_0=b_0, scheme=scheme)
+    if b_box is not None:
+        b_0 = [[min(max(v, b_box[0]), b_box[1]) for v in row] for row in b_0]
+    return ConsensusAux(gamma=gamma, nu=[6.0, 5.0, 1.0], K1=8.0, K2=8.0, omega_0=omega_0, b_0=b_0, scheme=scheme,
+                        b_box=b_box)
 
 
 def true_values() -> dict:
@@ -83,7 +98,8 @@ def true_values() -> dict:
     return out
 
 
-VARIANTS = {"nominal protocol (5.5)": {"overrides": {"protocol": "nominal"}}}
+VARIANTS = {"nominal protocol (5.5)": {"overrides": {"protocol": "nominal"}},
+            "adaptive, gamma = 2": {"overrides": {"gamma": 2.0}}}
 
 # T swept as Figure 5.4 does (J(t) of (5.2) per T; above Remark 2's bound J is not defined)
 T_SWEEP = (0.5, 1.0, 1.5, 2.0)
@@ -91,13 +107,14 @@ T_SWEEP = (0.5, 1.0, 1.5, 2.0)
 SCENARIO = dict(seconds=30.0, final_window=5.0, substeps=10, true_values=true_values())
 
 
-def build(seed: int = 0, graph: str = "ring_chords", scheme: str = "implicit", **overrides) -> ConsensusModel:
+def build(seed: int = 0, graph: str = "ring_chords", scheme: str = "implicit", b_box=B_BOX, gamma: float = 6.0,
+          **overrides) -> ConsensusModel:
     if isinstance(graph, str) and graph not in GRAPHS:
         from lnoc_codegen.errors import ModelError
 
         raise ModelError("graph", f"unknown graph {graph!r}", f"use one of {sorted(GRAPHS)} or pass a Graph")
     args = dict(name="consensus10", h=0.01, agents=[_agent(i) for i in range(1, N + 1)],
                 graph=GRAPHS[graph] if isinstance(graph, str) else graph, T=2.0, zeta=1.0,
-                protocol="adaptive", aux=aux(seed, scheme), doc=__doc__)
+                protocol="adaptive", aux=aux(seed, scheme, b_box, gamma), doc=__doc__)
     args.update(overrides)
     return ConsensusModel(**args)

@@ -174,6 +174,16 @@ def _validate_aux(model: ConsensusModel, sigma: int) -> None:
     if np.any(roots.real >= 0):
         raise ModelError("aux.nu", f"sum nu_c s^c is not Hurwitz (roots {np.round(roots, 4).tolist()})",
                          "choose nu that satisfies the Routh-Hurwitz criterion, e.g. [6, 5, 1]")
+    if a.b_box is not None:
+        box = a.b_box
+        ok = isinstance(box, (tuple, list)) and len(box) == 2 and all(_finite(v) for v in box)
+        if not ok or not 0 < float(box[0]) < float(box[1]):
+            raise ModelError("aux.b_box", f"{box!r} is not (lo, hi) with 0 < lo < hi",
+                             "give e.g. (0.5, 100), or None for no box")
+        for i, row in enumerate(a.b_0):
+            if any(not float(box[0]) <= float(v) <= float(box[1]) for v in row):
+                raise ModelError(f"aux.b_0[{i}]", f"{list(row)} is outside aux.b_box {tuple(box)}",
+                                 "draw the initial estimates inside the box, or widen it")
     if a.scheme not in sliding_aux.SCHEMES:
         raise ModelError("aux.scheme", f"unknown {a.scheme!r}", f"use one of {sliding_aux.SCHEMES}")
     n = len(model.agents)
@@ -357,7 +367,8 @@ def agent_program(model: ConsensusModel, i: int, facts: Facts | None = None) -> 
         aspec = sliding_aux.SlidingAuxSpec(
             rho=sigma, order=sigma, alpha=tuple(a.nu), lam=float(a.gamma), h=float(model.h), scheme=a.scheme,
             W1=sliding_aux.Learning(basis=phi1, estimates=W1, gains=[k1] * len(W1), adapt=[True] * len(W1)),
-            W2=sliding_aux.Learning(basis=phi2, estimates=W2, gains=[k2] * len(W2), adapt=[True] * len(W2)))
+            W2=sliding_aux.Learning(basis=phi2, estimates=W2, gains=[k2] * len(W2), adapt=[True] * len(W2),
+                                    box=[tuple(a.b_box)] * len(W2) if a.b_box is not None else ()))
         ablock, s, _ = sliding_aux.build(aspec, ys=xs, yhat=yhat, u=u, f1=f1, M=M)
         blocks.append(ablock)
         outputs.append(ir.Signal("s", s, "sliding variable s_i (5.10)"))
