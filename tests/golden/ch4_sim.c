@@ -781,6 +781,7 @@ LNOC_INLINE unsigned ch4_sim_output_(ch4_sim_state_t *state, const ch4_sim_input
                                      ch4_sim_work_t *work, uint8_t refused)
 {
     unsigned status = CH4_SIM_OK;
+    (void)state;  /* a controller with no learnt state (e.g. a nominal protocol) reads none here */
     (void)work;
     LNOC_BLOCK_HOOK(CH4_SIM_BLOCK_REFERENCE);
     LNOC_REAL sin_theta0, cos_theta0;

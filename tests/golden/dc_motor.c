@@ -374,6 +374,7 @@ LNOC_INLINE unsigned dc_motor_output_(dc_motor_state_t *state, const dc_motor_in
                                       dc_motor_work_t *work, uint8_t refused)
 {
     unsigned status = DC_MOTOR_OK;
+    (void)state;  /* a controller with no learnt state (e.g. a nominal protocol) reads none here */
     (void)work;
     LNOC_BLOCK_HOOK(DC_MOTOR_BLOCK_REFERENCE);
     const LNOC_REAL sin_theta0 = LNOC_TABLE(dc_motor_phase0_sin, state->phase0);

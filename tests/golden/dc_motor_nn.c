@@ -366,6 +366,7 @@ LNOC_INLINE unsigned dc_motor_nn_output_(dc_motor_nn_state_t *state, const dc_mo
                                          dc_motor_nn_work_t *work, uint8_t refused)
 {
     unsigned status = DC_MOTOR_NN_OK;
+    (void)state;  /* a controller with no learnt state (e.g. a nominal protocol) reads none here */
     (void)work;
     LNOC_BLOCK_HOOK(DC_MOTOR_NN_BLOCK_REFERENCE);
     LNOC_REAL sin_theta0, cos_theta0;

@@ -368,6 +368,7 @@ LNOC_INLINE unsigned dc_motor_pid_output_(dc_motor_pid_state_t *state, const dc_
                                           dc_motor_pid_work_t *work, uint8_t refused)
 {
     unsigned status = DC_MOTOR_PID_OK;
+    (void)state;  /* a controller with no learnt state (e.g. a nominal protocol) reads none here */
     (void)work;
     LNOC_BLOCK_HOOK(DC_MOTOR_PID_BLOCK_REFERENCE);
     const LNOC_REAL sin_theta0 = LNOC_TABLE(dc_motor_pid_phase0_sin, state->phase0);

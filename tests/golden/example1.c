@@ -447,6 +447,7 @@ LNOC_INLINE unsigned example1_output_(example1_state_t *state, const example1_in
                                       example1_work_t *work, uint8_t refused)
 {
     unsigned status = EXAMPLE1_OK;
+    (void)state;  /* a controller with no learnt state (e.g. a nominal protocol) reads none here */
     (void)work;
     LNOC_BLOCK_HOOK(EXAMPLE1_BLOCK_REFERENCE);
     LNOC_REAL sin_theta0, cos_theta0;

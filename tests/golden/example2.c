@@ -456,6 +456,7 @@ LNOC_INLINE unsigned example2_output_(example2_state_t *state, const example2_in
                                       example2_work_t *work, uint8_t refused)
 {
     unsigned status = EXAMPLE2_OK;
+    (void)state;  /* a controller with no learnt state (e.g. a nominal protocol) reads none here */
     (void)work;
     LNOC_BLOCK_HOOK(EXAMPLE2_BLOCK_REFERENCE);
     LNOC_REAL sin_theta0, cos_theta0;

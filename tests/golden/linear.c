@@ -456,6 +456,7 @@ LNOC_INLINE unsigned linear_output_(linear_state_t *state, const linear_inputs_t
                                     linear_work_t *work, uint8_t refused)
 {
     unsigned status = LINEAR_OK;
+    (void)state;  /* a controller with no learnt state (e.g. a nominal protocol) reads none here */
     (void)work;
     LNOC_BLOCK_HOOK(LINEAR_BLOCK_REFERENCE);
     LNOC_REAL sin_theta0, cos_theta0;

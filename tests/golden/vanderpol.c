@@ -455,6 +455,7 @@ LNOC_INLINE unsigned vanderpol_output_(vanderpol_state_t *state, const vanderpol
                                        vanderpol_work_t *work, uint8_t refused)
 {
     unsigned status = VANDERPOL_OK;
+    (void)state;  /* a controller with no learnt state (e.g. a nominal protocol) reads none here */
     (void)work;
     LNOC_BLOCK_HOOK(VANDERPOL_BLOCK_REFERENCE);
     LNOC_REAL sin_theta0, cos_theta0;

@@ -525,6 +525,7 @@ LNOC_INLINE unsigned vessel_output_(vessel_state_t *state, const vessel_inputs_t
                                     vessel_work_t *work, uint8_t refused)
 {
     unsigned status = VESSEL_OK;
+    (void)state;  /* a controller with no learnt state (e.g. a nominal protocol) reads none here */
     (void)work;
     LNOC_BLOCK_HOOK(VESSEL_BLOCK_REFERENCE);
     LNOC_REAL sin_theta0, cos_theta0;
