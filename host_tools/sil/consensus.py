@@ -240,7 +240,7 @@ def sil_report(model, seconds: float | None = None, seed: int = 0, variants: boo
             vtraj = simulate(vm, seconds, real, substeps=substeps, seed=seed, gen=generate(vm, _variant_dir(out_dir, label, vm.name)))
             runs[label] = vtraj
             r["variants"][label] = {"protocol": vm.protocol, "consensus": consensus_summary(vtraj, float(vm.h))}
-    if T_sweep and model.source is not None:
+    if variants and T_sweep and model.source is not None:
         r["T_sweep"] = []
         for T in getattr(model.source.module, "T_SWEEP", ()):
             r["T_sweep"].append(_sweep_point(model, T, seconds, real, substeps, seed, out_dir))
