@@ -36,11 +36,7 @@ def register(subparsers) -> None:
 def bench_example(ref, steps: int, vs: str | None = None, anchor=None) -> dict:
     """The bench result of one model; with vs="casadi" also a `casadi` object: the CasADi anchor
     (`anchor`, else made here) against the generated step on the same replayed inputs."""
-    import numpy as np
-
-    from host_tools.api import record_bench
     from host_tools.pil import build
-    from host_tools.pil.replay import replay_avr
     from host_tools.sil.equivalence import as_float32
     from host_tools.sil.run import run_closed_loop
     from lnoc_codegen.loader import load
@@ -50,7 +46,49 @@ def bench_example(ref, steps: int, vs: str | None = None, anchor=None) -> dict:
     fw = build.build_firmware(model, targets=("replay", "bench"))
     traj = run_closed_loop(model, seconds=steps * float(model.h), controller="double")
     inputs = as_float32(traj.inputs[:steps])
-    rows = replay_avr(model, inputs, fw=fw, bench=True)
+    result = bench_program(name, fw, inputs)
+    if vs == "casadi":
+        from host_tools.pil.casadi_anchor import compare
+
+        result["casadi"] = compare(model, fw, inputs, anchor)
+        # what the anchor is spared: the harness passes it the reference's sin/cos
+        result["casadi"]["lnoc_reference_block_mean"] = result["blocks"].get("reference", {}).get("mean")
+    return result
+
+
+def bench_system(ref, steps: int) -> list[dict]:
+    """The bench result of every controller of a SystemModel, on the inputs its closed loop
+    records (host_tools/sil/<family>.py `bench_inputs(model, steps, gen)`)."""
+    import importlib
+
+    from host_tools.pil import build
+    from host_tools.sil.build import generate
+    from host_tools.sil.equivalence import as_float32
+    from lnoc_codegen.loader import load
+
+    model = load(ref)
+    gen = generate(model, build.DEFAULT_BUILD / "firmware" / model.name / "gen")
+    codes = gen.codes if hasattr(gen, "codes") else [gen]
+    inputs = importlib.import_module(f"host_tools.sil.{model.family}").bench_inputs(model, steps, gen)
+    out = []
+    for code in codes:
+        name = code.program.name
+        fw = build.build_firmware(name, gen_dir=code.out_dir, build_dir=build.DEFAULT_BUILD / "firmware" / name,
+                                  targets=("replay", "bench"))
+        out.append(bench_program(name, fw, as_float32(inputs[name])) | {"system": model.name})
+    return out
+
+
+def bench_program(name: str, fw, inputs: list[dict]) -> dict:
+    """Replay `inputs` through the bench build `fw` of the generated step `name` on the simulated
+    chip: cycles per block and per step, CPU load at h, flash and RAM."""
+    import numpy as np
+
+    from host_tools.api import record_bench
+    from host_tools.pil import build
+    from host_tools.pil.replay import replay_avr
+
+    rows = replay_avr(name, inputs, fw=fw, bench=True)
     sizes = build.sizes(fw.replay_elf, fw.build_dir / "replay")
     period = round(build.F_CPU * fw.header.h_seconds)
     blocks = {}
@@ -78,12 +116,6 @@ def bench_example(ref, steps: int, vs: str | None = None, anchor=None) -> dict:
         "stack_bytes": sizes["stack_bytes"], "fits_uno": not problems,
     }
     record_bench(fw, result)  # for `lnoc build`'s cycle check of exactly this generated code
-    if vs == "casadi":
-        from host_tools.pil.casadi_anchor import compare
-
-        result["casadi"] = compare(model, fw, inputs, anchor)
-        # what the anchor is spared: the harness passes it the reference's sin/cos
-        result["casadi"]["lnoc_reference_block_mean"] = blocks.get("reference", {}).get("mean")
     return result
 
 
@@ -112,7 +144,9 @@ def run(args) -> int:
     for name in names:
         print(f"lnoc bench: {name} ...", file=sys.stderr)
         try:
-            if name in refused:
+            if _is_system(name):
+                results += bench_system(name, args.steps)
+            elif name in refused:
                 results.append(bench_example(name, args.steps) | {"casadi": {"refused": refused[name]}})
             else:
                 results.append(bench_example(name, args.steps, args.vs, anchors.get(name)))
@@ -148,6 +182,17 @@ def run(args) -> int:
     if args.vs == "casadi":
         _print_casadi(results)
     return 0
+
+
+def _is_system(ref: str) -> bool:
+    from lnoc_codegen.examples import NAMES
+
+    if ref in NAMES:
+        return False
+    from lnoc_codegen.loader import load
+    from lnoc_codegen.model import SystemModel
+
+    return isinstance(load(ref), SystemModel)
 
 
 def _anchors(names: list[str], explicit: bool) -> tuple[dict, dict]:

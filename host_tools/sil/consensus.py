@@ -118,6 +118,13 @@ def simulate(model, seconds: float, controller: str = "float", delay: int = 0, l
             "losses": losses, "inputs": inputs, "diverged": bool(len(xs) < steps)}
 
 
+def bench_inputs(model, steps: int, gen) -> dict:
+    """name -> the first `steps` inputs of each agent's controller in the closed loop (C double):
+    what `lnoc bench` replays on the simulated chip."""
+    run = simulate(model, steps * float(model.h), "double", gen=gen, record_inputs=steps)
+    return {model.agent_name(i): ins for i, ins in enumerate(run["inputs"])}
+
+
 def performance_index(model, traj: dict) -> dict:
     """J(t) of (5.2) on the recorded trajectory at the samples t with t + T inside the run."""
     L = model.graph.laplacian()
