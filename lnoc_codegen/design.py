@@ -60,7 +60,7 @@ class DesignReport:
         for name, p in self.poles.items():
             cont = ", ".join(_c(z) for z in p["continuous"])
             disc = ", ".join(f"{a:.4f}" for a in p["discrete_abs"])
-            lines.append(f"  {name}: s = {cont}; |z| under Euler at h = {disc}")
+            lines.append(f"  {name}: s = {cont}; |z| {p.get('sampling', 'under Euler')} at h = {disc}")
         for f in self.findings:
             lines.append(f"  {f.level.upper()}: {f.what}: {f.message}")
         return "\n".join(lines)

@@ -245,3 +245,17 @@ def test_cli_sil_json_has_the_consensus_fields():
     assert r["system_family"] == "consensus" and r["steps"] == 200 and r["equivalence"]["ok"]
     assert 0 < r["consensus"]["spread_final"] < r["consensus"]["spread_initial"] == pytest.approx(3.0)
     assert set(r["estimates"]) == {f"consensus10_a{i}" for i in range(1, 11)}
+
+
+def test_cli_generate_writes_every_agent_and_single_controller_commands_refuse(tmp_path):
+    """`lnoc generate consensus10 --json`: ten controllers, each its own files; `lnoc soak
+    consensus10` (one plant under one controller) refused in one line, exit 2, nothing run."""
+    proc = subprocess.run([sys.executable, "-m", "host_tools.cli", "generate", "consensus10", "--out", str(tmp_path),
+                           "--json"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert [c["name"] for c in doc["controllers"]] == [f"consensus10_a{i}" for i in range(1, 11)]
+    assert all((tmp_path / f"consensus10_a{i}.c").exists() for i in range(1, 11))
+    proc = subprocess.run([sys.executable, "-m", "host_tools.cli", "soak", "consensus10", "--hours", "1"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "ConsensusModel" in proc.stderr and proc.stderr.count("\n") == 1

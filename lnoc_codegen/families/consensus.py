@@ -272,7 +272,7 @@ def check(model: ConsensusModel, facts: Facts | None = None) -> design.DesignRep
         roots = np.roots(mode_polynomial(sigma, T, chi))
         label = "n epsilon" if i == 0 else f"lambda_{i + 1}"
         rep.poles[f"consensus mode (5.7), chi = {label} = {chi:.4g}"] = {
-            "continuous": [complex(r) for r in roots],
+            "continuous": [complex(r) for r in roots], "sampling": "sampled (zero-order hold)",
             "discrete_abs": [abs(complex(z)) for z in np.linalg.eigvals(_closed_loop(sigma, T, chi, h))]}
     _, beta = consensus_law.gains(sigma, T)
     roots = np.roots([1.0] + [beta[j] for j in range(sigma - 1, 0, -1)])
