@@ -66,7 +66,7 @@ def test_nominal_law_is_the_minimiser_of_the_approximated_index():
     u_star = _jhat_minimiser(m, X, 1.5)
     u_law = []
     for i, prog in enumerate(programs(m)):
-        meas = {f"x" if j == 0 else f"dx{j}": X[i, j] for j in range(m.sigma)}
+        meas = {"x" if j == 0 else f"dx{j}": X[i, j] for j in range(m.sigma)}
         for k, _ in m.graph.neighbours(i):
             meas.update({n: X[k, j] for j, n in enumerate(family.input_names(m.sigma, family.neighbour_prefix(k)))})
         u_law.append(ReferenceStep(prog).step(meas)["u"])
@@ -259,3 +259,38 @@ def test_cli_generate_writes_every_agent_and_single_controller_commands_refuse(t
     proc = subprocess.run([sys.executable, "-m", "host_tools.cli", "soak", "consensus10", "--hours", "1"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "ConsensusModel" in proc.stderr and proc.stderr.count("\n") == 1
+
+
+USER_MODEL = '''
+"""Four second-order agents (carts with friction) on a path, learnt drift and input gains."""
+import sympy as sp
+from lnoc_codegen.multiagent import Agent, ConsensusAux, ConsensusModel, Graph
+
+
+def build(seed: int = 0, **overrides):
+    agents = []
+    for i, (c, b, x0) in enumerate([(0.5, 2.0, 1.0), (1.0, 1.5, -1.0), (0.2, 3.0, 0.5), (0.8, 2.5, -0.2)]):
+        x, v = sp.symbols(f"p{i} v{i}", real=True)
+        agents.append(Agent(states=[x, v], phi=[v], varphi=[1], omega=[-c], b=[b], x0=[x0, 0.0]))
+    args = dict(name="swarm", h=0.01, agents=agents, graph=Graph(4, [(0, 1), (1, 2), (2, 3)]), T=1.0,
+                aux=ConsensusAux(gamma=3.0, nu=[2.0, 1.0], K1=2.0, K2=2.0, omega_0=[[0.0]] * 4,
+                                 b_0=[[1.0]] * 4, b_box=(0.5, 10.0)))
+    args.update(overrides)
+    return ConsensusModel(**args)
+'''
+
+
+def test_a_users_consensus_model_file_goes_through_sil(tmp_path):
+    """A model file the user wrote (second order, four agents, a path; no SCENARIO): `lnoc sil FILE
+    --json` proves every agent's C and closes the loop; J is defined (T = 1 < Remark 2's 1.556 s);
+    measured spread 2 -> 0.142 at 20 s (bar: below 0.2 and decreasing)."""
+    path = tmp_path / "swarm.py"
+    path.write_text(USER_MODEL)
+    proc = subprocess.run([sys.executable, "-m", "host_tools.cli", "sil", str(path), "--seconds", "20", "--json"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout)
+    assert r["agents"] == 4 and r["equivalence"]["ok"] and r["J"]["defined"]
+    assert r["J"]["T_bound"] == pytest.approx((5 * 2 * 2 / (2 + math.sqrt(2))) ** 0.25, rel=1e-6)
+    assert r["consensus"]["spread_initial"] == pytest.approx(2.0) and r["consensus"]["spread_final"] < 0.2
+    assert r["true_values"]["swarm_a2"] == {"W1_0_0": -1.0, "W2_0_0": 1.5}

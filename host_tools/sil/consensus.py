@@ -219,7 +219,7 @@ def sil_report(model, seconds: float | None = None, seed: int = 0, variants: boo
     ref_run = simulate(model, eq_steps * model.h, "double", gen=gen, substeps=substeps, record_inputs=eq_steps)
     eq = equivalence(model, gen, ref_run["inputs"])
     traj = simulate(model, seconds, real, gen=gen, substeps=substeps, seed=seed)
-    true_values = sc.get("true_values", {})
+    true_values = sc.get("true_values") or family.true_values(model)
     L = model.graph.laplacian()
     ev = np.linalg.eigvalsh(L)
     J = performance_index(model, traj)

@@ -88,23 +88,14 @@ def aux(seed: int, scheme: str = "implicit", b_box=B_BOX, gamma: float = 6.0) ->
                         b_box=b_box)
 
 
-def true_values() -> dict:
-    """Per agent controller (name -> estimate -> value)."""
-    out = {}
-    for i in range(1, N + 1):
-        a = _agent(i)
-        out[f"consensus10_a{i}"] = {**{f"W1_0_{j}": w for j, w in enumerate(a.omega)},
-                                    **{f"W2_0_{j}": w for j, w in enumerate(a.b)}}
-    return out
-
-
 VARIANTS = {"nominal protocol (5.5)": {"overrides": {"protocol": "nominal"}},
             "adaptive, gamma = 2": {"overrides": {"gamma": 2.0}}}
 
 # T swept as Figure 5.4 does (J(t) of (5.2) per T; above Remark 2's bound J is not defined)
 T_SWEEP = (0.5, 1.0, 1.5, 2.0)
 
-SCENARIO = dict(seconds=30.0, final_window=5.0, substeps=10, true_values=true_values())
+# the true values of the estimates are the agents' own omega, b (families/consensus.true_values)
+SCENARIO = dict(seconds=30.0, final_window=5.0, substeps=10)
 
 
 def build(seed: int = 0, graph: str = "ring_chords", scheme: str = "implicit", b_box=B_BOX, gamma: float = 6.0,

@@ -386,6 +386,13 @@ def agent_program(model: ConsensusModel, i: int, facts: Facts | None = None) -> 
     return finish(prog)
 
 
+def true_values(model: ConsensusModel) -> dict:
+    """Per agent controller, what each estimate should learn: the agents' own omega and b."""
+    return {model.agent_name(i): {**{f"W1_0_{j}": float(w) for j, w in enumerate(a.omega)},
+                                  **{f"W2_0_{j}": float(w) for j, w in enumerate(a.b)}}
+            for i, a in enumerate(model.agents)}
+
+
 def fingerprint(model: ConsensusModel) -> str:
     import hashlib
 
