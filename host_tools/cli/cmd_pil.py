@@ -1,4 +1,6 @@
-"""`lnoc pil`: run the firmware in simavr against the model's own plant, through its I/O map."""
+"""`lnoc pil`: run the firmware in simavr against the model's own plant, through its I/O map.
+A consensus model (family "consensus") runs as the ten-board PIL: every agent's firmware on its own
+simulated ATmega328P, on a simulated network (host_tools/pil/network, docs/network-pil.md)."""
 from __future__ import annotations
 
 import json
@@ -14,21 +16,89 @@ def register(subparsers) -> None:
         description="Build EXAMPLE's firmware, run the unmodified ELF in simavr (16 MHz) against the "
                     "model's own plant (its scenario's: the sympy plant as C, or a registered plant such as the "
                     "reference DC motor) coupled through the I/O map's peripherals, decode its telemetry and report cycles per step, CPU load, "
-                    "overruns, flash/RAM/stack, tracking, and the comparison with the SIL.")
+                    "overruns, flash/RAM/stack, tracking, and the comparison with the SIL.  A consensus model "
+                    "(consensus10) runs as the ten-board PIL: one ATmega328P per agent, their frames routed by a hub "
+                    "with --loss, --seed seeding both the model and the losses (docs/network-pil.md).")
     add_example(p)
-    p.add_argument("--seconds", type=positive_float, default=8.0, help="simulated seconds, 0 < S <= 600 (default 8)")
+    p.add_argument("--seconds", type=positive_float, default=None,
+                   help="simulated seconds, 0 < S <= 600 (default 8; 30 for a consensus model)")
     p.add_argument("--gen-dir", type=pathlib.Path, help="use already generated C from this directory")
     p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
                    help="one telemetry frame every this many ms (default 10, section 3.6)")
     p.add_argument("--no-sil", action="store_true", help="skip the SIL comparison")
+    p.add_argument("--loss", type=float, default=None,
+                   help="consensus models: probability that a neighbour frame is lost, 0 <= P < 1 (default 0), "
+                        "drawn per neighbour frame from --seed")
     p.add_argument("--json", action="store_true", help="print the figures as JSON on stdout")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from host_tools.cli.common import load_model
+
+    # with --gen-dir the single-board path takes a plain name of generated files (no model behind them)
+    model = None if args.gen_dir is not None else load_model(args)
+    if getattr(model, "family", None) == "consensus":
+        return run_network(args, model)
+    if args.loss is not None:
+        from lnoc_codegen.errors import ModelError
+
+        raise ModelError("--loss", f"{args.example} is one board: it has no network to lose frames on",
+                         "drop --loss (it is for consensus models, e.g. consensus10)")
+    return run_single(args)
+
+
+def run_network(args, model) -> int:
+    """The ten-board PIL: per board cycles, overruns, sizes, frames and ages; the consensus reached."""
+    from host_tools.pil.network import run as net_run
+
+    seconds = 30.0 if args.seconds is None else args.seconds
+    loss = 0.0 if args.loss is None else args.loss
+    net_run.validate_options(seconds, loss, 0.0, args.seed)
+    s = net_run.pil_network(model, seconds, loss=loss, seed=args.seed, compare_sil=not args.no_sil)
+    if args.json:
+        from host_tools.cli.common import print_json
+
+        print_json(s)
+        return 0
+    for line in format_network(s):
+        print(line)
+    return 0
+
+
+def format_network(s: dict) -> list[str]:
+    net = s["network"]
+    lines = [f"{s['model']}: {s['seconds']:g} s of ten-board PIL in simavr ({s['sim_wall_seconds']:.1f} s wall), "
+             f"{len(s['boards'])} ATmega328P, {net['baud']} baud links, neighbour-frame loss {s['loss']:.1%} "
+             f"(seed {s['seed']})",
+             "  board  cycles/step min/mean/max  overruns  flash/SRAM/stack B  frames sent/recv/lost/bad  "
+             "age min/mean/max  estimates"]
+    for b in s["boards"]:
+        c, f, a = b["cycles_per_step"], b["frames"], b["age_periods"]
+        est = " ".join(f"{k}={v:.3g}" for k, v in b["estimates"].items())
+        lines.append(f"  a{b['agent']:<5} {c['min']:>6} {c['mean']:>7.0f} {c['max']:>6} of {s['period_cycles']}"
+                     f"  {b['overruns']:>4}  {b['flash_bytes']:>6} {b['static_ram_bytes']:>4} {b['stack_bytes']:>4}"
+                     f"  {f['sent']:>6} {f['received']:>6} {f['lost']:>5} {f['corrupted']:>3}"
+                     f"  {a['min']} {a['mean']:.3f} {a['max']}  {est}")
+    sp = s["spread"]
+    at = "".join(f"{t} s {v:.4g}; " for t, v in sp["at"].items())
+    lines.append(f"  spread max_i x_i - min_i x_i: initial {sp['initial']:.4g}; {at}final ({sp['final_t']:g} s) "
+                 f"{sp['final']:.4g}; consensus value {s['consensus_value']:.4g}")
+    lines.append(f"  overruns, all boards: {s['overruns_total']}")
+    if "sil" in s:
+        sil = s["sil"]
+        lines.append(f"  SIL (C float) final spread: links at once {sil['delay0']['spread_final']:.4g}, a period late "
+                     f"{sil['delay1']['spread_final']:.4g}; PIL / SIL {s['pil_vs_sil_spread_ratio']:.3f}; "
+                     f"estimates PIL - SIL max {sil['delay0']['estimates_max_abs_diff']:.3g} (at once), "
+                     f"{sil['delay1']['estimates_max_abs_diff']:.3g} (a period late)")
+    return lines
+
+
+def run_single(args) -> int:
     from host_tools.api import pil
 
-    s = pil(args.example, args.seconds, gen_dir=args.gen_dir, compare_sil=not args.no_sil, seed=args.seed,
+    seconds = 8.0 if args.seconds is None else args.seconds
+    s = pil(args.example, seconds, gen_dir=args.gen_dir, compare_sil=not args.no_sil, seed=args.seed,
             sets=args.sets, telemetry_period_ms=args.telemetry_period_ms)
     if args.json:
         print(json.dumps(s, indent=2))

@@ -19,9 +19,9 @@ Not in the text, chosen here (docs/consensus.md):
   put b_i / b^_i up to ~30 (b_i is 5..18): the law's effective feedback gain is then too high
   for 100 Hz sampling and the loop diverges within a second (seed 0); section 5.1's g_i > 0,
   with a lower bound, is the prior knowledge the box uses;
-- the step: h = 10 ms (100 Hz).  The ten-board PIL sends every agent's state to its
-  neighbours once a period over 115200-baud UARTs, which carry about 115 bytes in 10 ms;
-  at 1 ms the frames would not fit.
+- the step: h = 10 ms (100 Hz).  In the ten-board PIL (docs/network-pil.md) a board receives
+  its sensor frame and one 24-byte frame per neighbour each period, 92 bytes at degree 3: 40 %
+  of a 250,000-baud line in 10 ms (115,200 baud would be 88 %, refused); at 1 ms nothing fits.
 - the auxiliary system's learning takes the implicit step (blocks/sliding_aux.py): with
   K = 8 and |phi|^2 up to ~100 along the run, explicit Euler needs h G < gamma.
 

@@ -1,0 +1,39 @@
+/* The agent network's frames (docs/network-pil.md): COBS(payload) 0x00, payload =
+ * [version][source][tick u16][sigma floats: x, x', ..][u float, agent frames only][CRC-16/CCITT-FALSE],
+ * little-endian, the telemetry's framing and CRC.  Source 0 is the harness's sensor frame
+ * (the agent's own state sampled for one tick), 1..n an agent's state frame (what it
+ * measured at that tick and the u it applies).  The sizes come from the generated net_config.h. */
+#ifndef LNOC_NET_H
+#define LNOC_NET_H
+#include <stdint.h>
+
+#include "net_config.h"
+
+#define NET_SOURCE_SENSOR 0u
+#define NET_HEADER_LEN 4u                                   /* version, source, tick */
+#define NET_SENSOR_LEN (NET_HEADER_LEN + 4u * NET_SIGMA + 2u)
+#define NET_AGENT_LEN (NET_SENSOR_LEN + 4u)
+#define NET_WIRE_MAX (NET_AGENT_LEN + 2u)                   /* COBS code byte + delimiter */
+
+typedef struct {
+    uint8_t source;
+    uint16_t tick;
+    float x[NET_SIGMA];
+    float u;              /* agent frames only */
+} net_frame_t;
+
+/* Bytes of the complete frame on the wire (COBS + delimiter) into `wire`; returns its length. */
+uint8_t net_encode(const net_frame_t *f, uint8_t *wire);
+
+/* Frame assembly from received bytes, one at a time. */
+typedef struct {
+    uint8_t buf[NET_WIRE_MAX];
+    uint8_t n, overflow;
+} net_rx_t;
+
+enum { NET_RX_NONE = 0, NET_RX_FRAME = 1, NET_RX_BAD = 2 };
+/* NET_RX_FRAME: *f holds a frame whose COBS, length, version and CRC were right;
+ * NET_RX_BAD: a delimited frame failed one of them (counted by the caller, not used). */
+uint8_t net_rx_byte(net_rx_t *rx, uint8_t byte, net_frame_t *f);
+
+#endif
