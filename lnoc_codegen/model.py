@@ -288,7 +288,7 @@ class SystemModel:
     """A model that is not one plant under one controller: the consensus of several agents
     (lnoc_codegen/multiagent.py, one controller per agent) or the kinematic control of a
     manipulator (lnoc_codegen/manipulator.py).  Its class names its family (`family`, a
-    module of lnoc_codegen/families/); host_tools/sil/<family>.py runs its SIL.  Subclasses are
+    module of lnoc_codegen/families/), which the host tools' SIL of that family is named after.  Subclasses are
     dataclasses with at least `name`, `h` and `source` (set by the loader)."""
 
     family: str = ""

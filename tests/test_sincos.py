@@ -94,3 +94,16 @@ def test_a_pair_is_printed_only_in_its_own_block(monkeypatch, tmp_path):
     for real in ("float", "double"):
         subprocess.run(["gcc", "-std=c99", "-O0", f"-DLNOC_REAL={real}", "-c", str(gen.c_file), "-o",
                         str(tmp_path / f"v_{real}.o")], check=True)
+
+
+def test_a_measured_angle_without_a_periodic_reference_builds_in_double(tmp_path):
+    """vessel with a constant reference: lnoc_sincos_ of x3 but no two-level phase.  The tables
+    only lnoc_sincos_'s float path reads must not be emitted into the double build, which
+    -Werror (unused variable) refuses; mutation caught: the #if around them removed."""
+    from host_tools.sil.build import compile_host
+
+    gen = generate(load("vessel", reference=[3.0, 1.0]), tmp_path)
+    text = gen.c_file.read_text()
+    assert "lnoc_sincos_(in->x3)" in text and not gen.program.phases
+    for real in ("double", "float"):
+        assert compile_host(gen, real).exists()
