@@ -1,11 +1,12 @@
-# The agent firmware of the ten-board PIL (docs/network-pil.md): one ELF per agent, from the
-# agent's generated controller and the runtime here, with firmware/'s uart.c (receive side on)
-# and timing.c by path.
+# The board firmware of the networked PIL (docs/network-pil.md): one ELF per board (a consensus
+# agent, or a manipulator's one board), from its generated controller and the runtime here, with
+# firmware/'s uart.c (receive side on) and timing.c by path.
 #
 #   make -C firmware/agent GEN_DIR=<dir with MODEL.h/.c> NET_DIR=<dir with net_config.h> MODEL=consensus10_a3 BUILD=<dir>
 #
-# net_config.h is written by host_tools/pil/network/build.py from the model: the agent's number,
-# its neighbours, the order sigma, the baud rate and how the frames fill the inputs struct.
+# net_config.h is written by host_tools/pil/network/build.py from the model: the board's number,
+# its neighbours, the frames' float counts, the baud rate and how the frames fill the inputs struct
+# and take the outputs.
 MODEL   ?= $(error MODEL is not set: the agent's controller, e.g. consensus10_a3)
 GEN_DIR ?= $(error GEN_DIR is not set: the directory of MODEL.h/.c)
 NET_DIR ?= $(error NET_DIR is not set: the directory of net_config.h)
@@ -21,7 +22,7 @@ CFLAGS_COMMON = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=c99 -Wall -Wextra -Werror
                 -DLNOC_MODEL=$(MODEL) -DLNOC_MODEL_UC=$(MODEL_UC) -DLNOC_MODEL_HEADER=$(MODEL).h \
                 -I. -I$(FW) -I$(GEN_DIR) -I$(NET_DIR)
 CFLAGS_FW = $(CFLAGS_COMMON) -Wdouble-promotion -Wshadow
-LDFLAGS   = -mmcu=$(MCU) -Wl,--gc-sections
+LDFLAGS   = -mmcu=$(MCU) -Wl,--gc-sections -Wl,--relax   # relax: rcall/rjmp where they reach (flash for the big steps)
 HEADERS   = $(wildcard *.h) $(wildcard $(FW)/*.h) $(NET_DIR)/net_config.h $(GEN_DIR)/$(MODEL).h
 
 OBJS = $(BUILD)/obj/main.o $(BUILD)/obj/net.o $(BUILD)/obj/uart.o $(BUILD)/obj/timing.o $(BUILD)/obj/$(MODEL).o

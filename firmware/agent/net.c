@@ -1,5 +1,6 @@
 /* Frame encoding and decoding of the agent network (net.h), for the boards and for the harness's
- * hub (host_tools/pil/network/net_pil.c compiles this file too).  A single-byte error in a frame
+ * hub (host_tools/pil/network/net_pil.c compiles this file too): a consensus agent's and a
+ * manipulator board's alike, their sizes from net_config.h.  A single-byte error in a frame
  * changes its CRC; a frame is used only after its COBS, length, version and CRC check out. */
 #include <string.h>
 
@@ -52,8 +53,8 @@ uint8_t net_encode(const net_frame_t *f, uint8_t *wire)
     p[1] = f->source;
     p[2] = (uint8_t)(f->tick & 0xFFu);
     p[3] = (uint8_t)(f->tick >> 8);
-    memcpy(p + NET_HEADER_LEN, f->x, 4u * NET_SIGMA);   /* little-endian IEEE 754, on the AVR and the host */
-    if (f->source != NET_SOURCE_SENSOR) memcpy(p + NET_HEADER_LEN + 4u * NET_SIGMA, &f->u, 4u);
+    memcpy(p + NET_HEADER_LEN, f->in, 4u * NET_N_IN);   /* little-endian IEEE 754, on the AVR and the host */
+    if (f->source != NET_SOURCE_SENSOR) memcpy(p + NET_HEADER_LEN + 4u * NET_N_IN, f->out, 4u * NET_N_OUT);
     uint16_t crc = crc16(p, (uint8_t)(n - 2u));
     p[n - 2u] = (uint8_t)(crc & 0xFFu);
     p[n - 1u] = (uint8_t)(crc >> 8);
@@ -84,8 +85,8 @@ static uint8_t parse(uint8_t *b, uint8_t n, net_frame_t *f)
     if ((uint8_t)(crc & 0xFFu) != b[len - 2u] || (uint8_t)(crc >> 8) != b[len - 1u]) return NET_RX_BAD;
     f->source = b[1];
     f->tick = (uint16_t)(b[2] | ((uint16_t)b[3] << 8));
-    memcpy(f->x, b + NET_HEADER_LEN, 4u * NET_SIGMA);
-    if (f->source != NET_SOURCE_SENSOR) memcpy(&f->u, b + NET_HEADER_LEN + 4u * NET_SIGMA, 4u);
+    memcpy(f->in, b + NET_HEADER_LEN, 4u * NET_N_IN);
+    if (f->source != NET_SOURCE_SENSOR) memcpy(f->out, b + NET_HEADER_LEN + 4u * NET_N_IN, 4u * NET_N_OUT);
     return NET_RX_FRAME;
 }
 

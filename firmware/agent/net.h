@@ -1,8 +1,10 @@
-/* The agent network's frames (docs/network-pil.md): COBS(payload) 0x00, payload =
- * [version][source][tick u16][sigma floats: x, x', ..][u float, agent frames only][CRC-16/CCITT-FALSE],
- * little-endian, the telemetry's framing and CRC.  Source 0 is the harness's sensor frame
- * (the agent's own state sampled for one tick), 1..n an agent's state frame (what it
- * measured at that tick and the u it applies).  The sizes come from the generated net_config.h. */
+/* The boards' frames (docs/network-pil.md): COBS(payload) 0x00, payload =
+ * [version][source][tick u16][NET_N_IN floats: what the board measured][NET_N_OUT floats: its outputs,
+ * board frames only][CRC-16/CCITT-FALSE], little-endian, the telemetry's framing and CRC.  Source 0
+ * is the harness's sensor frame (the board's measured inputs sampled for one tick: a consensus
+ * agent's x, x', .., a manipulator's theta and r), 1..n a board's frame (what it measured at that
+ * tick and the outputs it applies: a consensus agent's u, a manipulator's u and r_d).  The sizes
+ * come from the generated net_config.h. */
 #ifndef LNOC_NET_H
 #define LNOC_NET_H
 #include <stdint.h>
@@ -11,15 +13,18 @@
 
 #define NET_SOURCE_SENSOR 0u
 #define NET_HEADER_LEN 4u                                   /* version, source, tick */
-#define NET_SENSOR_LEN (NET_HEADER_LEN + 4u * NET_SIGMA + 2u)
-#define NET_AGENT_LEN (NET_SENSOR_LEN + 4u)
+#define NET_SENSOR_LEN (NET_HEADER_LEN + 4u * NET_N_IN + 2u)
+#define NET_AGENT_LEN (NET_SENSOR_LEN + 4u * NET_N_OUT)
 #define NET_WIRE_MAX (NET_AGENT_LEN + 2u)                   /* COBS code byte + delimiter */
+#if NET_AGENT_LEN > 253
+#error "a frame's payload must stay below 254 bytes (one COBS block per zero byte)"
+#endif
 
 typedef struct {
     uint8_t source;
     uint16_t tick;
-    float x[NET_SIGMA];
-    float u;              /* agent frames only */
+    float in[NET_N_IN];
+    float out[NET_N_OUT];   /* board frames only */
 } net_frame_t;
 
 /* Bytes of the complete frame on the wire (COBS + delimiter) into `wire`; returns its length. */

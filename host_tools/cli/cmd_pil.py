@@ -1,6 +1,8 @@
 """`lnoc pil`: run the firmware in simavr against the model's own plant, through its I/O map.
 A consensus model (family "consensus") runs as the ten-board PIL: every agent's firmware on its own
-simulated ATmega328P, on a simulated network (host_tools/pil/network, docs/network-pil.md)."""
+simulated ATmega328P, on a simulated network (host_tools/pil/network, docs/network-pil.md).  A
+chapter-6 manipulator (family "projection") runs as one such board with no neighbours, in closed
+loop with the true arm the harness simulates (docs/network-pil.md, "The manipulator board")."""
 from __future__ import annotations
 
 import json
@@ -18,10 +20,13 @@ def register(subparsers) -> None:
                     "reference DC motor) coupled through the I/O map's peripherals, decode its telemetry and report cycles per step, CPU load, "
                     "overruns, flash/RAM/stack, tracking, and the comparison with the SIL.  A consensus model "
                     "(consensus10) runs as the ten-board PIL: one ATmega328P per agent, their frames routed by a hub "
-                    "with --loss, --seed seeding both the model and the losses (docs/network-pil.md).")
+                    "with --loss, --seed seeding both the model and the losses (docs/network-pil.md).  A manipulator "
+                    "(puma_minnorm, puma_repetitive, puma_d6_jump, puma_d6_wear, jaco2_circle) runs on one board "
+                    "networked with the true arm: sensor frames of theta and r in, u out, beside the SIL.")
     add_example(p)
     p.add_argument("--seconds", type=positive_float, default=None,
-                   help="simulated seconds, 0 < S <= 600 (default 8; 30 for a consensus model)")
+                   help="simulated seconds, 0 < S <= 600 (default 8; 30 for a consensus model; the model's "
+                        "seconds, 20, for a manipulator; 0.1 <= S for both)")
     p.add_argument("--gen-dir", type=pathlib.Path, help="use already generated C from this directory")
     p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
                    help="one telemetry frame every this many ms (default 10, section 3.6)")
@@ -45,6 +50,8 @@ def run(args) -> int:
 
         raise ModelError("--loss", f"{args.example} is one board: it has no network to lose frames on",
                          "drop --loss (it is for consensus models, e.g. consensus10)")
+    if getattr(model, "family", None) == "projection":
+        return run_manipulator(args, model)
     return run_single(args)
 
 
@@ -91,6 +98,50 @@ def format_network(s: dict) -> list[str]:
                      f"{sil['delay1']['spread_final']:.4g}; PIL / SIL {s['pil_vs_sil_spread_ratio']:.3f}; "
                      f"estimates PIL - SIL max {sil['delay0']['estimates_max_abs_diff']:.3g} (at once), "
                      f"{sil['delay1']['estimates_max_abs_diff']:.3g} (a period late)")
+    return lines
+
+
+def run_manipulator(args, model) -> int:
+    """One board with the true arm: cycles, overruns, sizes, frames, tracking and estimates, the SIL beside."""
+    from host_tools.pil.network import manipulator
+
+    seconds = float(model.seconds) if args.seconds is None else args.seconds
+    s = manipulator.pil_manipulator(model, seconds, compare_sil=not args.no_sil)
+    if args.json:
+        from host_tools.cli.common import print_json
+
+        print_json(s)
+        return 0
+    for line in format_manipulator(s):
+        print(line)
+    return 0
+
+
+def format_manipulator(s: dict) -> list[str]:
+    c, f, tr, tm = s["cycles_per_step"], s["frames"], s["tracking"], s["timing_seconds"]
+    lines = [f"{s['model']}: {s['seconds']:g} s of PIL in simavr ({s['sim_wall_seconds']:.1f} s wall), one ATmega328P "
+             f"at {s['rate_hz']:g} Hz with the true arm on a {s['network']['baud']}-baud line, {s['steps']} steps",
+             f"  cycles/step  min {c['min']}  mean {c['mean']:.0f}  max {c['max']}  of {s['period_cycles']}"
+             f"  (CPU load {s['cpu_load']:.1%}, worst {s['cpu_load_worst']:.1%})",
+             f"  overruns     {s['overruns']}",
+             f"  flash {s['flash_bytes']} B of {s['budgets']['flash_bytes']}, static RAM {s['static_ram_bytes']} B, "
+             f"stack {s['stack_bytes']} B (of {s['budgets']['static_ram_bytes']} B SRAM)",
+             f"  frames       sent {f['sent']}, received by the harness {f['hub_received']} (bad {f['hub_bad']}); "
+             f"sensor frames received {f['sensor_received']}, stale {f['sensor_stale']}, late {f['sensor_late']}",
+             f"  timing       sensors sampled {tm['sampled_before_tick'] * 1e3:.2f} ms before the tick, u applied "
+             f"{tm['u_applied_after_tick']['mean'] * 1e3:.2f} ms after it",
+             f"  tracking     ||r - r_d||: final {tr['final_window_seconds']:g} s max "
+             f"{tr['final_window_max_abs_error']:.4g} m, overall max {tr['max_abs_error']:.4g} m (t = 0: {tr['initial_error']:.4g} m)",
+             "  estimates    " + ", ".join(f"{k} = {v:.5g} (true {s['true_values'][k]:.5g})"
+                                          for k, v in s["estimates"].items())]
+    if "sil" in s:
+        sil = s["sil"]
+        lines.append(f"  SIL (C float) final-window max error {sil['tracking']['final_window_max_abs_error']:.4g} m: "
+                     f"PIL / SIL {s['pil_vs_sil_final_error_ratio']:.4f}; estimates PIL - SIL max "
+                     f"{sil['estimates_max_abs_diff']:.3g}")
+        lines.append(f"  SIL with the PIL's timing {sil['timed_tracking']['final_window_max_abs_error']:.4g} m: "
+                     f"PIL / it {s['pil_vs_timed_sil_final_error_ratio']:.6f}; estimates PIL - it max "
+                     f"{sil['timed_estimates_max_abs_diff']:.3g}")
     return lines
 
 

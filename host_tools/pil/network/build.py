@@ -1,10 +1,14 @@
-"""Build the ten-board PIL of a consensus model: one agent firmware per agent (firmware/agent/,
-with the agent's generated controller and its net_config.h), and the harness with the model's
-agents, graph and plants (net_model.c, from sympy).  docs/network-pil.md."""
+"""Build a networked PIL: one board firmware per program (firmware/agent/, with the program's
+generated controller and its net_config.h), and the harness with the boards' plants, their
+sensors and the graph between them (net_model.c, from sympy).  Two kinds of model run here: a
+consensus model (family "consensus": ten agents, each a board with neighbours) and a chapter-6
+manipulator (family "projection": one board with no neighbours, the true arm as its plant,
+host_tools/pil/network/arm.py).  docs/network-pil.md."""
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import pathlib
 import sys
 
@@ -13,7 +17,6 @@ import sympy as sp
 from host_tools.pil import build as pil_build
 from lnoc_codegen import __version__
 from lnoc_codegen.errors import ModelError
-from lnoc_codegen.families.consensus import fingerprint
 
 NET_VERSION = 1
 DEFAULT_BAUD = 250_000
@@ -22,11 +25,52 @@ LINE_MARGIN = 0.8             # a board's receive line may be busy at most this 
 LEAD_MARGIN_CYCLES = 1_600    # the sensor frame ends 100 us before the tick
 AGENT_DIR = pil_build.FIRMWARE_DIR / "agent"
 NET_DIR = pathlib.Path(__file__).resolve().parent
+# what net_model.h sizes its tables for
+MAX_BOARDS, MAX_STATE, MAX_IN, MAX_OUT, MAX_DEG = 32, 8, 16, 16, 16
+
+
+@dataclasses.dataclass
+class Board:
+    """One board's side of the contract: its number (1..n), its neighbours' numbers (ascending),
+    which float of which frame fills each field of its inputs struct (per input, (C array, index):
+    ("(own)", j) its sensor frame's j-th, ("(nb)[s]", j) its s-th neighbour's), and the outputs
+    its frame carries (names of the outputs struct's fields)."""
+    program: object
+    number: int
+    neighbours: list
+    fill: list
+    outputs: list
+
+
+@dataclasses.dataclass
+class Plant:
+    """The harness's side (net_model.c): per board its plant's x(0), the C statements of
+    dx = f(x, u) and of the sensed y = g(t, x) (the sensor frame's n_in floats, t the plant time
+    with tick k at t = k h), and its neighbours."""
+    name: str
+    fingerprint: str
+    h: float
+    n_state: int
+    n_in: int
+    n_out: int
+    x0: list
+    rhs: list
+    sense: list
+    neighbours: list
+
+
+@dataclasses.dataclass
+class Frames:
+    """The floats of one board's frames and the most neighbours a board has (the line budget)."""
+    n_in: int
+    n_out: int
+    max_degree: int
+    default_baud: int
 
 
 @dataclasses.dataclass
 class NetworkBuild:
-    """The agents' ELFs (in agent order), their object directories, the harness, the line timing."""
+    """The boards' ELFs (in board order), their object directories, the harness, the line timing."""
     model: object
     programs: list
     gen_dir: pathlib.Path
@@ -34,11 +78,25 @@ class NetworkBuild:
     obj_dirs: list
     harness: pathlib.Path
     schedule: dict
+    plant: Plant
+    boards: list
 
 
-def wire_bytes(sigma: int, agent: bool) -> int:
-    """Bytes of a frame on the wire: COBS([version][source][tick u16][sigma f32][u f32][crc u16]) 0x00."""
-    return 4 + 4 * sigma + (4 if agent else 0) + 2 + 2
+def _kind(model):
+    """The module that describes a model's boards and plant (consensus here, arm.py)."""
+    from . import arm, consensus_plant
+
+    kinds = {"consensus": consensus_plant, "projection": arm}
+    family = getattr(model, "family", None)
+    if family not in kinds:
+        raise ModelError("model", f"{getattr(model, 'name', model)!r} (family {family!r}) has no networked PIL",
+                         "give a consensus model (consensus10) or a manipulator (puma_minnorm, jaco2_circle, ..)")
+    return kinds[family]
+
+
+def wire_bytes(n_floats: int) -> int:
+    """Bytes of a frame on the wire: COBS([version][source][tick u16][n_floats f32][crc u16]) 0x00."""
+    return 4 + 4 * n_floats + 2 + 2
 
 
 def byte_cycles(baud: int) -> int:
@@ -46,20 +104,22 @@ def byte_cycles(baud: int) -> int:
     return -(-BITS_PER_BYTE_SIM * 1_000_000 // baud) * (pil_build.F_CPU // 1_000_000)
 
 
-def schedule(model, baud: int = DEFAULT_BAUD) -> dict:
+def schedule(model, baud: int | None = None) -> dict:
     """The line budget of one period: each board's receive line carries its sensor frame and one
     frame per neighbour, its transmit line its own frame.  ModelError when that does not fit."""
+    fr = _kind(model).frames(model)
+    baud = fr.default_baud if baud is None else baud
     if not (isinstance(baud, int) and 2_400 <= baud <= 1_000_000):
-        raise ModelError("--baud", f"{baud!r} is not a baud rate the UNO makes", "use 250000 (default) or 500000")
+        raise ModelError("--baud", f"{baud!r} is not a baud rate the UNO makes", "use 250000 or 500000")
     pil_build.check_uart(1, 1.0, baud)   # UBRR0 error at 16 MHz
-    sigma, period = model.sigma, round(float(model.h) * pil_build.F_CPU)
-    bc = byte_cycles(baud)
-    deg = max(len(model.graph.neighbours(i)) for i in range(len(model.agents)))
-    sensor, agent = wire_bytes(sigma, False), wire_bytes(sigma, True)
+    period = round(float(model.h) * pil_build.F_CPU)
+    bc, deg = byte_cycles(baud), fr.max_degree
+    sensor, agent = wire_bytes(fr.n_in), wire_bytes(fr.n_in + fr.n_out)
     rx_cycles = (sensor + deg * agent) * bc
     out = {"baud": baud, "byte_cycles": bc, "period_cycles": period, "sensor_frame_bytes": sensor,
            "agent_frame_bytes": agent, "max_degree": deg, "rx_cycles_per_period": rx_cycles,
-           "rx_line_load": rx_cycles / period, "lead_cycles": sensor * bc + LEAD_MARGIN_CYCLES}
+           "rx_line_load": rx_cycles / period, "tx_cycles_per_period": agent * bc,
+           "lead_cycles": sensor * bc + LEAD_MARGIN_CYCLES}
     if rx_cycles > LINE_MARGIN * period:
         need = (sensor + deg * agent) * BITS_PER_BYTE_SIM / (LINE_MARGIN * float(model.h))
         raise ModelError("--baud", f"a board with {deg} neighbours receives {sensor + deg * agent} bytes a period "
@@ -68,25 +128,45 @@ def schedule(model, baud: int = DEFAULT_BAUD) -> dict:
     return out
 
 
-# -- net_config.h: one agent's side of the contract ------------------------------------------------
+# -- net_config.h: one board's side of the contract ------------------------------------------------
 
-def _state_index(model) -> dict:
-    """plant state symbol -> (agent 0-based, derivative order)."""
-    return {sp.sympify(s): (i, j) for i, a in enumerate(model.agents) for j, s in enumerate(a.states)}
+def runs(pairs: list, layout: dict) -> list[tuple]:
+    """(field, array, index, count) per run of consecutive struct fields (layout: field ->
+    (offset, size), the interface file's) that take consecutive floats of one array: one memcpy
+    each instead of a load and a store per float (flash the big steps need)."""
+    out = []
+    for field, (array, index) in pairs:
+        if out:
+            f0, a0, i0, n0 = out[-1]
+            off0, size = layout[f0]
+            if a0 == array and index == i0 + n0 and layout[field] == (off0 + n0 * size, size):
+                out[-1] = (f0, a0, i0, n0 + 1)
+                continue
+        out.append((field, array, index, 1))
+    return out
 
 
-def fill_macro(model, program) -> str:
-    """NET_FILL_INPUTS(in, own, nb): each input of the agent's struct from the frame it is measured
-    in (program.sensors: input name -> plant state symbol)."""
-    i = program.meta["agent"] - 1
-    nbs = [k - 1 for k in program.meta["neighbours"]]
-    where = _state_index(model)
-    parts = []
-    for sig in program.inputs:
-        agent, j = where[sp.sympify(program.sensors[sig.name])]
-        src = f"(own)[{j}]" if agent == i else f"(nb)[{nbs.index(agent)}][{j}]"
-        parts.append(f"(in).{sig.name} = {src};")
+def _layout(interface: dict, struct: str) -> dict:
+    fields = interface["structs"][struct]["fields"]
+    if any(f["ctype"] != "LNOC_REAL" or f["array"] for f in fields if f["name"]):
+        raise ModelError(struct, "has a field that is not one real", "the frames carry reals only")
+    return {f["name"]: (f["offset"], f["size"]) for f in fields}
+
+
+def fill_macro(board: Board, interface: dict) -> str:
+    """NET_FILL_INPUTS(in, own, nb): each input of the board's struct from the frame it is measured in."""
+    pairs = [(sig.name, src) for sig, src in zip(board.program.inputs, board.fill)]
+    parts = [f"memcpy(&(in).{f}, &{a}[{i}], {n}u * sizeof(float));"
+             for f, a, i, n in runs(pairs, _layout(interface, "inputs"))]
     return "#define NET_FILL_INPUTS(in, own, nb) do { " + " ".join(parts) + " } while (0)"
+
+
+def take_macro(board: Board, interface: dict) -> str:
+    """NET_TAKE_OUTPUTS(o, out): the floats of the board's frame from its outputs struct."""
+    pairs = [(name, ("(o)", j)) for j, name in enumerate(board.outputs)]
+    parts = [f"memcpy(&{a}[{i}], &(out).{f}, {n}u * sizeof(float));"
+             for f, a, i, n in runs(pairs, _layout(interface, "outputs"))]
+    return "#define NET_TAKE_OUTPUTS(o, out) do { " + " ".join(parts) + " } while (0)"
 
 
 TIMER2_PRESCALERS = (1, 8, 32, 64, 128, 256, 1024)
@@ -94,38 +174,31 @@ TIMER2_PRESCALERS = (1, 8, 32, 64, 128, 256, 1024)
 
 def subticks(h: float) -> int:
     """Timer2 interrupts per period: the fewest that make h exactly (firmware/timing.c tick_init:
-    at most 256 counts at one of the prescalers).  ModelError when none does."""
+    at most 256 counts at one of the prescalers) each shorter than 2^15 cycles (the boards unwrap
+    Timer1's 16 bits with them, firmware/agent/main.c).  ModelError when none does."""
     period = round(float(h) * pil_build.F_CPU)
     for s in range(1, 256):
-        if period % s == 0 and any((period // s) % p == 0 and period // s // p <= 256 for p in TIMER2_PRESCALERS):
+        sub = period // s
+        if period % s == 0 and sub < 2**15 and any(sub % p == 0 and sub // p <= 256 for p in TIMER2_PRESCALERS):
             return s
     raise ModelError("h", f"{h:g} s ({period} cycles) is not a whole number of Timer2 periods",
                      "give h a whole number of milliseconds, e.g. 0.01")
 
 
-def net_config(model, program, baud: int) -> str:
-    nbs = program.meta["neighbours"]
+def net_config(model, board: Board, plant: Plant, baud: int, interface: dict) -> str:
+    nbs = board.neighbours
     return "\n".join([
-        f"/* Agent {program.meta['agent']} of {model.name} on the network.  {_stamp(program.meta['hash'])} */",
+        f"/* Board {board.number} ({board.program.name}) of {model.name} on the network.  "
+        f"{_stamp(board.program.meta['hash'])} */",
         "#ifndef LNOC_NET_CONFIG_H", "#define LNOC_NET_CONFIG_H",
-        f"#define NET_VERSION {NET_VERSION}u", f"#define NET_SIGMA {model.sigma}u",
-        f"#define NET_ID {program.meta['agent']}u", f"#define NET_BAUD {baud}UL",
+        f"#define NET_VERSION {NET_VERSION}u", f"#define NET_N_IN {plant.n_in}u", f"#define NET_N_OUT {plant.n_out}u",
+        f"#define NET_ID {board.number}u", f"#define NET_BAUD {baud}UL",
         f"#define NET_SUBTICKS {subticks(model.h)}u",
         f"#define NET_N_NEIGHBOURS {len(nbs)}u", "#define NET_NEIGHBOURS {" + ", ".join(map(str, nbs)) + "}",
-        fill_macro(model, program), "#endif", ""])
+        fill_macro(board, interface), take_macro(board, interface), "#endif", ""])
 
 
 # -- net_model.c: the harness's side ---------------------------------------------------------------
-
-def _rhs_case(i: int, agent) -> str:
-    xs = [sp.Symbol(f"x[{j}]") for j in range(agent.sigma)]
-    u = sp.Symbol("u")
-    sub = dict(zip(agent.states, xs))
-    top = (agent.drift() + agent.gain() * u).xreplace(sub)
-    lines = [f"        dx[{j}] = x[{j + 1}];" for j in range(agent.sigma - 1)]
-    lines.append(f"        dx[{agent.sigma - 1}] = {sp.ccode(sp.sympify(top))};")
-    return f"    case {i}:\n" + "\n".join(lines) + "\n        break;"
-
 
 def _stamp(model_hash: str) -> str:
     return (f"Generated by lnoc {__version__} (host_tools/pil/network/build.py) from the model with hash "
@@ -136,30 +209,46 @@ def _braces(items) -> str:
     return "{" + ", ".join(items) + "}"
 
 
-def harness_config(model) -> str:
+def ccode(expr) -> str:
+    """A sympy expression as C, on one line."""
+    return " ".join(sp.ccode(sp.sympify(expr)).split())
+
+
+def harness_config(plant: Plant) -> str:
     """The harness's net_config.h: what firmware/agent/net.c needs to encode and decode the frames."""
-    return "\n".join([f"/* {model.name}: the frames, for the harness.  {_stamp(fingerprint(model))} */",
+    return "\n".join([f"/* {plant.name}: the frames, for the harness.  {_stamp(plant.fingerprint)} */",
                       "#ifndef LNOC_NET_CONFIG_H", "#define LNOC_NET_CONFIG_H",
-                      f"#define NET_VERSION {NET_VERSION}u", f"#define NET_SIGMA {model.sigma}u", "#endif", ""])
+                      f"#define NET_VERSION {NET_VERSION}u", f"#define NET_N_IN {plant.n_in}u",
+                      f"#define NET_N_OUT {plant.n_out}u", "#endif", ""])
 
 
-def net_model_c(model) -> str:
-    n, sigma = len(model.agents), model.sigma
-    nbs = [[k + 1 for k, _ in model.graph.neighbours(i)] for i in range(n)]
-    if n > 32 or sigma > 8 or max(map(len, nbs)) > 16:
-        raise ModelError("agents", f"{n} agents of order {sigma}, degree up to {max(map(len, nbs))}",
-                         "the harness takes up to 32 agents, order 8, 16 neighbours")
+def _cases(bodies: list) -> list[str]:
+    return [f"    case {i}:\n" + "\n".join(f"        {s}" for s in body) + "\n        break;"
+            for i, body in enumerate(bodies)]
+
+
+def net_model_c(plant: Plant) -> str:
+    n, nbs = len(plant.x0), plant.neighbours
+    deg = max(map(len, nbs))
+    if (n > MAX_BOARDS or plant.n_state > MAX_STATE or plant.n_in > MAX_IN or plant.n_out > MAX_OUT
+            or deg > MAX_DEG):
+        raise ModelError("model", f"{n} boards of {plant.n_state} states, frames of {plant.n_in} + {plant.n_out} "
+                         f"floats, degree up to {deg}",
+                         f"the harness takes up to {MAX_BOARDS} boards, {MAX_STATE} states, {MAX_IN} + {MAX_OUT} "
+                         f"floats, {MAX_DEG} neighbours")
     return "\n".join([
-        f"/* {model.name}: agents, graph and plants for the ten-board harness.  {_stamp(fingerprint(model))} */",
+        f"/* {plant.name}: boards, graph, plants and sensors for the PIL harness.  {_stamp(plant.fingerprint)} */",
         "#include <math.h>", '#include "net_model.h"',
-        f"const int net_n = {n}, net_sigma = {sigma};",
-        f"const double net_h = {float(model.h)!r};",
+        f"const int net_n = {n}, net_n_state = {plant.n_state}, net_n_in = {plant.n_in}, net_n_out = {plant.n_out};",
+        f"const double net_h = {float(plant.h)!r};",
         "const int net_deg[] = " + _braces([str(len(v)) for v in nbs]) + ";",
-        "const int net_nb[][NET_MAX_DEG] = " + _braces([_braces([str(k) for k in v]) for v in nbs]) + ";",
-        "const double net_x0[][NET_MAX_SIGMA] = "
-        + _braces([_braces([repr(float(v)) for v in a.x0]) for a in model.agents]) + ";",
-        "void net_rhs(int i, const double *x, double u, double *dx)", "{", "    switch (i) {",
-        *[_rhs_case(i, a) for i, a in enumerate(model.agents)], "    }", "}", ""])
+        "const int net_nb[][NET_MAX_DEG] = " + _braces([_braces([str(k) for k in v] or ["0"]) for v in nbs]) + ";",
+        "const double net_x0[][NET_MAX_STATE] = " + _braces([_braces([repr(float(v)) for v in x]) for x in plant.x0])
+        + ";",
+        "void net_rhs(int i, const double *x, const double *u, double *dx)", "{",
+        "    (void)x;", "    (void)u;", "    switch (i) {", *_cases(plant.rhs), "    }", "}",
+        "void net_sense(int i, double t, const double *x, double *y)", "{",
+        "    (void)t;", "    switch (i) {", *_cases(plant.sense), "    }", "}", ""])
 
 
 def _write(path: pathlib.Path, text: str) -> None:
@@ -168,32 +257,36 @@ def _write(path: pathlib.Path, text: str) -> None:
         path.write_text(text)
 
 
-def build(model, build_dir: pathlib.Path | None = None, baud: int = DEFAULT_BAUD) -> NetworkBuild:
-    """Generate every agent's controller, build its firmware, check its budgets, build the harness."""
+def build(model, build_dir: pathlib.Path | None = None, baud: int | None = None) -> NetworkBuild:
+    """Generate every board's controller, build its firmware, build the harness with its plant."""
     from lnoc_codegen.api import generate
 
+    kind = _kind(model)
     sched = schedule(model, baud)
     root = pathlib.Path(build_dir or pil_build.DEFAULT_BUILD / "pil-network" / model.name).resolve()
     gen = root / "gen"
     gen.mkdir(parents=True, exist_ok=True)
     with contextlib.redirect_stdout(sys.stderr):
         system = generate(model, gen)
+    programs = list(system.programs) if hasattr(system, "programs") else [system.program]   # one controller: its code
+    boards, plant = kind.boards(model, programs), kind.plant(model, programs)
     elves, objs = [], []
-    for program in system.programs:
-        name = program.name
+    for board in boards:
+        name = board.program.name
         net_dir = root / "net" / name
         net_dir.mkdir(parents=True, exist_ok=True)
-        _write(net_dir / "net_config.h", net_config(model, program, baud))
+        interface = json.loads((gen / f"{name}.interface.json").read_text())
+        _write(net_dir / "net_config.h", net_config(model, board, plant, sched["baud"], interface))
         out = root / "boards" / name
         pil_build._run(["make", "-s", "-C", str(AGENT_DIR), f"GEN_DIR={gen}", f"NET_DIR={net_dir}", f"MODEL={name}",
-                        f"BUILD={out}"], f"agent firmware build of {name}")
+                        f"BUILD={out}"], f"board firmware build of {name}")
         elves.append(out / "agent.elf")
         objs.append(out / "obj")
     model_c = root / "harness" / "net_model.c"
     model_c.parent.mkdir(parents=True, exist_ok=True)
-    _write(model_c, net_model_c(model))
-    _write(model_c.parent / "net_config.h", harness_config(model))
+    _write(model_c, net_model_c(plant))
+    _write(model_c.parent / "net_config.h", harness_config(plant))
     pil_build._run(["make", "-s", "-C", str(NET_DIR), f"BUILD={model_c.parent}", f"MODEL_C={model_c}",
                     f"AGENT_DIR={AGENT_DIR}"],
-                   "ten-board harness build (gcc + libsimavr)")
-    return NetworkBuild(model, list(system.programs), gen, elves, objs, model_c.parent / "net_pil", sched)
+                   "PIL harness build (gcc + libsimavr)")
+    return NetworkBuild(model, programs, gen, elves, objs, model_c.parent / "net_pil", sched, plant, boards)

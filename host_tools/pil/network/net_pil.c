@@ -1,6 +1,7 @@
-/* lnoc ten-board PIL harness: n agent firmwares, each on its own simulated ATmega328P
- * (n avr_t in this one process), their plants, and the hub that is their network
- * (docs/network-pil.md).
+/* lnoc networked PIL harness: n board firmwares, each on its own simulated ATmega328P
+ * (n avr_t in this one process), their plants and sensors, and the hub that is their network
+ * (docs/network-pil.md): the ten agents of a consensus model, or one manipulator board with
+ * no neighbours and the true arm as its plant.
  *
  * The boards run in lockstep: every QUANTUM cycles (10 us) each core is run up to the
  * common time, then the hub acts.  A cycle timer on every board every QUANTUM keeps a
@@ -8,10 +9,10 @@
  *
  * Each board's UART is its network port; the hub owns both ends of every line:
  * - sensor frames: for board b's tick k (at its Timer2 start + (k + 1) periods) the hub
- *   samples plant b `--lead` cycles before the tick and sends the state as a sensor frame
- *   (source 0), which is on the board before its tick;
- * - state frames: what board b transmits (its measured state, the tick, the u it applies)
- *   is, once its last byte is out, checked (CRC) and its u applied to plant b (zero-order
+ *   samples plant b's sensors `--lead` cycles before the tick (net_sense at the plant time,
+ *   tick k at t = k h) and sends them as a sensor frame (source 0), on the board before its tick;
+ * - board frames: what board b transmits (what it measured, the tick, the outputs it applies)
+ *   is, once its last byte is out, checked (CRC) and its outputs applied to plant b (zero-order
  *   hold until b's next frame), and forwarded to each neighbour of b: per neighbour frame one
  *   uniform draw d, a hash of (seed, sender, receiver, tick): lost if d < --loss, else corrupted
  *   (one bit of one data byte, placed by a seeded xorshift64* stream) if d < --loss + --corrupt.
@@ -22,8 +23,9 @@
  *   net_pil --board A1.elf ... --board An.elf --seconds S --baud B --lead CYCLES
  *           [--loss P] [--corrupt P] [--seed N] [--log X.bin] [--dump BOARD,ADDR,LEN]...
  *
- * The log has one row per tick k: for each board its sampled state (sigma doubles) and the u
- * of its frame of tick k (NaN when none arrived).  The summary is one JSON object on stdout:
+ * The log has one row per tick k: for each board its sensed values (NET_N_IN doubles), the
+ * outputs of its frame of tick k, and the seconds from tick k to the sampling and to the
+ * outputs' application (NaN when none arrived).  The summary is one JSON object on stdout:
  * per board the hub's counts and the dumps (hex of RAM, data-space addresses). */
 #define _GNU_SOURCE
 #include <math.h>
@@ -45,7 +47,7 @@
 #define QUANTUM 160
 #define PLANT_DT_CYCLES 1600        /* RK4 step of the plants: 100 us, cut at every event */
 #define ADDR_TCCR2B 0xB1
-#define WIRE_MAX 64                 /* a transmitted frame's bytes, up to its delimiter */
+#define WIRE_MAX 128                /* a transmitted frame's bytes, up to its delimiter */
 #if NET_WIRE_MAX > WIRE_MAX
 #error "frames longer than the harness's buffers"
 #endif
@@ -62,7 +64,7 @@ typedef struct {
     avr_irq_t *uart_in;
     avr_cycle_count_t start;        /* cycle Timer2 got its clock (0: not yet) */
     long next_sensor;               /* tick of the next sensor frame */
-    double x[NET_MAX_SIGMA], u;     /* plant state and the u held */
+    double x[NET_MAX_STATE], u[NET_MAX_OUT];   /* plant state and the outputs held */
     avr_cycle_count_t plant_cycle;  /* the plant is integrated up to here */
     uint8_t tx[WIRE_MAX];           /* bytes of the frame being transmitted */
     int tx_n;
@@ -85,7 +87,7 @@ static struct {
     uint64_t draw_key, rng_where;   /* the seed of the frames' draws; where a corruption strikes */
     avr_cycle_count_t byte_cycles, lead, period;
     long n_ticks;
-    double *log;                    /* n_ticks x n x (sigma + 1) */
+    double *log;                    /* n_ticks x n x LOG_COLS */
 } g;
 
 static void fail(const char *what)
@@ -122,10 +124,10 @@ static double frame_draw(int sender, int receiver, long tick)
 
 /* -- frames: firmware/agent/net.c, compiled here too ------------------------------------ */
 
-static void encode_sensor(uint16_t tick, const double *x, wire_t *w)
+static void encode_sensor(uint16_t tick, const double *y, wire_t *w)
 {
     net_frame_t f = {.source = NET_SOURCE_SENSOR, .tick = tick};
-    for (unsigned j = 0; j < NET_SIGMA; j++) f.x[j] = (float)x[j];
+    for (unsigned j = 0; j < NET_N_IN; j++) f.in[j] = (float)y[j];
     w->n = net_encode(&f, w->b);
 }
 
@@ -156,10 +158,10 @@ static void corrupt(wire_t *w)
 
 /* -- plants ----------------------------------------------------------------------------- */
 
-static void rk4(int i, double *x, double u, double dt)
+static void rk4(int i, double *x, const double *u, double dt)
 {
-    double k1[NET_MAX_SIGMA], k2[NET_MAX_SIGMA], k3[NET_MAX_SIGMA], k4[NET_MAX_SIGMA], y[NET_MAX_SIGMA];
-    int s = net_sigma;
+    double k1[NET_MAX_STATE], k2[NET_MAX_STATE], k3[NET_MAX_STATE], k4[NET_MAX_STATE], y[NET_MAX_STATE];
+    int s = net_n_state;
     net_rhs(i, x, u, k1);
     for (int j = 0; j < s; j++) y[j] = x[j] + 0.5 * dt * k1[j];
     net_rhs(i, y, u, k2);
@@ -181,9 +183,17 @@ static void plant_to(int i, avr_cycle_count_t cycle)
     }
 }
 
+#define LOG_COLS (NET_N_IN + NET_N_OUT + 2)
+
 static double *log_row(long tick, int i)
 {
-    return g.log + ((size_t)tick * g.n + (size_t)i) * (size_t)(net_sigma + 1);
+    return g.log + ((size_t)tick * g.n + (size_t)i) * (size_t)LOG_COLS;
+}
+
+/* Plant time at a cycle of board b's clock: tick k at t = k h. */
+static double plant_time(const board_t *b, avr_cycle_count_t cycle)
+{
+    return ((double)cycle - (double)b->start) / F_CPU - net_h;
 }
 
 /* -- the hub ---------------------------------------------------------------------------- */
@@ -227,9 +237,13 @@ static void route(int i, const wire_t *w, avr_cycle_count_t at)
     if (decode_agent(w, &f) && f.source == i + 1) {
         k += (int16_t)(uint16_t)(f.tick - (uint16_t)k);  /* the frame's 16-bit tick, unwrapped */
         plant_to(i, at);
-        b->u = f.u;
+        for (int j = 0; j < net_n_out; j++) b->u[j] = f.out[j];
         b->tx_good++;
-        if (k >= 0 && k < g.n_ticks) log_row(k, i)[net_sigma] = f.u;
+        if (k >= 0 && k < g.n_ticks) {
+            double *row = log_row(k, i);
+            for (int j = 0; j < net_n_out; j++) row[NET_N_IN + j] = f.out[j];
+            row[NET_N_IN + NET_N_OUT + 1] = plant_time(b, at) - (double)k * net_h;
+        }
     } else {
         b->tx_bad++;
     }
@@ -249,9 +263,14 @@ static void send_sensor(int i, avr_cycle_count_t now)
     board_t *b = &g.b[i];
     long k = b->next_sensor++;
     plant_to(i, now);
+    double y[NET_MAX_IN];
+    net_sense(i, plant_time(b, now), b->x, y);
     wire_t w;
-    encode_sensor((uint16_t)k, b->x, &w);
-    if (k < g.n_ticks) memcpy(log_row(k, i), b->x, sizeof(double) * (size_t)net_sigma);
+    encode_sensor((uint16_t)k, y, &w);
+    if (k < g.n_ticks) {
+        memcpy(log_row(k, i), y, sizeof(double) * (size_t)NET_N_IN);
+        log_row(k, i)[NET_N_IN + NET_N_OUT] = plant_time(b, now) - (double)k * net_h;
+    }
     enqueue(i, &w, 1);
     b->sensor_sent++;
     avr_cycle_count_t tick_at = b->start + (avr_cycle_count_t)(k + 1) * g.period;
@@ -363,20 +382,22 @@ int main(int argc, char **argv)
         } else { fprintf(stderr, "net_pil: unknown option %s\n", a); return 2; }
     }
     if (n_elves != net_n) fail("give one --board ELF per agent of the model, in order");
-    if (net_sigma != (int)NET_SIGMA) fail("net_model.c and net_config.h disagree on sigma: rebuild the harness");
+    if (net_n_in != (int)NET_N_IN || net_n_out != (int)NET_N_OUT)
+        fail("net_model.c and net_config.h disagree on the frames: rebuild the harness");
     g.n = n_elves;
     g.period = (avr_cycle_count_t)(net_h * F_CPU + 0.5);
     /* simavr delivers a byte in 11 bit times, in whole microseconds */
     g.byte_cycles = (avr_cycle_count_t)ceil(11e6 / baud) * (F_CPU / 1000000);
     g.n_ticks = (long)(seconds / net_h) + 2;
-    g.log = malloc(sizeof(double) * (size_t)g.n_ticks * (size_t)g.n * (size_t)(net_sigma + 1));
+    size_t log_len = (size_t)g.n_ticks * (size_t)g.n * (size_t)LOG_COLS;
+    g.log = malloc(sizeof(double) * log_len);
     if (!g.log) fail("out of memory");
-    for (size_t k = 0; k < (size_t)g.n_ticks * (size_t)g.n * (size_t)(net_sigma + 1); k++) g.log[k] = NAN;
+    for (size_t k = 0; k < log_len; k++) g.log[k] = NAN;
     g.draw_key = seed * 0x9E3779B97F4A7C15ULL + 0x2545F4914F6CDD1DULL;
     g.rng_where = g.draw_key ^ 0xD1B54A32D192ED03ULL;
     for (int i = 0; i < g.n; i++) {
         load_board(&g.b[i], elves[i]);
-        memcpy(g.b[i].x, net_x0[i], sizeof(double) * (size_t)net_sigma);
+        memcpy(g.b[i].x, net_x0[i], sizeof(double) * (size_t)net_n_state);
     }
 
     avr_cycle_count_t end = (avr_cycle_count_t)(seconds * F_CPU);
@@ -396,7 +417,7 @@ int main(int argc, char **argv)
     if (log_path) {
         FILE *f = fopen(log_path, "wb");
         if (!f) fail("cannot open --log");
-        fwrite(g.log, sizeof(double), (size_t)g.n_ticks * (size_t)g.n * (size_t)(net_sigma + 1), f);
+        fwrite(g.log, sizeof(double), log_len, f);
         fclose(f);
     }
     printf("{\"sim_seconds\": %.6f, \"wall_seconds\": %.3f, \"n_ticks\": %ld, \"byte_cycles\": %llu, \"boards\": [",
@@ -412,7 +433,7 @@ int main(int argc, char **argv)
         print_counts("dropped", b->dropped, net_deg[i]);
         print_counts("corrupted", b->corrupted, net_deg[i]);
         printf(", \"x\": [");
-        for (int j = 0; j < net_sigma; j++) {
+        for (int j = 0; j < net_n_state; j++) {
             printf("%s", j ? ", " : "");
             print_double(b->x[j]);
         }

@@ -1,8 +1,9 @@
-"""Run the ten-board PIL of a consensus model and measure it (docs/network-pil.md).
+"""Run a networked PIL and measure it (docs/network-pil.md).
 
 `run` returns what the harness and the boards counted (each board's `net_stats` and controller
-state read from its RAM at the end) and the plants' sampled trajectories; `summarise` turns them
-into the figures `lnoc pil` prints; `pil_network` does both, with the SIL beside them.
+state read from its RAM at the end) and the sampled sensors and the boards' outputs; for a
+consensus model `summarise` turns them into the figures `lnoc pil` prints and `pil_network` does
+both, with the SIL beside them (a manipulator's: host_tools/pil/network/manipulator.py).
 """
 from __future__ import annotations
 
@@ -27,11 +28,11 @@ AGE_NO_LOSS = 1   # periods: without loss a neighbour's state is used one tick a
 
 def stats_format(degree: int) -> str:
     """struct net_stats of firmware/agent/main.c (AVR: no padding, little-endian)."""
-    return "<IIQHHHHHIHIHHHHHHII" + "I" * degree + "H" * degree
+    return "<IIQIIIHIIHIHHHHHHII" + "I" * degree + "H" * degree
 
 
 STATS_FIELDS = ("steps", "control_steps", "cycles_sum", "cycles_min", "cycles_max", "busy_max", "overruns",
-                "period_cycles_lo", "frames_sent", "tx_dropped", "sensor_ok", "sensor_stale", "rx_bad",
+                "period_cycles", "frames_sent", "tx_dropped", "sensor_ok", "sensor_stale", "rx_bad",
                 "rx_foreign", "bad_status", "age_min", "age_max", "age_sum", "age_n")
 
 
@@ -54,8 +55,10 @@ def parse_state(raw: bytes, interface: dict) -> dict:
 
 @dataclasses.dataclass
 class NetRun:
-    """One run: per board (agent order) its stats, controller state and the hub's counts; x the
-    sampled plant states (ticks x n x sigma, the sensor frames' values), u the u each board sent."""
+    """One run: per board (board order) its stats, controller state and the hub's counts; y the
+    sensed values (ticks x n x n_in, the sensor frames' values before rounding to float), out
+    the outputs each board sent for each tick (ticks x n x n_out); sampled and applied the seconds
+    from each tick to its sensors' sampling and to its outputs' application at the plant (ticks x n)."""
     model: object
     seconds: float
     loss: float
@@ -64,11 +67,23 @@ class NetRun:
     stats: list
     states: list
     hub: list
-    x: np.ndarray
-    u: np.ndarray
+    y: np.ndarray
+    out: np.ndarray
+    sampled: np.ndarray
+    applied: np.ndarray
     wall_seconds: float
     sizes: list
     schedule: dict
+
+    @property
+    def x(self) -> np.ndarray:
+        """A consensus model's sampled states (its sensors are its states)."""
+        return self.y
+
+    @property
+    def u(self) -> np.ndarray:
+        """A consensus model's u, each board's one output (ticks x n)."""
+        return self.out[:, :, 0]
 
 
 def validate_options(seconds, loss, corrupt, seed) -> None:
@@ -98,18 +113,18 @@ def board_sizes(nb: net_build.NetworkBuild) -> list[dict]:
 
 
 def run(model, seconds: float, loss: float = 0.0, corrupt: float = 0.0, seed: int = 0,
-        baud: int = net_build.DEFAULT_BAUD, build_dir=None, nb: net_build.NetworkBuild | None = None) -> NetRun:
+        baud: int | None = None, build_dir=None, nb: net_build.NetworkBuild | None = None) -> NetRun:
     """Build (unless given `nb`) and run the boards for `seconds`."""
     validate_options(seconds, loss, corrupt, seed)
     nb = nb or net_build.build(model, build_dir, baud)
     sizes = board_sizes(nb)
-    degrees = [len(p.meta["neighbours"]) for p in nb.programs]
+    degrees = [len(b.neighbours) for b in nb.boards]
     dumps = []
     for i, elf in enumerate(nb.elves):
         for sym in ("net_stats", "lnoc_ctrl_state"):
             addr, size = pil_build.symbol_address(elf, sym)
             dumps += ["--dump", f"{i},{addr},{size}"]
-    n, sigma = len(model.agents), model.sigma
+    n, n_in, n_out = len(nb.elves), nb.plant.n_in, nb.plant.n_out
     with tempfile.TemporaryDirectory() as tmp:
         log = pathlib.Path(tmp) / "x.bin"
         cmd = [str(nb.harness), *[a for e in nb.elves for a in ("--board", str(e))],
@@ -118,9 +133,9 @@ def run(model, seconds: float, loss: float = 0.0, corrupt: float = 0.0, seed: in
                "--corrupt", repr(float(corrupt)), "--seed", str(seed), "--log", str(log), *dumps]
         p = subprocess.run(cmd, capture_output=True, text=True)
         if p.returncode != 0:
-            raise ToolError(f"the ten-board harness failed ({p.returncode}): {p.stderr[-2000:]}")
+            raise ToolError(f"the PIL harness failed ({p.returncode}): {p.stderr[-2000:]}")
         summary = json.loads(p.stdout.strip().splitlines()[-1])   # simavr's loader prints lines before it
-        rows = np.fromfile(log, dtype="<f8").reshape(summary["n_ticks"], n, sigma + 1)
+        rows = np.fromfile(log, dtype="<f8").reshape(summary["n_ticks"], n, n_in + n_out + 2)
     stats, states = [], []
     for prog, deg, board in zip(nb.programs, degrees, summary["boards"]):
         if board["crashed"]:
@@ -128,10 +143,12 @@ def run(model, seconds: float, loss: float = 0.0, corrupt: float = 0.0, seed: in
         stats.append(parse_stats(bytes.fromhex(board["dumps"][0]), deg))
         interface = json.loads((nb.gen_dir / f"{prog.name}.interface.json").read_text())
         states.append(parse_state(bytes.fromhex(board["dumps"][1]), interface))
-    complete = np.all(np.isfinite(rows), axis=(1, 2))   # the state sampled and the u sent for that tick
+    complete = np.all(np.isfinite(rows), axis=(1, 2))   # the sensors sampled and the outputs sent for that tick
     last = int(np.nonzero(complete)[0][-1]) + 1 if complete.any() else 0
+    rows = rows[:last]
     return NetRun(model, float(seconds), float(loss), float(corrupt), seed, stats, states, summary["boards"],
-                  rows[:last, :, :sigma], rows[:last, :, sigma], summary["wall_seconds"], sizes, nb.schedule)
+                  rows[:, :, :n_in], rows[:, :, n_in:n_in + n_out], rows[:, :, -2], rows[:, :, -1],
+                  summary["wall_seconds"], sizes, nb.schedule)
 
 
 def incoming(r: NetRun) -> list[dict]:
