@@ -136,7 +136,8 @@ def reference_derivatives(expr, order: int, h: float, k: sp.Symbol) -> Reference
     # collect the frequencies of the periodic parts
     omegas = []
     for d in ders:
-        for fn in d.atoms(sp.sin, sp.cos):
+        for fn in sorted(d.atoms(sp.sin, sp.cos), key=sp.default_sort_key):  # a set: sorted, so the
+            # phases are numbered the same in every process (PYTHONHASHSEED), and so is the C
             arg = sp.expand(fn.args[0])
             w = arg.coeff(t, 1)
             if w.free_symbols or sp.expand(arg - w * t).has(t):

@@ -214,3 +214,20 @@ def test_variants_c_double_matches_reference(tmp_path, changes):
     assert err <= 1e-9, which
     if model.theta_limits is not None:   # joint 4 starts at 4.933 in [4.9, 5.0] and stays in it
         assert 4.9 - 1e-9 <= traj.theta[:, 3].min() and traj.theta[:, 3].max() <= 5.0 + 1e-9
+
+
+def test_generated_c_is_the_same_in_every_process(tmp_path):
+    """jaco2_circle's reference and excitation have several sin/cos phases: their numbering (and so
+    the C text) must not depend on Python's hash seed.  Mutation caught: iterating the set of sin/cos
+    atoms in lnoc_codegen/symbolic.py unsorted (seeds 1 and 3 then give different C)."""
+    import os
+    import subprocess
+    import sys
+
+    texts = []
+    for seed in ("1", "3"):
+        out = tmp_path / seed
+        subprocess.run([sys.executable, "-m", "host_tools.cli", "generate", "jaco2_circle", "--out", str(out)],
+                       check=True, capture_output=True, env=dict(os.environ, PYTHONHASHSEED=seed), timeout=120)
+        texts.append((out / "jaco2_circle.c").read_text().replace(str(out), "OUT"))
+    assert texts[0] == texts[1]
