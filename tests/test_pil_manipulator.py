@@ -112,3 +112,19 @@ def test_bad_options_are_refused_in_one_line(argv, option, capsys):
     assert main(["pil", EXAMPLE, *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"lnoc pil: error: {option}:") and "Fix:" in err[0]
+
+
+def test_every_manipulator_example_fits_the_uno_at_100_hz():
+    """The largest step, jaco2_circle (five learnt parameters, 6 joints): its PIL firmware within the
+    32,256-byte flash budget (measured 32,088 B since init copies the params in one memcpy; 32,662 B
+    before) and 0 overruns at 100 Hz over 0.5 s.  Mutation caught: the per-field init copy back."""
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "host_tools.cli", "pil", "jaco2_circle", "--seconds", "0.5", "--no-sil",
+                           "--json"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    r = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert r["flash_bytes"] <= 32256 and r["overruns"] == 0 and r["steps"] == 49
+    assert r["busy_cycles_max"] < r["period_cycles"] == 160000

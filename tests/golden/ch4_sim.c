@@ -8,6 +8,8 @@
 #include "ch4_sim.h"
 
 #include <math.h>
+#include <stddef.h>
+#include <string.h>
 
 /* Scalar-type macros: literals and libm calls follow LNOC_REAL, so the
  * float build never promotes to double and the double build is exact. */
@@ -600,6 +602,10 @@ const char *ch4_sim_status_str(unsigned bit_index)
     return bit_index < CH4_SIM_N_STATUS_BITS ? ch4_sim_status_names[bit_index] : "unknown";
 }
 
+/* the layout init's copy relies on: params_t is exactly the state from its first real field on */
+typedef char ch4_sim_params_are_the_state_tail_[(sizeof(ch4_sim_state_t) - offsetof(ch4_sim_state_t, aux_yhat0)
+                                                 == sizeof(ch4_sim_params_t)) ? 1 : -1];
+
 void ch4_sim_init(ch4_sim_state_t *s, const ch4_sim_params_t *params)
 {
     if (!params) {
@@ -607,14 +613,9 @@ void ch4_sim_init(ch4_sim_state_t *s, const ch4_sim_params_t *params)
     }
     s->tick = 0u;
     s->phase0 = 0u;
-    s->aux_yhat0 = params->aux_yhat0;
-    s->aux_yhat1 = params->aux_yhat1;
-    for (uint16_t j = 0; j < 256u; ++j) {
-        s->net_wo[j] = params->net_wo[j];
-    }
-    for (uint16_t j = 0; j < 256u; ++j) {
-        s->net_wpo[j] = params->net_wpo[j];
-    }
+    /* ch4_sim_params_t is the state's real-valued tail, field for field (checked above at compile
+     * time): one copy instead of one load and store per field, which is flash on the chip */
+    memcpy((char *)s + offsetof(ch4_sim_state_t, aux_yhat0), params, sizeof *params);
 }
 
 /* The two phases are written once, as always-inline functions: ch4_sim_step (through

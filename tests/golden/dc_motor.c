@@ -8,6 +8,8 @@
 #include "dc_motor.h"
 
 #include <math.h>
+#include <stddef.h>
+#include <string.h>
 
 /* Scalar-type macros: literals and libm calls follow LNOC_REAL, so the
  * float build never promotes to double and the double build is exact. */
@@ -194,6 +196,10 @@ const char *dc_motor_status_str(unsigned bit_index)
     return bit_index < DC_MOTOR_N_STATUS_BITS ? dc_motor_status_names[bit_index] : "unknown";
 }
 
+/* the layout init's copy relies on: params_t is exactly the state from its first real field on */
+typedef char dc_motor_params_are_the_state_tail_[(sizeof(dc_motor_state_t) - offsetof(dc_motor_state_t, diff_z1)
+                                                 == sizeof(dc_motor_params_t)) ? 1 : -1];
+
 void dc_motor_init(dc_motor_state_t *s, const dc_motor_params_t *params)
 {
     if (!params) {
@@ -201,12 +207,9 @@ void dc_motor_init(dc_motor_state_t *s, const dc_motor_params_t *params)
     }
     s->tick = 0u;
     s->phase0 = 0u;
-    s->diff_z1 = params->diff_z1;
-    s->diff_z2 = params->diff_z2;
-    s->aux_yhat1 = params->aux_yhat1;
-    s->W1_0_0 = params->W1_0_0;
-    s->W1_0_1 = params->W1_0_1;
-    s->W2_0_0 = params->W2_0_0;
+    /* dc_motor_params_t is the state's real-valued tail, field for field (checked above at compile
+     * time): one copy instead of one load and store per field, which is flash on the chip */
+    memcpy((char *)s + offsetof(dc_motor_state_t, diff_z1), params, sizeof *params);
 }
 
 /* The two phases are written once, as always-inline functions: dc_motor_step (through

@@ -8,6 +8,8 @@
 #include "example1.h"
 
 #include <math.h>
+#include <stddef.h>
+#include <string.h>
 
 /* Scalar-type macros: literals and libm calls follow LNOC_REAL, so the
  * float build never promotes to double and the double build is exact. */
@@ -270,6 +272,10 @@ const char *example1_status_str(unsigned bit_index)
     return bit_index < EXAMPLE1_N_STATUS_BITS ? example1_status_names[bit_index] : "unknown";
 }
 
+/* the layout init's copy relies on: params_t is exactly the state from its first real field on */
+typedef char example1_params_are_the_state_tail_[(sizeof(example1_state_t) - offsetof(example1_state_t, aux_yhat0)
+                                                 == sizeof(example1_params_t)) ? 1 : -1];
+
 void example1_init(example1_state_t *s, const example1_params_t *params)
 {
     if (!params) {
@@ -277,10 +283,9 @@ void example1_init(example1_state_t *s, const example1_params_t *params)
     }
     s->tick = 0u;
     s->phase0 = 0u;
-    s->aux_yhat0 = params->aux_yhat0;
-    s->aux_yhat1 = params->aux_yhat1;
-    s->W1_0_0 = params->W1_0_0;
-    s->W2_0_0 = params->W2_0_0;
+    /* example1_params_t is the state's real-valued tail, field for field (checked above at compile
+     * time): one copy instead of one load and store per field, which is flash on the chip */
+    memcpy((char *)s + offsetof(example1_state_t, aux_yhat0), params, sizeof *params);
 }
 
 /* The two phases are written once, as always-inline functions: example1_step (through

@@ -8,6 +8,8 @@
 #include "linear.h"
 
 #include <math.h>
+#include <stddef.h>
+#include <string.h>
 
 /* Scalar-type macros: literals and libm calls follow LNOC_REAL, so the
  * float build never promotes to double and the double build is exact. */
@@ -274,6 +276,10 @@ const char *linear_status_str(unsigned bit_index)
     return bit_index < LINEAR_N_STATUS_BITS ? linear_status_names[bit_index] : "unknown";
 }
 
+/* the layout init's copy relies on: params_t is exactly the state from its first real field on */
+typedef char linear_params_are_the_state_tail_[(sizeof(linear_state_t) - offsetof(linear_state_t, aux_dx0)
+                                                 == sizeof(linear_params_t)) ? 1 : -1];
+
 void linear_init(linear_state_t *s, const linear_params_t *params)
 {
     if (!params) {
@@ -281,16 +287,9 @@ void linear_init(linear_state_t *s, const linear_params_t *params)
     }
     s->tick = 0u;
     s->phase0 = 0u;
-    s->aux_dx0 = params->aux_dx0;
-    s->aux_dx1 = params->aux_dx1;
-    s->aux_xprev0 = params->aux_xprev0;
-    s->aux_xprev1 = params->aux_xprev1;
-    s->Wf_0_0 = params->Wf_0_0;
-    s->Wf_0_1 = params->Wf_0_1;
-    s->Wf_1_0 = params->Wf_1_0;
-    s->Wf_1_1 = params->Wf_1_1;
-    s->Wg_0_0 = params->Wg_0_0;
-    s->Wg_1_0 = params->Wg_1_0;
+    /* linear_params_t is the state's real-valued tail, field for field (checked above at compile
+     * time): one copy instead of one load and store per field, which is flash on the chip */
+    memcpy((char *)s + offsetof(linear_state_t, aux_dx0), params, sizeof *params);
 }
 
 /* The two phases are written once, as always-inline functions: linear_step (through

@@ -8,6 +8,8 @@
 #include "vessel.h"
 
 #include <math.h>
+#include <stddef.h>
+#include <string.h>
 
 /* Scalar-type macros: literals and libm calls follow LNOC_REAL, so the
  * float build never promotes to double and the double build is exact. */
@@ -290,6 +292,10 @@ const char *vessel_status_str(unsigned bit_index)
     return bit_index < VESSEL_N_STATUS_BITS ? vessel_status_names[bit_index] : "unknown";
 }
 
+/* the layout init's copy relies on: params_t is exactly the state from its first real field on */
+typedef char vessel_params_are_the_state_tail_[(sizeof(vessel_state_t) - offsetof(vessel_state_t, aux_dx0)
+                                                 == sizeof(vessel_params_t)) ? 1 : -1];
+
 void vessel_init(vessel_state_t *s, const vessel_params_t *params)
 {
     if (!params) {
@@ -297,28 +303,9 @@ void vessel_init(vessel_state_t *s, const vessel_params_t *params)
     }
     s->tick = 0u;
     s->phase0 = 0u;
-    s->aux_dx0 = params->aux_dx0;
-    s->aux_dx1 = params->aux_dx1;
-    s->aux_dx2 = params->aux_dx2;
-    s->aux_dx3 = params->aux_dx3;
-    s->aux_dx4 = params->aux_dx4;
-    s->aux_dx5 = params->aux_dx5;
-    s->aux_xprev0 = params->aux_xprev0;
-    s->aux_xprev1 = params->aux_xprev1;
-    s->aux_xprev2 = params->aux_xprev2;
-    s->aux_xprev3 = params->aux_xprev3;
-    s->aux_xprev4 = params->aux_xprev4;
-    s->aux_xprev5 = params->aux_xprev5;
-    s->Wf_0_0 = params->Wf_0_0;
-    s->Wf_0_1 = params->Wf_0_1;
-    s->Wf_1_2 = params->Wf_1_2;
-    s->Wf_1_3 = params->Wf_1_3;
-    s->Wf_2_4 = params->Wf_2_4;
-    s->Wf_3_5 = params->Wf_3_5;
-    s->Wf_4_6 = params->Wf_4_6;
-    s->Wf_4_7 = params->Wf_4_7;
-    s->Wg_3_0 = params->Wg_3_0;
-    s->Wg_5_1 = params->Wg_5_1;
+    /* vessel_params_t is the state's real-valued tail, field for field (checked above at compile
+     * time): one copy instead of one load and store per field, which is flash on the chip */
+    memcpy((char *)s + offsetof(vessel_state_t, aux_dx0), params, sizeof *params);
 }
 
 /* The two phases are written once, as always-inline functions: vessel_step (through
