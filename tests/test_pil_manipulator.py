@@ -125,6 +125,6 @@ def test_every_manipulator_example_fits_the_uno_at_100_hz():
     proc = subprocess.run([sys.executable, "-m", "host_tools.cli", "pil", "jaco2_circle", "--seconds", "0.5", "--no-sil",
                            "--json"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    r = json.loads(proc.stdout.strip().splitlines()[-1])
+    r = json.loads(proc.stdout)
     assert r["flash_bytes"] <= 32256 and r["overruns"] == 0 and r["steps"] == 49
     assert r["busy_cycles_max"] < r["period_cycles"] == 160000
