@@ -231,3 +231,50 @@ def test_generated_c_is_the_same_in_every_process(tmp_path):
                        check=True, capture_output=True, env=dict(os.environ, PYTHONHASHSEED=seed), timeout=120)
         texts.append((out / "jaco2_circle.c").read_text().replace(str(out), "OUT"))
     assert texts[0] == texts[1]
+
+
+USER_ARM = '''
+"""A 4-joint arm (base yaw, three pitch joints) drawing a circle: redundant for a 3-D position."""
+import math
+from lnoc_codegen.examples._manipulators import circle_from
+from lnoc_codegen.manipulator import ManipulatorModel
+
+DH = [(0, math.pi / 2, "d1"), ("a2", 0, 0), ("a3", 0, 0), ("a4", 0, 0)]
+TRUE = {"d1": 0.3, "a2": 0.35, "a3": 0.3, "a4": 0.15}
+
+
+def build(seed: int = 0, **overrides):
+    fields = dict(name="arm4", h=0.01, dh=DH, params=dict(TRUE), unknown=["a2", "a3", "a4"],
+                  nominal={"a2": 0.3, "a3": 0.25, "a4": 0.2}, path=[0, 0, 0], theta0=[0.3, 0.6, -0.9, -0.5],
+                  qdot_min=[-1.0] * 4, qdot_max=[1.0] * 4, zeta=1.0, lambda0=[0.5, 0.5, 0.5], excitation="null")
+    fields.update(overrides)
+    if "path" not in overrides:
+        fields["path"] = circle_from(fields, 0.05, 8.0)
+    return ManipulatorModel(**fields)
+'''
+
+
+def test_a_users_arm_file_goes_through_sil_and_pil(tmp_path):
+    """A model file the user wrote (4 joints, 3 unknown link lengths, a 5 cm circle): `lnoc sil FILE`
+    (10 s) proves the C and learns (measured: estimates within 0.75 %, 0.18 mm, 25x the nominal
+    PNN); `lnoc pil FILE` (2 s) runs its firmware on the simulated chip at 100 Hz, 0 overruns."""
+    import json
+    import subprocess
+    import sys
+
+    path = tmp_path / "arm4.py"
+    path.write_text(USER_ARM)
+    cli = [sys.executable, "-m", "host_tools.cli"]
+    proc = subprocess.run(cli + ["sil", str(path), "--seconds", "10", "--json"], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    r = json.loads(proc.stdout)
+    assert r["system_family"] == "projection" and r["equivalence"]["ok"]
+    assert max(r["estimate_rel_error"].values()) < 0.01 and r["tracking"]["final_window_max_abs_error"] < 5e-4
+    assert r["nominal_over_adaptive_final_error"] > 10
+    proc = subprocess.run(cli + ["pil", str(path), "--seconds", "2", "--json"], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    p = json.loads(proc.stdout)
+    assert p["overruns"] == 0 and p["steps"] == 199 and p["flash_bytes"] <= 32256
+    assert p["tracking"]["final_window_max_abs_error"] < 5e-3
