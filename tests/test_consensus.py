@@ -280,10 +280,11 @@ def build(seed: int = 0, **overrides):
 '''
 
 
-def test_a_users_consensus_model_file_goes_through_sil(tmp_path):
+def test_a_users_consensus_model_file_goes_through_sil_and_pil(tmp_path):
     """A model file the user wrote (second order, four agents, a path; no SCENARIO): `lnoc sil FILE
     --json` proves every agent's C and closes the loop; J is defined (T = 1 < Remark 2's 1.556 s);
-    measured spread 2 -> 0.142 at 20 s (bar: below 0.2 and decreasing)."""
+    measured spread 2 -> 0.142 at 20 s (bar: below 0.2 and decreasing).  `lnoc pil FILE` runs it as
+    four boards (measured PIL / SIL spread 1.000 at 2 s)."""
     path = tmp_path / "swarm.py"
     path.write_text(USER_MODEL)
     proc = subprocess.run([sys.executable, "-m", "host_tools.cli", "sil", str(path), "--seconds", "20", "--json"],
@@ -294,3 +295,10 @@ def test_a_users_consensus_model_file_goes_through_sil(tmp_path):
     assert r["J"]["T_bound"] == pytest.approx((5 * 2 * 2 / (2 + math.sqrt(2))) ** 0.25, rel=1e-6)
     assert r["consensus"]["spread_initial"] == pytest.approx(2.0) and r["consensus"]["spread_final"] < 0.2
     assert r["true_values"]["swarm_a2"] == {"W1_0_0": -1.0, "W2_0_0": 1.5}
+    # and the same file as four boards in simavr (2 s): 0 overruns, the spread as the SIL's
+    proc = subprocess.run([sys.executable, "-m", "host_tools.cli", "pil", str(path), "--seconds", "2", "--json"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    p = json.loads(proc.stdout)
+    assert len(p["boards"]) == 4 and p["overruns_total"] == 0
+    assert abs(p["pil_vs_sil_spread_ratio"] - 1) < 0.05
