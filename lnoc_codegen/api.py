@@ -58,22 +58,23 @@ def validate(model: LnocModel) -> Facts:
     return _validate(model)
 
 
-def check(model: LnocModel) -> DesignReport:
+def check(model: LnocModel, programs: list | None = None) -> DesignReport:
     """The design-time report: poles in continuous time and under sampling at h, the
-    differentiator's reach, and the estimated cycle budget on the ATmega328P."""
+    differentiator's reach, and the estimated cycle budget on the ATmega328P.  programs: the
+    model's StepPrograms when the caller has composed them already (compose.programs)."""
     rep = _design_check(model)
-    _add_budget(rep, model)
+    _add_budget(rep, model, programs)
     return rep
 
 
-def _add_budget(rep: DesignReport, model: LnocModel, program: ir.StepProgram | None = None) -> None:
+def _add_budget(rep: DesignReport, model: LnocModel, progs: list | None = None) -> None:
     try:
         from lnoc_codegen import budget
     except ImportError:  # pragma: no cover - the estimate is optional
         return
     from lnoc_codegen.compose import programs
 
-    for prog in [program] if program is not None else programs(model):
+    for prog in progs if progs is not None else programs(model):
         rep.findings += budget.budget_findings(prog)
 
 
@@ -89,21 +90,21 @@ def flops(model: LnocModel, cse: bool = True) -> dict:
 
 
 def generate(model: LnocModel, out_dir: str | Path | None = None, real: str = "float",
-             config: CConfig | None = None, out_hint: str | None = None) -> GeneratedCode:
+             config: CConfig | None = None, out_hint: str | None = None, programs: list | None = None):
     """Emit <name>.h, <name>.c, <name>.json (the StepProgram) and <name>.interface.json
     into out_dir (default build/<name>/gen).  out_hint: the --out to name in the
-    regeneration command of the header (default: none)."""
+    regeneration command of the header (default: none).  programs: the model's StepPrograms
+    when the caller has composed them already.  A SystemModel with several controllers gives
+    a GeneratedSystem (one GeneratedCode each, side by side), any other model a GeneratedCode."""
     config = config or CConfig(real=real)
+    from lnoc_codegen.compose import programs as compose_programs
     from lnoc_codegen.model import SystemModel
 
-    if isinstance(model, SystemModel):   # one controller per agent: each its own C pair, side by side
-        from lnoc_codegen.compose import programs
-
-        out_dir = Path(out_dir if out_dir is not None else BUILD_ROOT / model.name / "gen")
-        codes = [emit_program(p, model, out_dir, config, out_hint) for p in programs(model)]
-        return codes[0] if len(codes) == 1 else GeneratedSystem(codes, out_dir)
-    program = compose(model)
-    return emit_program(program, model, out_dir, config, out_hint)
+    progs = programs if programs is not None else compose_programs(model)
+    codes = [emit_program(p, model, out_dir, config, out_hint) for p in progs]
+    if isinstance(model, SystemModel) and len(codes) > 1:
+        return GeneratedSystem(codes, Path(out_dir if out_dir is not None else BUILD_ROOT / model.name / "gen"))
+    return codes[0]
 
 
 def emit_program(program: ir.StepProgram, model, out_dir, config: CConfig, out_hint: str | None = None):

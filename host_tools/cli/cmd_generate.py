@@ -80,12 +80,15 @@ def _generated_system(args, ref: str, model, gen, design) -> int:
 def _generate_one(args, ref: str, out) -> int:
     from lnoc_codegen import api
 
+    from lnoc_codegen.compose import programs
+
     model = load_model(args, ref)
-    design = api.check(model)
+    progs = programs(model)   # composed once, for the check and the emission
+    design = api.check(model, progs)
     if not design.ok:
         raise CheckFailed("design check failed:\n" + design.text())
     gen = api.generate(model, out, config=CConfig(real=args.real, cse=not args.no_cse),
-                       out_hint=str(out) if out is not None else None)
+                       out_hint=str(out) if out is not None else None, programs=progs)
     if isinstance(gen, api.GeneratedSystem):   # one controller per agent
         return _generated_system(args, ref, model, gen, design)
     if args.dump:

@@ -2,6 +2,8 @@
 (the logger's schema) from one Schema.  One jinja2 template per C file, strict rendering."""
 from __future__ import annotations
 
+import functools
+
 from pathlib import Path
 
 import jinja2
@@ -20,7 +22,10 @@ _PUT = {
 }
 
 
+@functools.lru_cache(maxsize=None)
 def _env() -> jinja2.Environment:
+    """One environment a process: it keeps the compiled templates (compiling them is most of an
+    emit's time; jinja2 recompiles a template whose file changed)."""
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(Path(__file__).parent / "templates")),
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,

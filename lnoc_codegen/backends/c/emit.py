@@ -1,6 +1,8 @@
 """Stage 5 (C): print the lowered program through one template per file."""
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +32,10 @@ class Emitted:
         return paths
 
 
+@functools.lru_cache(maxsize=None)
 def _env() -> jinja2.Environment:
+    """One environment a process: it keeps the compiled templates (compiling them is most of an
+    emit's time; jinja2 recompiles a template whose file changed)."""
     return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
                               trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
 
