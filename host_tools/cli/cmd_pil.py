@@ -63,19 +63,23 @@ def run_network(args, model) -> int:
     loss = 0.0 if args.loss is None else args.loss
     net_run.validate_options(seconds, loss, 0.0, args.seed)
     s = net_run.pil_network(model, seconds, loss=loss, seed=args.seed, compare_sil=not args.no_sil)
+    return _print(args, s, format_network)
+
+
+def _print(args, summary: dict, formatter) -> int:
+    """The summary as JSON (--json) or as the formatter's lines."""
     if args.json:
         from host_tools.cli.common import print_json
 
-        print_json(s)
-        return 0
-    for line in format_network(s):
-        print(line)
+        print_json(summary)
+    else:
+        print("\n".join(formatter(summary)))
     return 0
 
 
 def format_network(s: dict) -> list[str]:
     net = s["network"]
-    lines = [f"{s['model']}: {s['seconds']:g} s of ten-board PIL in simavr ({s['sim_wall_seconds']:.1f} s wall), "
+    lines = [f"{s['model']}: {s['seconds']:g} s of {len(s['boards'])}-board PIL in simavr ({s['sim_wall_seconds']:.1f} s wall), "
              f"{len(s['boards'])} ATmega328P, {net['baud']} baud links, neighbour-frame loss {s['loss']:.1%} "
              f"(seed {s['seed']})",
              "  board  cycles/step min/mean/max  overruns  flash/SRAM/stack B  frames sent/recv/lost/bad  "
@@ -107,14 +111,7 @@ def run_manipulator(args, model) -> int:
 
     seconds = float(model.seconds) if args.seconds is None else args.seconds
     s = manipulator.pil_manipulator(model, seconds, compare_sil=not args.no_sil)
-    if args.json:
-        from host_tools.cli.common import print_json
-
-        print_json(s)
-        return 0
-    for line in format_manipulator(s):
-        print(line)
-    return 0
+    return _print(args, s, format_manipulator)
 
 
 def format_manipulator(s: dict) -> list[str]:
