@@ -103,7 +103,8 @@ def validate_graph(model: ConsensusModel) -> np.ndarray:
                 frontier.append(k)
     if len(reach) != n:
         missing = sorted(set(range(n)) - reach)
-        raise ModelError("graph.edges", f"the graph is not connected: agents {missing} cannot be reached from agent 0",
+        raise ModelError("graph.edges", f"the graph is not connected: agents {missing} cannot be reached from agent 0 (0-based, as "
+                         "graph.edges)",
                          "add edges that connect every agent (consensus needs a connected graph)")
     return g.laplacian()
 
