@@ -40,6 +40,11 @@ class GeneratedCode:
     def interface_file(self) -> Path:
         return self.out_dir / f"{self.program.name}.interface.json"
 
+    @property
+    def codes(self) -> list:
+        """[self]: the controllers a generation wrote, as for a GeneratedSystem."""
+        return [self]
+
 
 @dataclass
 class GeneratedSystem:

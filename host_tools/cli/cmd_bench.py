@@ -68,10 +68,9 @@ def bench_system(ref, steps: int) -> list[dict]:
 
     model = load(ref)
     gen = generate(model, build.DEFAULT_BUILD / "firmware" / model.name / "gen")
-    codes = gen.codes if hasattr(gen, "codes") else [gen]
     inputs = importlib.import_module(f"host_tools.sil.{model.family}").bench_inputs(model, steps, gen)
     out = []
-    for code in codes:
+    for code in gen.codes:
         name = code.program.name
         fw = build.build_firmware(name, gen_dir=code.out_dir, build_dir=build.DEFAULT_BUILD / "firmware" / name,
                                   targets=("replay", "bench"))

@@ -21,6 +21,7 @@ import sympy as sp
 from host_tools.sil.build import CController, generate
 from host_tools.sil.run import max_rel_error
 from lnoc_codegen.api import check
+from lnoc_codegen.api import generate as codegen_generate
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.families import consensus as family
 from lnoc_codegen.pyref import ReferenceStep
@@ -52,11 +53,7 @@ def controllers(model, kind: str, gen=None):
 
         return [ReferenceStep(p) for p in programs(model)]
     gen = gen or generate(model)
-    return [CController(g, kind) for g in _codes(gen)]
-
-
-def _codes(gen) -> list:
-    return gen.codes if hasattr(gen, "codes") else [gen]
+    return [CController(g, kind) for g in gen.codes]
 
 
 def simulate(model, seconds: float, controller: str = "float", delay: int = 0, loss: float = 0.0, seed: int = 0,
@@ -162,7 +159,7 @@ def equivalence(model, gen, inputs: list[list[dict]]) -> dict:
     from host_tools.sil.equivalence import as_float32
 
     agents = []
-    for g, ins in zip(_codes(gen), inputs):
+    for g, ins in zip(gen.codes, inputs):
         ins = as_float32(ins)
         runs = {kind: _replay(ctrl, ins) for kind, ctrl in
                 (("py", ReferenceStep(g.program)), ("double", CController(g, "double")),
@@ -213,8 +210,11 @@ def sil_report(model, seconds: float | None = None, seed: int = 0, variants: boo
     sc = _scenario(model)
     seconds = float(seconds if seconds is not None else sc.get("seconds", 30.0))
     substeps = int(sc.get("substeps", 10))
-    design = check(model)
-    gen = generate(model, out_dir)
+    from lnoc_codegen.compose import programs
+
+    progs = programs(model)   # composed once, for the design check and the C
+    design = check(model, progs)
+    gen = codegen_generate(model, out_dir, programs=progs)
     eq_steps = min(EQUIVALENCE_STEPS, int(round(seconds / model.h)))
     ref_run = simulate(model, eq_steps * model.h, "double", gen=gen, substeps=substeps, record_inputs=eq_steps)
     eq = equivalence(model, gen, ref_run["inputs"])
@@ -234,7 +234,7 @@ def sil_report(model, seconds: float | None = None, seed: int = 0, variants: boo
         "J": {k: v for k, v in J.items() if k != "J"},
         "estimates": traj["estimates"], "true_values": true_values,
         "estimate_max_rel_error": estimate_errors(traj["estimates"], true_values),
-        "flops_per_step": {g.program.name: g.flops["total"] for g in _codes(gen)},
+        "flops_per_step": {g.program.name: g.flops["total"] for g in gen.codes},
         "design": design.to_dict(),
         "variants": {},
     }

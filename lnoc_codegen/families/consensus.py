@@ -33,7 +33,7 @@ from lnoc_codegen.blocks.common import num, real
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.families.common import finish
 from lnoc_codegen.multiagent import PROTOCOLS, ConsensusModel
-from lnoc_codegen.validate import Facts
+from lnoc_codegen.validate import Facts, hurwitz, is_number
 
 NAME = "consensus"
 AUX_TYPES = ()
@@ -53,7 +53,7 @@ def neighbour_prefix(k: int) -> str:
 # -- validation ----------------------------------------------------------------------------------
 
 def _finite(v) -> bool:
-    return isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) and math.isfinite(float(v))
+    return is_number(v) and math.isfinite(float(v))
 
 
 def _positive(field: str, v, fix: str) -> float:
@@ -171,8 +171,8 @@ def _validate_aux(model: ConsensusModel, sigma: int) -> None:
     if len(a.nu) != sigma or not all(_finite(v) for v in a.nu) or float(a.nu[-1]) != 1.0:
         raise ModelError("aux.nu", f"needs sigma = {sigma} finite values ending in 1, got {list(a.nu)!r}",
                          "give [nu_0, .., nu_(sigma-2), 1] (the thesis: [6, 5, 1])")
-    roots = np.roots([float(v) for v in reversed(a.nu)])
-    if np.any(roots.real >= 0):
+    stable, roots = hurwitz([float(v) for v in reversed(a.nu)])
+    if not stable:
         raise ModelError("aux.nu", f"sum nu_c s^c is not Hurwitz (roots {np.round(roots, 4).tolist()})",
                          "choose nu that satisfies the Routh-Hurwitz criterion, e.g. [6, 5, 1]")
     if a.b_box is not None:
@@ -244,24 +244,28 @@ def stable_T_range(model: ConsensusModel, L: np.ndarray, h: float) -> tuple[floa
 
 
 def _mode_stable(sigma: int, T: float, chi: float, h: float) -> bool:
-    return bool(np.all(np.roots(mode_polynomial(sigma, T, chi)).real < 0)) and sampled_radius(sigma, T, chi, h) < 1
+    return hurwitz(mode_polynomial(sigma, T, chi))[0] and sampled_radius(sigma, T, chi, h) < 1
+
+
+def theorem2_polynomial(sigma: int, T: float) -> list[float]:
+    """s^(sigma-1) + sum_j beta_j s^(j-1), highest power first (Theorem 2)."""
+    _, beta = consensus_law.gains(sigma, T)
+    return [1.0] + [beta[j] for j in range(sigma - 1, 0, -1)]
 
 
 def _check_sampled(model: ConsensusModel, L: np.ndarray, h: float) -> None:
     """Theorem 1 in continuous time and under sampling at h, and Theorem 2: ModelError on T."""
     sigma, T = model.sigma, float(model.T)
     for chi in modes(model, L):
-        roots = np.roots(mode_polynomial(sigma, T, chi))
+        continuous = hurwitz(mode_polynomial(sigma, T, chi))[0]
         sampled = sampled_radius(sigma, T, chi, h)
-        if np.any(roots.real >= 0) or sampled >= 1:
+        if not continuous or sampled >= 1:
             rng = stable_T_range(model, L, h)
-            where = "in continuous time" if np.any(roots.real >= 0) else f"under sampling at h = {h:g} s (radius {sampled:.4g})"
+            where = "in continuous time" if not continuous else f"under sampling at h = {h:g} s (radius {sampled:.4g})"
             fix = (f"choose T in about [{rng[0]:.3g}, {rng[1]:.3g}] s for this graph at this h" if rng
                    else "no T is stable for this graph at this h: reduce h")
             raise ModelError("T", f"the consensus mode chi = {chi:.4g} of (5.7) is unstable {where}", fix)
-    _, beta = consensus_law.gains(sigma, T)
-    roots = np.roots([1.0] + [beta[j] for j in range(sigma - 1, 0, -1)])
-    if np.any(roots.real >= 0):
+    if not hurwitz(theorem2_polynomial(sigma, T))[0]:
         raise ModelError("T", "s^(sigma-1) + sum beta_j s^(j-1) is not Hurwitz (Theorem 2)", "choose another T")
 
 
@@ -275,8 +279,7 @@ def check(model: ConsensusModel, facts: Facts | None = None) -> design.DesignRep
         rep.poles[f"consensus mode (5.7), chi = {label} = {chi:.4g}"] = {
             "continuous": [complex(r) for r in roots], "sampling": "sampled (zero-order hold)",
             "discrete_abs": [abs(complex(z)) for z in np.linalg.eigvals(_closed_loop(sigma, T, chi, h))]}
-    _, beta = consensus_law.gains(sigma, T)
-    roots = np.roots([1.0] + [beta[j] for j in range(sigma - 1, 0, -1)])
+    roots = hurwitz(theorem2_polynomial(sigma, T))[1]
     rep.poles["Theorem 2: s^(sigma-1) + sum beta_j s^(j-1)"] = {"continuous": [complex(r) for r in roots],
                                                                   "discrete_abs": [abs(1 + h * r) for r in roots]}
     lam_max = float(np.linalg.eigvalsh(L)[-1])
