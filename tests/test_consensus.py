@@ -302,3 +302,15 @@ def test_a_users_consensus_model_file_goes_through_sil_and_pil(tmp_path):
     p = json.loads(proc.stdout)
     assert len(p["boards"]) == 4 and p["overruns_total"] == 0
     assert abs(p["pil_vs_sil_spread_ratio"] - 1) < 0.05
+
+
+def test_a_delayed_link_delivers_the_neighbours_state_of_the_period_before():
+    """delay = 1: what agent 1 reads as neighbour 2's x at step k is agent 2's own x at step k - 1
+    (exactly: the same numbers pass through); its own x is of step k.  Mutation caught: the link
+    delivering the current state (delay ignored)."""
+    m = load("consensus10", protocol="nominal")
+    run = sil.simulate(m, 0.1, "double", gen=generate(m, None), delay=1, record_inputs=10)
+    a1, a2 = run["inputs"][0], run["inputs"][1]
+    assert [r["n2_x"] for r in a1[1:]] == [r["x"] for r in a2[:-1]]
+    assert [r["x"] for r in a1] == [float(v) for v in run["x"][:10, 0, 0]]
+    assert a1[1]["n2_x"] != a2[1]["x"]
