@@ -147,6 +147,13 @@ class ReferenceStep:
         """The integer phase counters, by name."""
         return dict(self.phase)
 
+    def set_state_by_name(self, values: dict) -> None:
+        """Overwrite the learnt and filter state (not tick and phases) from state_by_name's names."""
+        for s in self.program.states:
+            self.state[s.symbol] = float(values[s.name])
+        for name, arr in self.arrays.items():
+            arr[:] = [values[f"{name}_{j}"] for j in range(len(arr))]
+
     def state_by_name(self) -> dict:
         out = {s.name: self.state[s.symbol] for s in self.program.states}
         for name, arr in self.arrays.items():

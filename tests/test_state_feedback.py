@@ -72,6 +72,47 @@ def test_replay_sensitivity_explains_an_ill_conditioned_seed(gen_cache):
     assert eq["c_float_vs_ref_double_max_rel"] > 1e-3
 
 
+def test_every_step_within_float_accuracy_when_the_trajectory_drifts(gen_cache):
+    """linear, 20 s: the free-running float state drifts through the adaptive loop to ~1.2e-3
+    of Wg_1_0's peak, but stepped from the reference's state each step the float build is
+    within 1e-5 (measured 1.5e-6), and the drift is inside the float-rounding conditioning
+    (the double build with its state rounded once a step): the verdict passes."""
+    model, gen = gen_cache("linear")
+    traj = run_closed_loop(model, 20.0, gen=gen)
+    eq = equivalence(model, gen, traj.inputs)
+    assert eq["ok"], eq["verdict"]
+    assert 0 < eq["c_float_every_step_max_rel"] <= 1e-5, eq
+    assert eq["c_double_vs_ref_double_max_rel"] <= 1e-9
+    if eq["c_float_vs_ref_double_max_rel"] > 1e-3:
+        assert eq["c_float_vs_ref_double_max_rel"] <= eq["replay_float_rounding_conditioning"], eq
+
+
+def test_an_ill_conditioned_replay_does_not_excuse_a_wrong_float_step(tmp_path, gen_cache):
+    """linear, seed 3: its replay amplifies a 1e-7 input perturbation to ~1 of a signal's peak,
+    so the free-running trajectories say nothing about a float build's accuracy; the
+    every-step comparison still does: the shipped build is within 1e-5 every step and passes,
+    one whose ref0 output is 0.2 % off (ref0 feeds nothing back) is refused by it."""
+    from host_tools.sil.build import generate
+    from lnoc_codegen.examples import load
+
+    model = load("linear", seed=3)
+    gen = generate(model, tmp_path)
+    text = gen.c_file.read_text()
+    line = "\n    out->ref0 = ref0;\n"  # the normal step's (the refused path's is indented twice)
+    assert text.count(line) == 1
+    gen.c_file.write_text(text.replace(line, "\n    out->ref0 = ref0 * (LNOC_REAL)(sizeof(LNOC_REAL) == 4 ? 1.002 : 1.0);\n"))
+    traj = run_closed_loop(model, 10.0, gen=gen)
+    _, good = gen_cache("linear", 3)
+    eq_good = equivalence(model, good, traj.inputs)
+    assert eq_good["ok"] and eq_good["c_float_every_step_max_rel"] <= 1e-5, eq_good
+    assert eq_good["replay_sensitivity_1e-7"] > 0.1
+    eq = equivalence(model, gen, traj.inputs)
+    assert eq["c_double_vs_ref_double_max_rel"] <= 1e-6
+    assert 1.5e-3 < eq["c_float_every_step_max_rel"] < 2.5e-3, eq
+    assert eq["c_float_every_step_worst_signal"] == "ref0"
+    assert not eq["ok"] and "within one step" in eq["verdict"]
+
+
 def test_flops_at_or_below_the_thesis_bound(capsys):
     assert main(["flops", "vessel", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -113,6 +113,15 @@ class CController:
         self.status = self._step(ctypes.byref(self.state_struct), ctypes.byref(self._in), ctypes.byref(self._out))
         return {o.name: getattr(self._out, o.name) for o in self.program.outputs}
 
+    def set_state_by_name(self, values: dict) -> None:
+        """Overwrite the learnt and filter state (not tick and phases) from state_by_name's names."""
+        for s in self.program.states:
+            setattr(self.state_struct, s.name, values[s.name])
+        for name, count in self._arrays:
+            arr = getattr(self.state_struct, name)
+            for j in range(count):
+                arr[j] = values[f"{name}_{j}"]
+
     def state_by_name(self) -> dict:
         out = {s.name: getattr(self.state_struct, s.name) for s in self.program.states}
         for name, count in self._arrays:

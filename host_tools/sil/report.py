@@ -174,7 +174,12 @@ def format_report(r: dict) -> str:
         f"    C double vs Python double  {eq['c_double_vs_ref_double_max_rel']:.3e}  (worst: {eq['c_double_worst_signal']})",
         f"    C float  vs Python double  {eq['c_float_vs_ref_double_max_rel']:.3e}  (worst: {eq['c_float_worst_signal']}; "
         f"tolerance {eq['float_tolerance']:.3e}, derived from the law's conditioning {eq['float_tolerance_derived']:.3e})",
+        f"    C float  every step, from the reference's state  {eq['c_float_every_step_max_rel']:.3e}  "
+        f"(worst: {eq['c_float_every_step_worst_signal']})",
         f"    replay conditioning: double on inputs perturbed by 1e-7  {eq['replay_sensitivity_1e-7']:.3e}",
+        *([f"    replay conditioning: double with its state rounded once a step (x (1 + d), |d| <= 2^-24)  "
+           f"{eq['replay_float_rounding_conditioning']:.3e}  (worst: {eq['replay_float_rounding_worst_signal']})"]
+          if eq.get("replay_float_rounding_conditioning") is not None else []),
         f"    verdict: {eq['verdict']}",
         f"  FLOPs per step: {r['flops_per_step']}",
         f"  closed loop: the C {r.get('controller_real', 'float')} build"
