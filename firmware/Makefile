@@ -38,6 +38,10 @@ CFLAGS_COMMON = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=c99 -Wall -Wextra -Werror
                 -DLNOC_MODEL=$(MODEL) -DLNOC_MODEL_UC=$(MODEL_UC) -DLNOC_MODEL_HEADER=$(MODEL).h \
                 -DLNOC_TELEMETRY_HEADER=$(MODEL)_telemetry.h \
                 -I. -I$(GEN_DIR) $(CFLAGS_EXTRA)
+# The generated step is compiled for speed (-O2: fewer register spills around the float calls,
+# measured 1-7 % fewer cycles a step for 30-280 B more flash); STEP_OPT=-Os when flash is tight.
+STEP_OPT ?= -O2
+CFLAGS_STEP = $(CFLAGS_COMMON) $(STEP_OPT)
 # The firmware's own files also refuse silent float->double promotion.
 CFLAGS_FW = $(CFLAGS_COMMON) -Wdouble-promotion -Wshadow
 LDFLAGS   = -mmcu=$(MCU) -Wl,--gc-sections
@@ -56,7 +60,7 @@ bench: $(BUILD)/bench.elf
 $(BUILD)/fw/%.o: %.c $(wildcard *.h) $(GEN_DIR)/$(MODEL).h | $(BUILD)/fw
 	$(CC) $(CFLAGS_FW) -c $< -o $@
 $(BUILD)/fw/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD)/fw
-	$(CC) $(CFLAGS_COMMON) -c $< -o $@
+	$(CC) $(CFLAGS_STEP) -c $< -o $@
 $(BUILD)/fw/$(MODEL)_telemetry.o: $(GEN_DIR)/$(MODEL)_telemetry.c $(GEN_DIR)/$(MODEL)_telemetry.h | $(BUILD)/fw
 	$(CC) $(CFLAGS_COMMON) -c $< -o $@
 $(BUILD)/fw/lnoc_io.o: $(GEN_DIR)/lnoc_io.c $(GEN_DIR)/lnoc_io.h $(wildcard *.h) | $(BUILD)/fw
@@ -71,7 +75,7 @@ REPLAY_FLAGS = -DLNOC_UART_RX
 $(BUILD)/replay/%.o: %.c $(wildcard *.h) $(GEN_DIR)/$(MODEL).h | $(BUILD)/replay
 	$(CC) $(CFLAGS_FW) $(REPLAY_FLAGS) -c $< -o $@
 $(BUILD)/replay/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD)/replay
-	$(CC) $(CFLAGS_COMMON) $(REPLAY_FLAGS) -c $< -o $@
+	$(CC) $(CFLAGS_STEP) $(REPLAY_FLAGS) -c $< -o $@
 $(BUILD)/replay.elf: $(addprefix $(BUILD)/replay/,$(REPLAY_SRC:.c=.o)) $(BUILD)/replay/$(MODEL).o
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
@@ -80,7 +84,7 @@ BENCH_FLAGS = $(REPLAY_FLAGS) -DLNOC_BENCH -include bench_hook.h
 $(BUILD)/bench/%.o: %.c $(wildcard *.h) $(GEN_DIR)/$(MODEL).h | $(BUILD)/bench
 	$(CC) $(CFLAGS_FW) $(BENCH_FLAGS) -c $< -o $@
 $(BUILD)/bench/$(MODEL).o: $(GEN_DIR)/$(MODEL).c $(GEN_DIR)/$(MODEL).h | $(BUILD)/bench
-	$(CC) $(CFLAGS_COMMON) $(BENCH_FLAGS) -c $< -o $@
+	$(CC) $(CFLAGS_STEP) $(BENCH_FLAGS) -c $< -o $@
 $(BUILD)/bench.elf: $(addprefix $(BUILD)/bench/,$(BENCH_SRC:.c=.o)) $(BUILD)/bench/$(MODEL).o
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
 

@@ -12,7 +12,7 @@ extern uint16_t lnoc_bench_cycles[LNOC_BENCH_BLOCKS];
 extern uint16_t lnoc_bench_t;
 extern uint8_t lnoc_bench_id;
 
-static inline void lnoc_bench_mark(unsigned id)
+static inline __attribute__((always_inline)) void lnoc_bench_mark(unsigned id)
 {
     uint16_t now = TCNT1;
     if (lnoc_bench_id < LNOC_BENCH_BLOCKS) lnoc_bench_cycles[lnoc_bench_id] += (uint16_t)(now - lnoc_bench_t);

@@ -417,8 +417,9 @@ class AvrAnchor:
 @functools.lru_cache(maxsize=None)
 def firmware_flags(build_dir: str, model: str) -> tuple[list[str], list[str], list[str], list[str]]:
     """(flags for CasADi's C, for the harness and firmware sources, link flags, libraries): the
-    firmware Makefile's replay-build flags, printed by make itself so they cannot drift."""
-    rule = ('lnoc-anchor-flags: ; @echo "$(CFLAGS_COMMON) $(REPLAY_FLAGS)|$(CFLAGS_FW) $(REPLAY_FLAGS)'
+    firmware Makefile's replay-build flags, printed by make itself so they cannot drift; CasADi's
+    step gets the generated step's (CFLAGS_STEP)."""
+    rule = ('lnoc-anchor-flags: ; @echo "$(CFLAGS_STEP) $(REPLAY_FLAGS)|$(CFLAGS_FW) $(REPLAY_FLAGS)'
             '|$(LDFLAGS)|$(LDLIBS)"')
     out = build._run(["make", "-s", "-C", str(build.FIRMWARE_DIR), "--eval", rule, "lnoc-anchor-flags",
                       f"GEN_DIR={build_dir}", f"MODEL={model}"], "reading the firmware's compiler flags")
