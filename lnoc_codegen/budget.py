@@ -7,6 +7,7 @@ avr-libc's float routines, 16 MHz, including call and return):
     + or -  120     x  130     /  470     <, >, ==  45
     sqrtf 480   expf 2,500   sinf 1,730   cosf 1,750   logf 2,500   atan2f 2,900   tanhf 3,200
     int -> float 50, float -> int 70;  fabsf, negation, copysignf and isfinite inline (a few cycles)
+    x by +-2^k 30 (the float build's exponent add, _fastpaths.j2)
 
 and adds what the float routines do not include, calibrated once against
 `lnoc bench` (simavr, Timer1) on the shipped examples:
@@ -44,6 +45,7 @@ OP_CYCLES = {"add": 120, "mul": 130, "div": 470, "cmp": 15}  # cmp: against a co
 CALL_CYCLES = {"sqrt": 480, "exp": 2500, "sin": 1730, "cos": 1750, "log": 2500, "atan2": 2900, "tanh": 3200,
                "pow": 5000,  # not measured: about expf + logf, which powf computes
                "copysign": 4}  # inlined by avr-gcc as a sign-bit operation, like fabsf and negation
+SCALE_CYCLES = 30  # a product by +-2^k in the float build (LNOC_MUL2K: the exponent byte, a range check)
 INT_TO_FLOAT = 50
 UDIV16 = 220  # a 16-bit unsigned division and remainder (__udivmodhi4, with the call)
 FLOAT_TO_INT = 70
@@ -58,7 +60,8 @@ PER_STATE = 20  # committing a scalar state's next value
 PER_OUTPUT = 16  # copying an output into the output (and work) struct
 ISFINITE = 10  # isfinite(u) per control signal: inline, a few instructions on the exponent byte
 
-COSTS = {"ops": OP_CYCLES, "calls": CALL_CYCLES, "int_to_float": INT_TO_FLOAT, "float_to_int": FLOAT_TO_INT,
+COSTS = {"ops": OP_CYCLES, "calls": CALL_CYCLES, "scale": SCALE_CYCLES, "int_to_float": INT_TO_FLOAT,
+         "float_to_int": FLOAT_TO_INT,
          "move_per_flop": MOVE_PER_FLOP, "call_setup": CALL_SETUP, "table_read": TABLE_READ,
          "loop_iteration": LOOP_ITERATION, "step_fixed": STEP_FIXED, "per_state": PER_STATE,
          "per_output": PER_OUTPUT, "isfinite": ISFINITE}
@@ -98,6 +101,7 @@ def block_cycles(ops: dict) -> dict:
     "total": their sum}, and for a LayerBlock "learning": the part of "total" that is its learning loop."""
     n_ops = sum(ops[k] for k in OP_CYCLES)
     arith = sum(OP_CYCLES[k] * ops[k] for k in OP_CYCLES)
+    arith -= (OP_CYCLES["mul"] - SCALE_CYCLES) * ops.get("scaled", 0)   # x 2^k: an exponent add
     calls = sum(CALL_CYCLES.get(f, CALL_CYCLES["pow"]) * n for f, n in ops["calls"].items())
     n_calls = sum(n for f, n in ops["calls"].items() if f != "copysign")
     overhead = MOVE_PER_FLOP * n_ops + CALL_SETUP * n_calls

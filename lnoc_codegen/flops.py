@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from lnoc_codegen import ir
-from lnoc_codegen.backends.c.printer import FUNCTIONS
+from lnoc_codegen.backends.c.printer import FUNCTIONS, power_of_two_exponent
 from lnoc_codegen.lower import lower
 
 
@@ -31,6 +31,7 @@ class Count:
     div: int = 0  # divisions
     comparisons: int = 0
     functions: Counter = field(default_factory=Counter)
+    pow2: int = 0  # of the multiplications, those by +-2^k (an exponent add in the float build)
 
     @property
     def flops(self) -> int:
@@ -42,20 +43,21 @@ class Count:
         self.div += other.div
         self.comparisons += other.comparisons
         self.functions.update(other.functions)
+        self.pow2 += other.pow2
         return self
 
     def scaled(self, k: int) -> "Count":
         """k times this count (a loop body run k times)."""
         return Count(self.add * k, self.mul * k, self.div * k, self.comparisons * k,
-                     Counter({f: n * k for f, n in self.functions.items()}))
+                     Counter({f: n * k for f, n in self.functions.items()}), self.pow2 * k)
 
     def cost(self) -> int:
         return self.flops + 20 * sum(self.functions.values())
 
     def ops(self) -> dict:
-        """{"add": n, "mul": n, "div": n, "cmp": n, "calls": {name: n}}"""
+        """{"add": n, "mul": n, "div": n, "cmp": n, "calls": {name: n}, "scaled": n (of "mul")}"""
         return {"add": self.add, "mul": self.mul, "div": self.div, "cmp": self.comparisons,
-                "calls": dict(sorted((f, n) for f, n in self.functions.items() if n))}
+                "calls": dict(sorted((f, n) for f, n in self.functions.items() if n)), "scaled": self.pow2}
 
 
 def count(expr) -> Count:
@@ -70,6 +72,9 @@ def count(expr) -> Count:
         # a*b*c / (d*e): the numerator's and the denominator's products, then one division
         c.mul += max(len(num) - 1, 0) + (len(den) - 1 if den else 0)
         c.div += 1 if den else 0
+        coeff = expr.as_coeff_Mul()[0]
+        if len(num) >= 2 and coeff.is_Number and power_of_two_exponent(float(coeff)) is not None:
+            c.pow2 += 1   # printed as LNOC_MUL2K (printer._scaled_head)
         for a in num:
             c += count(a)
         for a in den:

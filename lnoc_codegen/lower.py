@@ -3,11 +3,14 @@
 Common-subexpression elimination runs per block over the block's signals and
 next-state values together; then every sum shares its repeated numeric
 coefficients (`share_coefficients`: c a - c b + d -> c (a - b) + d, one
-multiplication fewer per repeat).  The C backend prints this form, and the FLOP
-counter counts it, so the counts describe the code that is emitted.
+multiplication fewer per repeat).  A reference signal that is a function of one
+exact phase's sine and cosine alone is read from a table of its exact values
+(`tabulate_references`).  The C backend prints this form, and the FLOP counter
+counts it, so the counts describe the code that is emitted.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -28,6 +31,58 @@ class LoweredBlock:
     doc: str
     lines: list[Line] = field(default_factory=list)
     layer: object = None  # the ir.LayerBlock when this block is a loop
+    tables: dict = field(default_factory=dict)  # name -> values of the block's TableReads
+
+
+class TableRead(sp.Function):
+    """A signal read from a flash table of its values at each count of an exact phase
+    (`tabulate_references`): TableRead(Symbol(table name), Symbol(phase's state field)).
+    No arithmetic: the FLOP counter counts nothing for it, the C printer prints the read."""
+    nargs = 2
+
+    @classmethod
+    def eval(cls, *args):
+        return None
+
+
+DIRECT_TABLE_MAX = 2048  # entries of the tabulated reference signals in all (8 KiB of float flash)
+DIRECT_TABLE_DOC = """A reference signal that depends on one exact phase's sine and cosine alone (y_d = 2 sin + 1,
+y_d' = A w cos, ...) is read from a table of its values at the phase's q counts, computed at generation
+in double from the same table sine and cosine the Python reference uses (the double build reads the same
+doubles; the float build rounds each once, half an ulp), instead of its products and sums at run time.
+Up to DIRECT_TABLE_MAX = 2048 entries in all, the signals in order; the rest compute as before."""
+
+
+def tabulate_references(program: ir.StepProgram, lb: LoweredBlock, budget: int = DIRECT_TABLE_MAX) -> None:
+    """In the reference block, each signal whose model expression reads only the sine and
+    cosine of one exact single-table phase (and numbers) becomes a TableRead of its values,
+    within `budget` entries; the block's temporaries nothing reads any more are dropped."""
+    from lnoc_codegen.pyref import MODULES
+
+    phases = [ph for ph in program.phases if ph.tabulated and not ph.two_level and not ph.split]
+    block = next((b for b in program.blocks if b.name == lb.name), None)
+    if lb.name != "reference" or not phases or block is None:
+        return
+    exprs = dict(block.assigns)
+    for line in lb.lines:
+        expr = exprs.get(line.target)
+        if line.kind != "signal" or expr is None or expr.is_Atom:
+            continue
+        ph = next((ph for ph in phases if expr.free_symbols <= {ph.sin_symbol, ph.cos_symbol}), None)
+        if ph is None or ph.modulus > budget:
+            continue
+        f = sp.lambdify([ph.sin_symbol, ph.cos_symbol], expr, modules=MODULES)
+        name = f"{program.name}_{ph.name}_{line.target.name}"
+        lb.tables[name] = [float(f(*ph.sin_cos(k))) for k in range(ph.modulus)]
+        line.expr = TableRead(sp.Symbol(name), sp.Symbol(ph.name))
+        budget -= ph.modulus
+    if lb.tables:
+        read = set().union(*(line.expr.free_symbols for line in lb.lines if line.kind != "temp"))
+        for line in reversed([line for line in lb.lines if line.kind == "temp"]):
+            if line.target not in read:
+                lb.lines.remove(line)
+            else:
+                read |= line.expr.free_symbols
 
 
 def share_coefficients(expr):
@@ -122,6 +177,76 @@ def _factor_sum(terms):
     return sp.Add(grouped, _factor_sum(rest), evaluate=False)
 
 
+def _rebuild(expr, mapping: dict):
+    """expr with the subtrees in `mapping` replaced, sums and products left unevaluated (as
+    share_coefficients built them)."""
+    if expr in mapping:
+        return mapping[expr]
+    if not isinstance(expr, sp.Basic) or expr.is_Atom:
+        return expr
+    args = tuple(_rebuild(a, mapping) for a in expr.args)
+    if args == expr.args:
+        return expr
+    return expr.func(*args, evaluate=False) if (expr.is_Add or expr.is_Mul) else expr.func(*args)
+
+
+def _scaled_products(expr, out: list) -> None:
+    """Every product c x ... in expr with a numeric c that is neither +-1 nor +-2^k."""
+    if not isinstance(expr, sp.Basic) or expr.is_Atom:
+        return
+    if expr.is_Mul:
+        c, _ = expr.as_coeff_Mul()
+        if c.is_Number and abs(c) != 1 and math.frexp(abs(float(c)))[0] != 0.5:
+            out.append(expr)
+    for a in expr.args:
+        _scaled_products(a, out)
+
+
+def share_scaled_factors(lb: LoweredBlock) -> None:
+    """Products of one symbol x whose numeric coefficients differ by powers of two, c x a,
+    2^k c x b, c x (in any lines of the block), share one product: t = c x, then t a,
+    2^k t b, t.  A product by 2^k is an exponent add (LNOC_MUL2K), so m such products cost one
+    multiplication by c instead of m; exact scaling, so only the association of each product
+    changes (c x a rounds as (c x) a either way, c x a b as ((c x) a) b)."""
+    count = 0
+    while True:
+        products: list = []
+        for line in lb.lines:
+            _scaled_products(line.expr, products)
+        groups: dict = {}
+        for m in dict.fromkeys(products):   # each distinct product once, in order
+            c, rest = m.as_coeff_Mul()
+            for x in sorted({f for f in sp.Mul.make_args(rest) if f.is_Symbol}, key=str):
+                groups.setdefault((x, math.frexp(abs(float(c)))[0]), []).append(m)
+        best = max(groups.items(), key=lambda kv: (len(kv[1]), -len(str(kv[0][0]))), default=(None, []))
+        if len(best[1]) < 2:
+            return
+        (x, _), members = best
+        coeffs = [m.as_coeff_Mul()[0] for m in members]
+        c0 = max(set(abs(c) for c in coeffs), key=lambda c: (sum(abs(ci) == c for ci in coeffs), -float(c)))
+        first = next(i for i, line in enumerate(lb.lines)
+                     if any(m in members for m in sp.preorder_traversal(line.expr)))
+        # a temporary that is c x already (CSE's) is the shared product; else a new one
+        own = lb.lines[first] if (lb.lines[first].kind == "temp"
+                                  and lb.lines[first].expr in members
+                                  and lb.lines[first].expr.as_coeff_Mul()[0] == c0) else None
+        t = own.target if own is not None else sp.Symbol(f"{lb.name}_k{count}", real=True)
+        count += own is None
+        mapping = {}
+        for m, c in zip(members, coeffs):
+            others = list(sp.Mul.make_args(m.as_coeff_Mul()[1]))
+            others.remove(x)
+            k = round(math.log2(abs(float(c)) / float(c0)))   # exact: the mantissas are equal
+            scale = sp.Integer(2) ** k * (1 if c > 0 else -1)
+            args = ([] if scale == 1 else [scale]) + [t] + others
+            mapping[m] = args[0] if len(args) == 1 else sp.Mul(*args, evaluate=False)
+        for line in lb.lines:
+            if line is not own:
+                line.expr = _rebuild(line.expr, mapping)
+        if own is None:
+            lb.lines.insert(first, Line(t, sp.Mul(c0, x, evaluate=False), "temp"))
+
+
 def next_symbol(state: sp.Symbol) -> sp.Symbol:
     return sp.Symbol(f"next_{state.name}", real=True)
 
@@ -154,5 +279,7 @@ def lower(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
             lb.lines.append(Line(target, e, kind))
         for line in lb.lines:
             line.expr = share_coefficients(factor_common(line.expr))
+        share_scaled_factors(lb)
+        tabulate_references(program, lb)
         out.append(lb)
     return out

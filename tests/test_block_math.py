@@ -239,3 +239,57 @@ def test_lowering_factors_sums_without_changing_their_value():
             assert g(*v) == pytest.approx(f(*v), rel=1e-14, abs=1e-14)
     low = factor_common(exprs[0])
     assert (count(exprs[0]).mul, count(low).mul) == (8, 5)
+
+
+def test_products_whose_coefficients_differ_by_powers_of_two_share_one(gen_cache):
+    """share_scaled_factors (lnoc_codegen/lower.py): 2e-4 s dy, 4e-4 s, 1e-4 s u (dc_motor's
+    learning) become t = 1e-4 s, then 2 t dy, 4 t, t u: equal for random values (relative
+    1e-15), with one multiplication by a coefficient that is not a power of two instead of
+    three; coefficients 3e-4 and 1e-4 (ratio 3) are left alone (mutations caught: a
+    scale 2^(k+1), and grouping by the coefficient's exponent instead of its mantissa)."""
+    from lnoc_codegen.backends.c.printer import power_of_two_exponent
+    from lnoc_codegen.lower import Line, LoweredBlock, share_scaled_factors
+
+    s_, dy, u, w = sp.symbols("s dy u w", real=True)
+    exprs = [w - sp.Float(2e-4) * dy * s_, w - sp.Float(4e-4) * s_, w - sp.Float(1e-4) * s_ * u,
+             w + sp.Float(3e-4) * s_ * dy]
+    targets = sp.symbols("a0:4", real=True)
+    lb = LoweredBlock("aux", "", [Line(tg, e, "next") for tg, e in zip(targets, exprs)])
+    share_scaled_factors(lb)
+
+    def scaled_muls(e):   # products by a numeric coefficient that is not +-1 or +-2^k
+        return sum(1 for m in sp.preorder_traversal(e) if m.is_Mul and m.as_coeff_Mul()[0].is_Number
+                   and abs(m.as_coeff_Mul()[0]) != 1 and power_of_two_exponent(float(m.as_coeff_Mul()[0])) is None)
+
+    assert [line.kind for line in lb.lines] == ["temp", "next", "next", "next", "next"]
+    assert lb.lines[0].expr == sp.Float(1e-4) * s_
+    assert sum(scaled_muls(line.expr) for line in lb.lines) == 2   # 1e-4 s once, 3e-4 s dy kept
+    env = {line.target: line.expr for line in lb.lines}
+    rng = np.random.default_rng(3)
+    for v in rng.uniform(-5, 5, (50, 4)):
+        vals = dict(zip((s_, dy, u, w), v))
+        t0 = float(env[lb.lines[0].target].subs(vals))
+        for tg, e in zip(targets, exprs):
+            got = float(env[tg].subs({**vals, lb.lines[0].target: t0}))
+            assert got == pytest.approx(float(e.subs(vals)), rel=1e-15, abs=1e-18)
+
+
+def test_a_reference_of_the_phase_alone_is_its_exact_table(gen_cache):
+    """tabulate_references: dc_motor's y_d = 2 sin(4 pi t) + 1 and its derivatives, read from
+    their tables by the C double build, against the formulas written here (not the
+    generator's): within 1e-12 over the 500-step period and past its wrap (mutations
+    caught: a table of the cosine for y_d', a phase read one count late)."""
+    import math
+
+    from host_tools.sil.build import CController
+
+    model, gen = gen_cache("dc_motor")
+    assert "dc_motor_phase0_ref1" in gen.c_file.read_text()
+    ctrl = CController(gen, "double")
+    w = 4 * math.pi
+    for k in range(700):
+        out = ctrl.step({"theta": 0.0})
+        tk = k * model.h
+        assert out["ref0"] == pytest.approx(2 * math.sin(w * tk) + 1, abs=1e-12)
+        assert out["ref1"] == pytest.approx(2 * w * math.cos(w * tk), abs=1e-11)
+        assert out["ref2"] == pytest.approx(-2 * w * w * math.sin(w * tk), abs=1e-9)

@@ -49,21 +49,23 @@ def test_count_by_kind_of_one_expression():
     k = count((a + b + c + d) * e * f / g)
     assert (k.add, k.mul, k.div, k.comparisons, dict(k.functions)) == (3, 2, 1, 0, {})
     assert k.flops == 6
-    assert k.ops() == {"add": 3, "mul": 2, "div": 1, "cmp": 0, "calls": {}}
+    assert k.ops() == {"add": 3, "mul": 2, "div": 1, "cmp": 0, "calls": {}, "scaled": 0}
     k = count(1 / (x * x) - a)  # 1/(x*x): one multiplication, one division
     assert (k.add, k.mul, k.div) == (1, 1, 1)
     k = count(sp.Piecewise((sp.sin(a) * b, a > 0), (a, True)))
-    assert k.ops() == {"add": 0, "mul": 1, "div": 0, "cmp": 1, "calls": {"sin": 1}}
+    assert k.ops() == {"add": 0, "mul": 1, "div": 0, "cmp": 1, "calls": {"sin": 1}, "scaled": 0}
+    k = count(-4 * a * b + 3 * a)  # -4 a b: two multiplications, one of them by 2^2 (an exponent add)
+    assert (k.mul, k.pow2, k.add) == (3, 1, 1)
 
 
 def test_count_program_ops_per_block_and_per_loop_trip():
     counts = count_program(_tiny_program())
-    assert counts["ops"]["law"] == {"add": 3, "mul": 2, "div": 1, "cmp": 1, "calls": {"sin": 1}}
+    assert counts["ops"]["law"] == {"add": 3, "mul": 2, "div": 1, "cmp": 1, "calls": {"sin": 1}, "scaled": 0}
     # per iteration: forward w*x, 1 + exp, 1/(...), wo*sigma and its accumulation; learning 0.1*sigma*s, wo - ...
     net = counts["ops"]["network"]
-    assert net == {"add": 3 * 5, "mul": 4 * 5, "div": 1 * 5, "cmp": 0, "calls": {"exp": 5},
+    assert net == {"add": 3 * 5, "mul": 4 * 5, "div": 1 * 5, "cmp": 0, "calls": {"exp": 5}, "scaled": 0,
                    "iterations": 5, "table_reads": 5,
-                   "learning": {"add": 5, "mul": 10, "div": 0, "cmp": 0, "calls": {}}}
+                   "learning": {"add": 5, "mul": 10, "div": 0, "cmp": 0, "calls": {}, "scaled": 0}}
     # the FLOP totals are the per-kind sums
     assert counts["blocks"] == {"law": 6, "network": 40} and counts["total"] == 46
     assert counts["functions"] == {"exp": 5, "sin": 1} and counts["comparisons"] == 1

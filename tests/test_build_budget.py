@@ -118,8 +118,8 @@ def test_dc_motor_builds_within_the_period(capsys, dirs):
     assert "warning" not in err
     b = json.loads(out)["budget"]
     assert b["source"] == "estimate" and b["fits"] is True and b["allowed_overrun"] is False
-    assert b["cycles_estimate"] == pytest.approx(6_700, rel=0.1)  # lnoc bench: ~6,450 mean, ~6,620 worst
-    assert b["share"] == pytest.approx(0.44, abs=0.05) and b["period_cycles"] == 16_000
+    assert b["cycles_estimate"] == pytest.approx(5_900, rel=0.1)  # lnoc bench: ~5,720 mean, ~5,860 worst
+    assert b["share"] == pytest.approx(0.37, abs=0.05) and b["period_cycles"] == 16_000
     assert b["costliest_block"]["name"] == "aux"
     rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"))
     assert rc == 0 and "step " in out and "/ 16,000 cycles" in out and "estimated" in out

@@ -86,8 +86,22 @@ def test_float_build_calls_float_libm(tmp_path):
 
 
 def test_exact_phase_reads_a_sine_table(tmp_path):
-    """4 pi at 1 kHz is 1/500 turn a step: sin and cos come from one 500-entry table, in flash on the AVR."""
-    gen = generate(load("dc_motor"), tmp_path)
-    c = gen.c_file.read_text()
-    assert "dc_motor_phase0_sin[500] LNOC_FLASH" in c and "pgm_read_float" in c
+    """4 pi at 1 kHz is 1/500 turn a step.  dc_motor's y_d, y_d', y_d'' are functions of the
+    phase alone: each is read from a 500-entry table of its values (lower.tabulate_references),
+    no sine table, no arithmetic; with a ramp added (y_d reads t) y_d computes from the
+    500-entry sine table, the derivatives (still the phase's alone) from theirs; all in flash."""
+    import sympy as sp
+
+    from lnoc_codegen.model import t
+
+    c = generate(load("dc_motor"), tmp_path / "pure").c_file.read_text()
+    for j in range(3):
+        assert f"dc_motor_phase0_ref{j}[500] LNOC_FLASH" in c
+        assert f"ref{j} = LNOC_TABLE(dc_motor_phase0_ref{j}, state->phase0);" in c
+    assert "dc_motor_phase0_sin[" not in c and "pgm_read_float" in c
+    assert "LNOC_SIN(" not in c and "LNOC_COS(" not in c
+    ramp = generate(load("dc_motor", reference=2 * sp.sin(4 * sp.pi * t) + t / 10), tmp_path / "ramp")
+    c = ramp.c_file.read_text()
+    assert "dc_motor_phase0_sin[500] LNOC_FLASH" in c and "dc_motor_phase0_ref0[" not in c
+    assert "dc_motor_phase0_ref1[500]" in c and "dc_motor_phase0_ref2[500]" in c
     assert "LNOC_SIN(" not in c and "LNOC_COS(" not in c

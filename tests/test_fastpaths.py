@@ -188,7 +188,7 @@ def test_only_the_float_build_takes_the_fast_paths(gen_cache):
     step_double = _preprocessed(gen, "double").split("dc_motor_output_(", 1)[1]
     assert all(f in step_float for f in fast)
     assert not any(f in step_double for f in fast)
-    assert "((aux_t0) < (-100.0))" in step_double and "((2.0)*(sin_theta0))" in step_double
+    assert "((aux_t0) < (-100.0))" in step_double and "((-4.0)*(aux_k0))" in step_double
 
 
 @pytest.mark.slow

@@ -34,8 +34,10 @@ def test_flops_json_contract(capsys):
 
 # FLOPs per step of every shipped example, pinned: a change of the lowering (or of a block's
 # equations) that changes the count must change this table on purpose (`lnoc flops X --json`)
-FLOPS = {"dc_motor": 35, "example1": 41, "example2": 52, "vanderpol": 49, "linear": 71, "vessel": 209,
-         "vessel_noisy": 209, "dc_motor_nn": 291, "dc_motor_pid": 19, "ch4_sim": 6188}
+# (dc_motor 35 -> 31 and dc_motor_pid 19 -> 15: y_d and its derivatives read from their tables;
+# vessel 209 -> 207: two products by 0.1 shared)
+FLOPS = {"dc_motor": 31, "example1": 41, "example2": 52, "vanderpol": 49, "linear": 71, "vessel": 207,
+         "vessel_noisy": 207, "dc_motor_nn": 291, "dc_motor_pid": 15, "ch4_sim": 6188}
 
 
 @pytest.mark.parametrize("name", sorted(FLOPS))

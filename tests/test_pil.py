@@ -154,7 +154,7 @@ def test_cli_pil_json_has_the_issue_keys(capsys):
     assert 1000 < c["min"] <= c["mean"] <= c["max"] < 65535
     assert s["cpu_load"] == pytest.approx(c["mean"] / 16000, abs=1e-4)
     assert s["overruns"] == 0 and s["steps"] == 1999        # 2 s of 1 ms ticks, the first at h
-    assert 7_000 <= c["mean"] <= 8_500                      # measured 7,695 (lnoc pil dc_motor, 8 s)
+    assert 5_500 <= c["mean"] <= 7_500                      # measured 6,548 (lnoc pil dc_motor, 8 s)
     assert 2000 < s["flash_bytes"] <= 16384 and 100 < s["static_ram_bytes"] <= 1024 and s["stack_bytes"] > 60
     tr = s["tracking"]
     assert set(tr) >= {"max_abs_error", "mean_abs_error", "std_error", "final_window_max_abs_error",

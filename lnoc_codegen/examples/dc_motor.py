@@ -13,7 +13,7 @@ the differentiator uses the thesis's explicit Euler (the implicit one costs
 it: mean |e| 0.153 explicit vs 0.158 implicit), and the law's regularisation
 is "floor" (|W2^ phi2| floored at nu) instead of tikhonov (~400 cycles less).
 
-The firmware writes the PWM when the step ends, 0.46 ms after it read the
+The firmware writes the PWM when the step ends, 0.41 ms after it read the
 encoder (measured in the PIL: `lnoc pil dc_motor`, latency mean); the SIL applies
 u with that delay (sil_latency), without which a relay-like loop like this one
 looks 1.5x better in the SIL than on the chip.
@@ -73,7 +73,7 @@ IO = IoMap(inputs={"theta": Encoder(cpr=1040, rate_name="omega_e")},   # D2/D3, 
 
 # what the SIL and PIL close the loop around (the host tools' Scenario): the reference
 # motor, the firmware's measured input-to-actuation delay, the true (3.18) terms
-SCENARIO = dict(plant="reference_dc_motor", latency=0.46e-3, seconds=8.0, final_window=2.0,
+SCENARIO = dict(plant="reference_dc_motor", latency=0.41e-3, seconds=8.0, final_window=2.0,
                 true_values={"W1_0_0": -C1, "W1_0_1": C3, "W2_0_0": C2})
 
 

@@ -13,7 +13,7 @@ from lnoc_codegen import ir
 from lnoc_codegen.backends.c import interface
 from lnoc_codegen.backends.c.config import CConfig
 from lnoc_codegen.backends.c.printer import LnocCPrinter, function_names, literal
-from lnoc_codegen.lower import lower, next_symbol
+from lnoc_codegen.lower import DIRECT_TABLE_DOC, lower, next_symbol
 
 TEMPLATES = Path(__file__).parent / "templates"
 STATUS_BITS = ir.STATUS_BITS  # bit i of the step's return value
@@ -129,6 +129,9 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
     two_level = [ph for ph in program.phases if ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used)]
     sincos_used = any(b.get("sincos") for b in code_blocks)
     angles_used = {ph.name for ph in program.phases if ph.symbol in used}
+    # a single-table phase whose signals are tabulated may leave its sine or cosine unread
+    trig_used = {sym.name for ph in program.phases if ph.tabulated
+                 for sym in (ph.sin_symbol, ph.cos_symbol) if sym in used}
     prefix = program.name
     ctx = {
         "p": prefix,
@@ -176,9 +179,13 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
                    for layer in program.layers() for a in layer.arrays],
         "layer_tables": [{"name": f"{program.name}_{name}", "data": [literal(v) for v in vals]}
                          for layer in program.layers() for name, (_, vals) in layer.tables.items()],
+        "direct_tables": [{"name": name, "data": [literal(v) for v in vals]}
+                          for lb in blocks for name, vals in lb.tables.items()],
+        "direct_table_doc": DIRECT_TABLE_DOC,
         "layer_work": [(f"{layer.name}_sigma_v", layer.count) for layer in program.layers()],
         "layer_updates": [_layer_update(layer, printer, program.name) for layer in program.layers()],
         "angles_used": angles_used,
+        "trig_used": trig_used,
         "tunables": program.tunables,
         "two_level": two_level,
         "split": split,

@@ -118,6 +118,10 @@ class LnocCPrinter(C99CodePrinter):
     def _print_Abs(self, expr):
         return f"LNOC_FABS({self._print(expr.args[0])})"
 
+    def _print_TableRead(self, expr):
+        table, phase = expr.args
+        return f"LNOC_TABLE({table.name}, state->{phase.name})"
+
     def _print_Function(self, expr):
         name = expr.func.__name__
         if expr in self.paired:   # sin and cos of one angle, computed once (emit.py `_sincos_pairs`)
