@@ -131,15 +131,17 @@ def test_other_fitting_examples_build(capsys, dirs, name):
     rc, out, err = _build(capsys, name, dirs(name))
     assert rc == 0, err
     warnings = [ln for ln in err.splitlines() if ln.startswith("lnoc build: warning")]
+    assert warnings == [], err
     if name == "vanderpol":
-        # the step fits, but its 42-byte frame every 10 ms does not fit the line beside a step of
-        # 69 % of the period (the UART is held during the step): lnoc pil vanderpol --seconds 4
-        # measured 62 frames dropped of 397, and lnoc build says so
-        assert len(warnings) == 1 and "42-byte frame every 10 ms does not fit" in warnings[0], err
-        # the step's share of the period sets how much of the line is left beside it (12 ms at 58 %)
-        assert int(warnings[0].split("--telemetry-period-ms ")[1].split(" ")[0]) in range(11, 17)
-    else:
-        assert warnings == [], err
+        # its 42-byte frame every 10 ms fits the line beside a step of 55 % of the period
+        # (lnoc pil vanderpol --seconds 4: 0 of 399 frames dropped); one every 5 ms does not
+        # (the UART is held during the step): the same PIL dropped 341 of 453, and lnoc build says so
+        rc, out, err = _build(capsys, name, dirs(name), "--telemetry-period-ms", "5")
+        assert rc == 0, err
+        warnings = [ln for ln in err.splitlines() if ln.startswith("lnoc build: warning")]
+        assert len(warnings) == 1 and "42-byte frame every 5 ms does not fit" in warnings[0], err
+        # the step's share of the period sets how much of the line is left beside it (9 ms at 55 %)
+        assert int(warnings[0].split("--telemetry-period-ms ")[1].split(" ")[0]) in range(8, 12)
 
 
 # --- a measurement by lnoc bench ----------------------------------------------------------------
@@ -190,4 +192,4 @@ def test_bench_stores_what_build_uses(capsys, tmp_path, monkeypatch):
     assert b["source"] == "measured" and b["cycles_max"] == measured["step"]["max"]
     # the estimate of the same step is within a few per cent of the measured worst step
     assert b["cycles_max"] == pytest.approx(estimate_cycles(compose(load("dc_motor")))["step"], rel=0.05)
-    assert b["costliest_block"]["name"] == "aux"
+    assert b["costliest_block"]["name"] == "law"   # measured: law 1,769, aux 1,634 (lnoc bench dc_motor)
