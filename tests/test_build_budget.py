@@ -193,3 +193,27 @@ def test_bench_stores_what_build_uses(capsys, tmp_path, monkeypatch):
     # the estimate of the same step is within a few per cent of the measured worst step
     assert b["cycles_max"] == pytest.approx(estimate_cycles(compose(load("dc_motor")))["step"], rel=0.05)
     assert b["costliest_block"]["name"] == "law"   # measured: law 1,769, aux 1,634 (lnoc bench dc_motor)
+
+
+@needs_avr
+def test_a_build_over_the_flash_budget_names_the_fix_that_works(capsys, tmp_path, monkeypatch):
+    """The generated step is compiled -O2 (firmware/Makefile STEP_OPT).  With the flash budget
+    set between vanderpol's -Os and -O2 images (-O2 is ~90 B larger there; for dc_motor it is
+    8 B smaller), the -O2 build is refused naming `STEP_OPT=-Os lnoc build`, and that build
+    fits (mutation caught: a hint that does not reach make, so both images are the same size)."""
+    monkeypatch.delenv("STEP_OPT", raising=False)
+    monkeypatch.setenv("STEP_OPT", "-Os")
+    rc, out, err = _build(capsys, "vanderpol", tmp_path / "os", "--json")
+    assert rc == 0, err
+    small = json.loads(out)["flash_bytes"]
+    monkeypatch.delenv("STEP_OPT")
+    rc, out, err = _build(capsys, "vanderpol", tmp_path / "o2", "--json")
+    assert rc == 0, err
+    large = json.loads(out)["flash_bytes"]
+    assert small < large, (small, large)
+    monkeypatch.setattr(build, "FLASH_BUDGET", small)
+    rc, out, err = _build(capsys, "vanderpol", tmp_path / "o2b")
+    assert rc != 0 and f"flash {large} B > {small} B" in err and "STEP_OPT=-Os lnoc build" in err, err
+    monkeypatch.setenv("STEP_OPT", "-Os")
+    rc, out, err = _build(capsys, "vanderpol", tmp_path / "osb", "--json")
+    assert rc == 0 and json.loads(out)["flash_bytes"] == small, err

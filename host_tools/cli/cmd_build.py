@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import sys
 
@@ -78,6 +79,14 @@ def run(args) -> int:
         if report["io_note"]:
             print(f"  note        {report['io_note']}")
     if problems:
+        if any(p.startswith("flash") and os.environ.get("STEP_OPT") != "-Os" for p in problems):
+            problems = problems + [FLASH_FIX]
         print(f"lnoc build: over budget: {'; '.join(problems)}", file=sys.stderr)
         raise CheckFailed("; ".join(problems))
     return 0
+
+
+# the generated step is compiled -O2 (firmware/Makefile STEP_OPT), which make takes from the environment
+FLASH_FIX = ("Fix: a smaller model (flash tables take 4 B a network weight or a tabulated signal entry), or the "
+             "generated step compiled for size, `STEP_OPT=-Os lnoc build ...` (up to a few hundred bytes, a few per "
+             "cent more cycles a step)")
