@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from lnoc_codegen import ir
+from lnoc_codegen.pyref import MODULES
 
 
 @dataclass
@@ -57,8 +58,6 @@ def tabulate_references(program: ir.StepProgram, lb: LoweredBlock, budget: int =
     """In the reference block, each signal whose model expression reads only the sine and
     cosine of one exact single-table phase (and numbers) becomes a TableRead of its values,
     within `budget` entries; the block's temporaries nothing reads any more are dropped."""
-    from lnoc_codegen.pyref import MODULES
-
     phases = [ph for ph in program.phases if ph.tabulated and not ph.two_level and not ph.split]
     block = next((b for b in program.blocks if b.name == lb.name), None)
     if lb.name != "reference" or not phases or block is None:

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from host_tools.sil.run import make_controller, max_rel_error, replay
+from host_tools.sil.run import max_rel_error, replay
 from lnoc_codegen.model import LnocLaw
 from lnoc_codegen.symbolic import law_weights
 
@@ -95,24 +95,15 @@ def resynchronised(gen, ins: list[dict], ref_states: dict, real: str = "float") 
     so both start from the same representable values) and stepped on the same input; (max
     error / peak, worst signal) of the build's outputs and new state against the reference's.
     This is the step's arithmetic alone: no rounding carried from earlier steps."""
-    ctrl, shadow = make_controller(gen, real), make_controller(gen, "py")
-    ctrl.reset()
-    shadow.reset()
-    n = len(ins)
     rnd = (lambda v: float(np.float32(v))) if real == "float" else float
-    got = {o.name: np.zeros(n) for o in gen.program.outputs} | {name: np.zeros(n) for name in ref_states}
-    want = {name: np.zeros(n) for name in got}
-    for k, meas in enumerate(ins):
+
+    def from_reference(k, ctrl):
         if k:
-            start = {name: rnd(ref_states[name][k - 1]) for name in ref_states}
-            ctrl.set_state_by_name(start)
-            shadow.set_state_by_name(start)
-        for c, into in ((ctrl, got), (shadow, want)):
-            for name, v in c.step(meas).items():
-                into[name][k] = v
-            for name, v in c.state_by_name().items():
-                into[name][k] = v
-    return max_rel_error(got, want)
+            ctrl.set_state_by_name({name: rnd(ref_states[name][k - 1]) for name in ref_states})
+
+    got_o, got_s = replay(gen, ins, real, before=from_reference)
+    want_o, want_s = replay(gen, ins, "py", before=from_reference)
+    return max_rel_error({**got_o, **got_s}, {**want_o, **want_s})
 
 
 def float_rounding_conditioning(gen, ins: list[dict], dbl: dict, seeds=(7, 8, 9)) -> tuple:
@@ -122,22 +113,14 @@ def float_rounding_conditioning(gen, ins: list[dict], dbl: dict, seeds=(7, 8, 9)
     worst = (0.0, "")
     for seed in seeds:
         rng = np.random.default_rng(seed)
-        ctrl = make_controller(gen, "double")
-        ctrl.reset()
-        n = len(ins)
-        outs = {o.name: np.zeros(n) for o in gen.program.outputs}
-        states = None
-        for k, meas in enumerate(ins):
-            for name, v in ctrl.step(meas).items():
-                outs[name][k] = v
-            st = ctrl.state_by_name()
-            if states is None:
-                states = {name: np.zeros(n) for name in st}
-            for name, v in st.items():
-                states[name][k] = v
-            ctrl.set_state_by_name({name: v * (1.0 + EPS32 * rng.uniform(-1.0, 1.0)) for name, v in st.items()})
-        err = max_rel_error({**outs, **(states or {})}, dbl)
-        worst = max(worst, err)
+
+        def rounded(k, ctrl):
+            if k:
+                ctrl.set_state_by_name({name: v * (1.0 + EPS32 * rng.uniform(-1.0, 1.0))
+                                        for name, v in ctrl.state_by_name().items()})
+
+        outs, states = replay(gen, ins, "double", before=rounded)
+        worst = max(worst, max_rel_error({**outs, **states}, dbl))
     return worst
 
 

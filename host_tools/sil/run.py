@@ -133,11 +133,11 @@ def tracking_measures(traj: Trajectory, final_window: float, T: float, Q: float)
     }
 
 
-def replay(gen, inputs: list[dict], controller: str, status: bool = False) -> tuple:
+def replay(gen, inputs: list[dict], controller: str, status: bool = False, before=None) -> tuple:
     """Run a recorded input sequence through one controller ('py', 'double' or 'float');
     returns (outputs, states) arrays, and with status=True (outputs, states, status): the
     status bits of every step (lnoc_codegen.ir.STATUS; bad_input where the step refused
-    its input)."""
+    its input).  before(k, ctrl), when given, runs before step k (it may set the state)."""
     ctrl = make_controller(gen, controller)
     ctrl.reset()
     n = len(inputs)
@@ -145,6 +145,8 @@ def replay(gen, inputs: list[dict], controller: str, status: bool = False) -> tu
     states = {name: np.zeros(n) for name in ctrl.state_by_name()}
     bits = np.zeros(n, dtype=int)
     for k, meas in enumerate(inputs):
+        if before is not None:
+            before(k, ctrl)
         for name, v in ctrl.step(meas).items():
             outs[name][k] = v
         for name, v in ctrl.state_by_name().items():
