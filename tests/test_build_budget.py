@@ -217,3 +217,15 @@ def test_a_build_over_the_flash_budget_names_the_fix_that_works(capsys, tmp_path
     monkeypatch.setenv("STEP_OPT", "-Os")
     rc, out, err = _build(capsys, "vanderpol", tmp_path / "osb", "--json")
     assert rc == 0 and json.loads(out)["flash_bytes"] == small, err
+
+
+@pytest.mark.parametrize("value", ["-Ozz", "", "-O2 -fno-inline", "-Os; rm -rf /"])
+def test_a_hostile_step_opt_is_one_line_naming_the_fix(capsys, tmp_path, monkeypatch, value):
+    """STEP_OPT reaches make from the environment; anything but an optimisation level is refused
+    before make runs, in one line naming STEP_OPT and the levels (mutation caught: no check, and
+    the compiler's error, or a shell's, is what the user sees)."""
+    monkeypatch.setenv("STEP_OPT", value)
+    rc, out, err = _build(capsys, "vanderpol", tmp_path / "b")
+    assert rc == 2 and not (tmp_path / "b" / "fw").exists()
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "STEP_OPT" in lines[0] and "-O2, -Os" in lines[0], err

@@ -128,10 +128,17 @@ def check_uart(frame_bytes: int, period_ms: float, baud: int) -> dict:
     return info
 
 
+STEP_OPTS = ("-O2", "-Os", "-O3", "-O1")  # what the environment's STEP_OPT may set (firmware/Makefile)
+
+
 def build_firmware(model, gen_dir: pathlib.Path | None = None, build_dir: pathlib.Path | None = None,
                    targets: tuple[str, ...] = ("all",), telemetry_period_ms: int = 10,
                    baud: int = 115200) -> FirmwareBuild:
     """model: an LnocModel or a model reference (with gen_dir, the name of generated files)."""
+    step_opt = os.environ.get("STEP_OPT")
+    if step_opt is not None and step_opt not in STEP_OPTS:
+        raise ModelError("STEP_OPT", f"{step_opt!r} is not an optimisation level for the generated step",
+                         f"use one of {', '.join(STEP_OPTS)} (firmware/Makefile's default is -O2), or unset it")
     model, example = model_and_name(model, gen_dir)
     build_dir = pathlib.Path(build_dir or DEFAULT_BUILD / "firmware" / example).resolve()
     if gen_dir is None:
