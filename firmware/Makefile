@@ -47,7 +47,7 @@ CFLAGS_FW = $(CFLAGS_COMMON) -Wdouble-promotion -Wshadow
 LDFLAGS   = -mmcu=$(MCU) -Wl,--gc-sections
 LDLIBS    = -lm
 
-FW_SRC     = main.c encoder.c adc.c params.c uart.c timing.c
+FW_SRC     = main.c encoder.c adc.c params.c wire.c uart.c timing.c
 REPLAY_SRC = replay.c uart.c timing.c
 BENCH_SRC  = replay.c uart.c timing.c bench.c
 

@@ -23,11 +23,11 @@ def test_makefile_builds_with_warnings_as_errors(dc_motor_fw):
     dry = subprocess.run(["make", "-n", "-B", "-C", str(build.FIRMWARE_DIR), f"GEN_DIR={dc_motor_fw.gen_dir}",
                           f"BUILD={dc_motor_fw.build_dir}/dry"], capture_output=True, text=True, check=True).stdout
     compiles = [line for line in dry.splitlines() if line.startswith("avr-gcc") and " -c " in line]
-    # the runtime's six files (main, encoder, adc, params, uart, timing), the generated controller,
+    # the runtime's seven files (main, encoder, adc, params, wire, uart, timing), the generated controller,
     # packer and adapter
-    assert len(compiles) == 9
+    assert len(compiles) == 10
     assert sorted(c.split(" -c ")[1].split()[0].rsplit("/", 1)[-1] for c in compiles) == sorted(
-        ["main.c", "encoder.c", "adc.c", "params.c", "uart.c", "timing.c", "dc_motor.c", "dc_motor_telemetry.c",
+        ["main.c", "encoder.c", "adc.c", "params.c", "wire.c", "uart.c", "timing.c", "dc_motor.c", "dc_motor_telemetry.c",
          "lnoc_io.c"])
     for line in compiles:
         for flag in ("-mmcu=atmega328p", "-DF_CPU=16000000UL", "-Os", "-Werror", "-Wall", "-Wextra", "-std=c99"):

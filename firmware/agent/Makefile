@@ -1,6 +1,6 @@
 # The board firmware of the networked PIL (docs/network-pil.md): one ELF per board (a consensus
 # agent, or a manipulator's one board), from its generated controller and the runtime here, with
-# firmware/'s uart.c (receive side on) and timing.c by path.
+# firmware/'s uart.c (receive side on), wire.c and timing.c by path.
 #
 #   make -C firmware/agent GEN_DIR=<dir with MODEL.h/.c> NET_DIR=<dir with net_config.h> MODEL=consensus10_a3 BUILD=<dir>
 #
@@ -25,7 +25,7 @@ CFLAGS_FW = $(CFLAGS_COMMON) -Wdouble-promotion -Wshadow
 LDFLAGS   = -mmcu=$(MCU) -Wl,--gc-sections -Wl,--relax   # relax: rcall/rjmp where they reach (flash for the big steps)
 HEADERS   = $(wildcard *.h) $(wildcard $(FW)/*.h) $(NET_DIR)/net_config.h $(GEN_DIR)/$(MODEL).h
 
-OBJS = $(BUILD)/obj/main.o $(BUILD)/obj/net.o $(BUILD)/obj/uart.o $(BUILD)/obj/timing.o $(BUILD)/obj/$(MODEL).o
+OBJS = $(BUILD)/obj/main.o $(BUILD)/obj/net.o $(BUILD)/obj/wire.o $(BUILD)/obj/uart.o $(BUILD)/obj/timing.o $(BUILD)/obj/$(MODEL).o
 
 .PHONY: all clean
 all: $(BUILD)/agent.elf

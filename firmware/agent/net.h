@@ -10,14 +10,15 @@
 #include <stdint.h>
 
 #include "net_config.h"
+#include "wire.h"
 
 #define NET_SOURCE_SENSOR 0u
 #define NET_HEADER_LEN 4u                                   /* version, source, tick */
 #define NET_SENSOR_LEN (NET_HEADER_LEN + 4u * NET_N_IN + 2u)
 #define NET_AGENT_LEN (NET_SENSOR_LEN + 4u * NET_N_OUT)
 #define NET_WIRE_MAX (NET_AGENT_LEN + 2u)                   /* COBS code byte + delimiter */
-#if NET_AGENT_LEN > 253
-#error "a frame's payload must stay below 254 bytes (one COBS block per zero byte)"
+#if NET_AGENT_LEN > WIRE_PAYLOAD_MAX
+#error "a frame's payload must stay within WIRE_PAYLOAD_MAX (253) bytes"
 #endif
 
 typedef struct {
@@ -33,7 +34,7 @@ uint8_t net_encode(const net_frame_t *f, uint8_t *wire);
 /* Frame assembly from received bytes, one at a time. */
 typedef struct {
     uint8_t buf[NET_WIRE_MAX];
-    uint8_t n, overflow;
+    wire_rx_t assembly;
 } net_rx_t;
 
 enum { NET_RX_NONE = 0, NET_RX_FRAME = 1, NET_RX_BAD = 2 };
