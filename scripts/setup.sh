@@ -4,7 +4,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-DEBS="gcc g++ make gcc-avr avr-libc binutils-avr simavr libsimavr-dev libsimavrparts1 avrdude arduino-core-avr arduino-builder arduino-ctags"
+# clang and libclang-rt-dev: libFuzzer and the sanitizers of `lnoc fuzz` (host_tools/fuzz)
+DEBS="gcc g++ make gcc-avr avr-libc binutils-avr simavr libsimavr-dev libsimavrparts1 avrdude arduino-core-avr arduino-builder arduino-ctags clang libclang-rt-dev"
 missing=""
 for p in $DEBS; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
