@@ -92,12 +92,13 @@ def _write_if_changed(path: pathlib.Path, text: str) -> None:
         path.write_text(text)
 
 
-def build_target(t: Target, out_dir: pathlib.Path) -> pathlib.Path:
-    """One target's binary in out_dir/<name>/ (rebuilt only when a source or flag changed)."""
+def build_target(t: Target, out_dir: pathlib.Path, firmware_dir: pathlib.Path = FIRMWARE_DIR) -> pathlib.Path:
+    """One target's binary in out_dir/<name>/ (rebuilt only when a source or flag changed), from the
+    firmware sources in firmware_dir (the tests give a mutated copy, to show the fuzzer finds it)."""
     d = out_dir / t.name
     d.mkdir(parents=True, exist_ok=True)
-    sources = [TARGETS_DIR / t.harness] + [FIRMWARE_DIR / s for s in t.sources]
-    includes = [TARGETS_DIR, FIRMWARE_DIR, FIRMWARE_DIR / "agent", d]
+    sources = [TARGETS_DIR / t.harness] + [firmware_dir / s for s in t.sources]
+    includes = [TARGETS_DIR, firmware_dir, firmware_dir / "agent", d]
     if t.net is not None:
         _write_if_changed(d / "net_config.h", _net_config(*t.net))
     if t.schema is not None:
@@ -106,8 +107,8 @@ def build_target(t: Target, out_dir: pathlib.Path) -> pathlib.Path:
         sources.append(d / "fz_telemetry.c")
     cmd = [clang(), *CFLAGS, *SANITIZE, *(f"-D{x}" for x in t.defines), *(f"-I{i}" for i in includes),
            *map(str, sources), "-o"]
-    deps = sorted({*sources, *TARGETS_DIR.glob("*.h"), FIRMWARE_DIR / "wire.h", FIRMWARE_DIR / "agent" / "net.h",
-                   *d.glob("*.h")})
+    deps = sorted({*sources, *TARGETS_DIR.glob("*.h"), firmware_dir / "wire.h", *d.glob("*.h")}
+                  | ({firmware_dir / "agent" / "net.h"} if t.net else set()))
     tag = hashlib.sha256((" ".join(cmd) + "".join(p.read_text() for p in deps)).encode()).hexdigest()[:12]
     binary = d / f"fuzz_{t.name}"
     stamp = d / "build.tag"
@@ -118,3 +119,18 @@ def build_target(t: Target, out_dir: pathlib.Path) -> pathlib.Path:
         raise ToolError(f"fuzz target {t.name}: clang failed:\n{p.stderr[-3000:]}")
     stamp.write_text(tag)
     return binary
+
+
+def build_shared(out_dir: pathlib.Path, firmware_dir: pathlib.Path = FIRMWARE_DIR) -> pathlib.Path:
+    """firmware_dir's wire.c as a host shared library (gcc, strict warnings), for ctypes: the tests'
+    differential checks against the Python side (lnoc_codegen/telemetry/cobs.py, host_tools/tune.py)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    src = firmware_dir / "wire.c"
+    tag = hashlib.sha256((src.read_text() + (firmware_dir / "wire.h").read_text()).encode()).hexdigest()[:12]
+    so = out_dir / f"libwire_{tag}.so"
+    if not so.exists():
+        p = subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared",
+                            f"-I{firmware_dir}", str(src), "-o", str(so)], capture_output=True, text=True)
+        if p.returncode != 0:
+            raise ToolError(f"gcc failed on {src}:\n{p.stderr[-3000:]}")
+    return so

@@ -74,13 +74,14 @@ def run_target(t: build.Target, binary: pathlib.Path, runs: int, seed: int, work
                       p.returncode, art.group(1) if art else None, reports[0].strip() if reports else None)
 
 
-def fuzz(targets: list[str], runs: int, seed: int, work: pathlib.Path, progress=None) -> list[FuzzResult]:
+def fuzz(targets: list[str], runs: int, seed: int, work: pathlib.Path, progress=None,
+         firmware_dir: pathlib.Path = build.FIRMWARE_DIR) -> list[FuzzResult]:
     check_options(targets, runs, seed)
     work.mkdir(parents=True, exist_ok=True)
     results = []
     for name in targets:
         t = build.BY_NAME[name]
-        binary = build.build_target(t, work / "bin")
+        binary = build.build_target(t, work / "bin", firmware_dir)
         if progress:
             progress(f"fuzz {name}: {runs} inputs ...")
         results.append(run_target(t, binary, runs, seed, work))
