@@ -251,10 +251,12 @@ def _budget_sentence(b: dict) -> str:
 
 
 def pil(model, seconds: float = 8.0, gen_dir=None, compare_sil: bool = True, seed: int = 0, sets=(),
-        telemetry_period_ms: int = 10) -> dict:
+        telemetry_period_ms: int = 10, rx_noise_seed: int | None = None) -> dict:
     """The firmware on a simulated ATmega328P against the model's own plant (its scenario's),
     through the peripherals of its I/O map: cycles per step, overruns, sizes, tracking, and the
-    SIL beside it."""
+    SIL beside it.  rx_noise_seed: random bytes on the receive line at its full rate for the whole
+    run (RX_NOISE_FRAME_BYTES, then 0x00, over and over), and the summary's "rx_noise" accounts for
+    every frame they made: refused by reason, or applied."""
     from host_tools.pil import build, compare
     from host_tools.pil import run as pil_run
 
@@ -262,15 +264,34 @@ def pil(model, seconds: float = 8.0, gen_dir=None, compare_sil: bool = True, see
         raise ModelError("--seconds", f"{seconds:g} s is out of range",
                          "give 0.1 <= S <= 600 (the PIL needs a few telemetry frames; use lnoc soak for hours)")
     fw_model, name, gen_dir = _generated(model, gen_dir, None, seed, sets)
+    if rx_noise_seed is not None and fw_model is not None and not getattr(fw_model, "tunable", None):
+        _no_receiver(name)
     fw = build.build_firmware(fw_model if fw_model is not None else name, gen_dir=gen_dir,
                               telemetry_period_ms=telemetry_period_ms)
     sizes = build.sizes(fw.elf, fw.obj_dir)
-    r = pil_run.run_pil(fw.example, seconds, fw=fw)
+    noise = None
+    if rx_noise_seed is not None:
+        if not (fw.schema.meta or {}).get("tunables"):
+            _no_receiver(fw.example)
+        noise = pil_run.RxNoise(RX_NOISE_MARGIN_S, seconds - RX_NOISE_MARGIN_S, RX_NOISE_FRAME_BYTES, rx_noise_seed)
+    r = pil_run.run_pil(fw.example, seconds, fw=fw, rx_noise=noise)
     sil_e = delayed = None
     if compare_sil and fw.model is not None:
         sil_e = compare.sil_mean_abs_error(fw.model, seconds)
         delayed = compare.sil_mean_abs_error(fw.model, seconds, r.stats["latency_mean"] / build.F_CPU)
-    return pil_run.summarise(r, sizes, sil_e, delayed)
+    s = pil_run.summarise(r, sizes, sil_e, delayed)
+    if noise is not None:
+        s["rx_noise"] = pil_run.rx_noise_summary(r, noise)
+    return s
+
+
+def _no_receiver(name: str) -> None:
+    raise ModelError("--rx-noise", f"{name} has no tunable parameters, so its firmware does not listen on UART0",
+                     'declare some in the model (tunable={"law.T": (lo, hi)})')
+
+
+RX_NOISE_FRAME_BYTES = 20   # the issue's pattern: 20 random bytes, then 0x00
+RX_NOISE_MARGIN_S = 0.02    # no noise in the first and last 20 ms: the receiver is on, and the ring drained
 
 
 def _generated(model, gen_dir, build_dir, seed, sets):

@@ -9,7 +9,7 @@ import json
 import pathlib
 import sys
 
-from host_tools.cli.common import add_example, positive, positive_float
+from host_tools.cli.common import add_example, non_negative_int, positive, positive_float
 
 
 def register(subparsers) -> None:
@@ -34,6 +34,10 @@ def register(subparsers) -> None:
     p.add_argument("--loss", type=float, default=None,
                    help="consensus models: probability that a neighbour frame is lost, 0 <= P < 1 (default 0), "
                         "drawn per neighbour frame from --seed")
+    p.add_argument("--rx-noise", type=non_negative_int, default=None, metavar="SEED",
+                   help="single board with tunables: random bytes on UART0's receive line at its full rate for the "
+                        "whole run (20 bytes from SEED, then 0x00, over and over); prints the frames they made, "
+                        "refused by reason or applied, beside the overruns and the telemetry sent (docs/tuning.md)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON on stdout")
     p.set_defaults(func=run)
 
@@ -43,6 +47,11 @@ def run(args) -> int:
 
     # with --gen-dir the single-board path takes a plain name of generated files (no model behind them)
     model = None if args.gen_dir is not None else load_model(args)
+    if args.rx_noise is not None and getattr(model, "family", None) in ("consensus", "projection"):
+        from lnoc_codegen.errors import ModelError
+
+        raise ModelError("--rx-noise", f"{args.example} runs on the network PIL, whose boards' lines the harness drives",
+                         "use --rx-noise with a single-board model that has tunables")
     if getattr(model, "family", None) == "consensus":
         return run_network(args, model)
     if args.loss is not None:
@@ -147,7 +156,7 @@ def run_single(args) -> int:
 
     seconds = 8.0 if args.seconds is None else args.seconds
     s = pil(args.example, seconds, gen_dir=args.gen_dir, compare_sil=not args.no_sil, seed=args.seed,
-            sets=args.sets, telemetry_period_ms=args.telemetry_period_ms)
+            sets=args.sets, telemetry_period_ms=args.telemetry_period_ms, rx_noise_seed=args.rx_noise)
     if args.json:
         print(json.dumps(s, indent=2))
         return 0
@@ -172,4 +181,12 @@ def run_single(args) -> int:
               f"vs SIL with the PIL's {v['pil_delay_seconds'] * 1e3:.2f} ms input delay "
               f"{v['sil_with_pil_delay_ratio']:.3f} (mean|e| {v['sil_with_pil_delay_mean_abs_error']:.4f})")
     print(f"  flags        {', '.join(s['flags_final']) or '-'};  max|u| {s['max_abs_u']:.2f} {units['u']}", file=sys.stdout)
+    if "rx_noise" in s:
+        n = s["rx_noise"]
+        print(f"  telemetry    {s['frames']} frames sent, {n['telemetry_lost']} lost, {s['frames_dropped']} dropped")
+        print(f"  rx noise     {n['t1'] - n['t0']:g} s of random bytes at {n['bytes_per_second']:,.0f} B/s (seed {n['seed']}): "
+              f"{n['bytes']:,} bytes, {n['frames']:,} frames received; receiver FIFO full {n['receiver_fifo_full']} times")
+        print(f"  refusals     {n['refused_total']:,} (" + ", ".join(f"{k} {v:,}" for k, v in n["refused"].items())
+              + f"), applied {n['applied']}, unaccounted {n['unaccounted']}; loop busy at most "
+              f"{s['busy_cycles_max']} of {s['period_cycles']} cycles")
     return 0

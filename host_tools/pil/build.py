@@ -38,6 +38,13 @@ FLASH_BUDGET = 32_256      # 32 KiB minus the UNO's 512 B bootloader
 SRAM_BUDGET = 2_048
 BITS_PER_BYTE = 10          # 8N1: start + 8 data + stop
 BAUD_ERROR_MAX = 0.025      # beyond ~2.5 % UART framing becomes unreliable
+BITS_PER_BYTE_SIM = 11      # simavr counts a byte as 11 bit times (docs/network-pil.md)
+
+
+def byte_cycles(baud: int) -> int:
+    """Cycles a byte takes on a line in simavr (11 bits, whole microseconds): the network harness's
+    byte time (net_pil.c) and the rate of `lnoc pil --rx-noise`."""
+    return -(-BITS_PER_BYTE_SIM * 1_000_000 // baud) * (F_CPU // 1_000_000)
 
 
 @dataclasses.dataclass

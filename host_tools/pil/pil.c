@@ -18,6 +18,11 @@
  *                    H-bridge / unipolar output would; stdout: t x... [count of an encoder input 0])
  *   ... --rx FILE    bytes for UART0's receiver, a line "T HEX" each: from T seconds on (in
  *                    order), at most 32 bytes a millisecond (simavr's input FIFO holds 64)
+ *   ... --rx-noise T0,T1,LEN,SEED,CYCLES   from T0 to T1 seconds, UART0's receiver gets a byte every
+ *                    CYCLES cycles (the line's rate): LEN pseudo-random bytes (seeded), then 0x00, over
+ *                    and over; the summary's "rx_noise" counts the bytes and the delimited frames the
+ *                    receiver got, the bytes sent while it was off, and how often simavr's 64-byte input
+ *                    FIFO was full (a byte then lost: must stay 0 for the counts to be exact)
  *   ... --pty LINK   UART0 output also to a pseudo-terminal whose slave LINK symlinks to;
  *                    what a program writes to LINK reaches UART0's receiver (as --rx);
  *                    waits for a reader to open LINK, then runs paced to real time and
@@ -65,6 +70,8 @@
 #define ADDR_PIND 0x29
 #define ADDR_TCCR0A 0x44
 #define ADDR_TCCR2B 0xB1   /* Timer2 clock select: the firmware's control tick starts */
+#define ADDR_UCSR0B 0xC1
+#define RXEN0_BIT 4
 #define ENC_A_PIN 2 /* PD2 = INT0: every encoder is on D2/D3 */
 #define ENC_B_PIN 3 /* PD3 */
 #define MAX_X 64
@@ -110,12 +117,34 @@ static struct {
     uint8_t rx_q[4096];
     size_t rx_q_head, rx_q_tail;
     uint64_t rx_injected;
+    /* --rx-noise */
+    double rxn_t0, rxn_t1;
+    unsigned rxn_len, rxn_pos;
+    uint32_t rxn_state;
+    avr_cycle_count_t rxn_cycles;
+    uint64_t rxn_bytes, rxn_frames, rxn_seg, rxn_unheard, rxn_fifo_full;
 } g;
 
 static void fail(const char *what)
 {
     fprintf(stderr, "pil: %s\n", what);
     exit(3);
+}
+
+/* LPM with Z at or past 0x8000: the ATmega328P ignores Z's top bit (the address wraps into its
+ * 32 KiB), while simavr 1.6 reads past its 32 KiB flash array -- which ended this process with a
+ * SIGSEGV when a firmware whose static RAM a received frame had overwritten (params.c's old 8-bit
+ * COBS bound) read a table through a garbage index.  With the flash mirrored into a 64 KiB array
+ * every 16-bit Z reads what the chip would, and a corrupted firmware is seen running, not crashing
+ * the harness.  (The firmware never writes its flash: no SPM to keep the mirror in step with.) */
+static void mirror_flash(avr_t *avr)
+{
+    uint32_t size = avr->flashend + 1u;
+    if (size >= 0x10000u) return;
+    uint8_t *f = realloc(avr->flash, 0x10000u);
+    if (!f) fail("out of memory");
+    for (uint32_t a = size; a < 0x10000u; a++) f[a] = f[a % size];
+    avr->flash = f;
 }
 
 static void no_sleep(avr_t *avr, avr_cycle_count_t how_long)
@@ -248,6 +277,8 @@ static avr_cycle_count_t plant_tick(avr_t *avr, avr_cycle_count_t when, void *pa
     return g.next_motor;
 }
 
+static void rx_noise_arm(avr_t *avr);
+
 /* After simavr's avr_reset has zeroed the I/O registers and dropped the cycle timers
  * (the MCU's own reset hook runs after both): the plant keeps running. */
 static void on_reset(avr_t *avr)
@@ -257,6 +288,7 @@ static void on_reset(avr_t *avr)
     g.n_resets++;
     g.timer_on = 0;
     if (g.replay) return;
+    rx_noise_arm(avr);
     avr_cycle_count_t now = avr->cycle;
     avr_cycle_timer_register(avr, g.next_motor > now ? g.next_motor - now : 1, plant_tick, NULL);
     if (g.enc >= 0) {
@@ -371,6 +403,51 @@ static void rx_service(void)
         g.rx_q_tail = (g.rx_q_tail + 1) % sizeof g.rx_q;
         g.rx_injected++;
     }
+}
+
+/* --rx-noise: one byte a line-byte time, straight into simavr's UART (its FIFO never holds more
+ * than a byte or two: the firmware reads each within microseconds). */
+static uint8_t rx_noise_byte(void)
+{
+    if (g.rxn_pos == g.rxn_len) {
+        g.rxn_pos = 0;
+        return 0;
+    }
+    g.rxn_pos++;
+    g.rxn_state = g.rxn_state * 1664525u + 1013904223u;
+    return (uint8_t)(g.rxn_state >> 24);
+}
+
+static avr_cycle_count_t rx_noise_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    if (when / (double)F_CPU >= g.rxn_t1) return 0;
+    uint8_t b = rx_noise_byte();
+    if (!(avr->data[ADDR_UCSR0B] & (1u << RXEN0_BIT))) {
+        g.rxn_unheard++;   /* the receiver is off: simavr drops it */
+    } else {
+        avr_raise_irq(g.irq_uart_in, b);
+        g.rxn_bytes++;
+        if (b) g.rxn_seg++;
+        else if (g.rxn_seg) {
+            g.rxn_frames++;
+            g.rxn_seg = 0;
+        }
+    }
+    return when + g.rxn_cycles;
+}
+
+static void rx_fifo_full(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)param;
+    if (value) g.rxn_fifo_full++;
+}
+
+static void rx_noise_arm(avr_t *avr)
+{
+    avr_cycle_count_t at = (avr_cycle_count_t)(g.rxn_t0 * F_CPU), now = avr->cycle;
+    if (g.rxn_cycles && g.rxn_t1 > now / (double)F_CPU) avr_cycle_timer_register(avr, at > now ? at - now : g.rxn_cycles, rx_noise_tick, NULL);
 }
 
 static void read_rx_schedule(const char *path)
@@ -499,6 +576,12 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--replay")) replay_path = v;
         else if (!strcmp(a, "--pty")) pty_link = v;
         else if (!strcmp(a, "--rx")) read_rx_schedule(v);
+        else if (!strcmp(a, "--rx-noise")) {
+            unsigned long long cyc;
+            if (sscanf(v, "%lf,%lf,%u,%u,%llu", &g.rxn_t0, &g.rxn_t1, &g.rxn_len, &g.rxn_state, &cyc) != 5 || !cyc)
+                fail("--rx-noise T0,T1,LEN,SEED,CYCLES");
+            g.rxn_cycles = (avr_cycle_count_t)cyc;
+        }
         else if (!strcmp(a, "--req-len")) g.req_len = (size_t)atol(v);
         else if (!strcmp(a, "--resp-len")) g.resp_len = (size_t)atol(v);
         else { fprintf(stderr, "pil: unknown option %s\n", a); return 2; }
@@ -516,6 +599,7 @@ int main(int argc, char **argv)
     avr_init(g.avr);
     g.avr->frequency = F_CPU;
     avr_load_firmware(g.avr, &fw);
+    mirror_flash(g.avr);
     g.avr->sleep = no_sleep;
     g.avr->log = 0;
     g.mcu_reset = g.avr->reset;   /* avr_init has run it already: only later resets reach on_reset */
@@ -527,6 +611,7 @@ int main(int argc, char **argv)
     avr_ioctl(g.avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
     avr_irq_register_notify(avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), uart_byte, NULL);
     g.irq_uart_in = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+    avr_irq_register_notify(avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), rx_fifo_full, NULL);
     g.irq_a = avr_io_getirq(g.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), ENC_A_PIN);
     g.irq_b = avr_io_getirq(g.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), ENC_B_PIN);
     g.avr->vcc = g.avr->avcc = g.avr->aref = 5000;   /* mV: the UNO's 5 V, AVcc the ADC's reference */
@@ -561,6 +646,7 @@ int main(int argc, char **argv)
     } else {
         g.next_motor = g.avr->cycle + MOTOR_STEP_CYCLES;
         avr_cycle_timer_register(g.avr, MOTOR_STEP_CYCLES, plant_tick, NULL);
+        rx_noise_arm(g.avr);
     }
 
     if (pty_link) g.pty = pty_open(pty_link);
@@ -603,7 +689,10 @@ int main(int argc, char **argv)
            (unsigned long long)g.uart_bytes, (unsigned long long)g.tick0, state, pil_kind, pil_nx, pil_ny, pil_nu,
            g.responses, (unsigned long long)g.rx_injected);
     for (int i = 0; i < pil_nx; i++) printf("%s%.17g", i ? ", " : "", g.x[i]);
-    printf("], \"dumps\": [");
+    printf("], \"rx_noise\": {\"bytes\": %llu, \"frames\": %llu, \"unheard\": %llu, \"fifo_full\": %llu}",
+           (unsigned long long)g.rxn_bytes, (unsigned long long)g.rxn_frames, (unsigned long long)g.rxn_unheard,
+           (unsigned long long)g.rxn_fifo_full);
+    printf(", \"dumps\": [");
     for (int k = 0; k < n_dumps; k++) {
         printf("%s\"", k ? ", " : "");
         for (unsigned j = 0; j < dump_len[k]; j++) printf("%02x", g.avr->data[dump_addr[k] + j]);

@@ -111,6 +111,21 @@ def fault_build(fw: build.FirmwareBuild, defines: list[str]) -> build.FirmwareBu
     return dataclasses.replace(fw, build_dir=build_dir, elf=build_dir / "lnoc_fw.elf", obj_dir=build_dir / "fw")
 
 
+@dataclasses.dataclass(frozen=True)
+class RxNoise:
+    """Random bytes on UART0's receive line at the line's full rate (as simavr carries it: a byte
+    every build.byte_cycles(baud) cycles) from t0 to t1 seconds: `length` pseudo-random bytes from
+    `seed`, then a 0x00, over and over.  The harness counts the bytes and the delimited frames the
+    receiver got (summary "rx_noise")."""
+    t0: float
+    t1: float
+    length: int = 20
+    seed: int = 1
+
+    def option(self, baud: int) -> str:
+        return f"{self.t0!r},{self.t1!r},{int(self.length)},{int(self.seed) & 0xFFFFFFFF},{build.byte_cycles(baud)}"
+
+
 @dataclasses.dataclass
 class PilRun:
     fw: build.FirmwareBuild
@@ -148,8 +163,9 @@ def tracking_measures(t: np.ndarray, e: np.ndarray, final_window_seconds: float 
 
 def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareBuild | None = None,
             gen_dir: pathlib.Path | None = None, faults: Faults | None = None,
-            workdir: pathlib.Path | None = None, rx: list | None = None) -> PilRun:
-    """rx: [(t seconds, bytes)] for UART0's receiver (parameter writes, host_tools/tune.py)."""
+            workdir: pathlib.Path | None = None, rx: list | None = None, rx_noise: RxNoise | None = None) -> PilRun:
+    """rx: [(t seconds, bytes)] for UART0's receiver (parameter writes, host_tools/tune.py);
+    rx_noise: random bytes there at the line's rate."""
     fw = fw or build.build_firmware(example, gen_dir=gen_dir)
     if fw.model is None:
         from lnoc_codegen.errors import ModelError
@@ -175,6 +191,8 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
     if rx:
         (wd / "rx.txt").write_text("".join(f"{float(t)!r} {bytes(b).hex()}\n" for t, b in rx))
         cmd += ["--rx", str(wd / "rx.txt")]
+    if rx_noise is not None:
+        cmd += ["--rx-noise", rx_noise.option(fw.baud)]
     if faults.stuck_at is not None:
         cmd += ["--stuck", repr(faults.stuck_at)]
     if faults.noise is not None:
@@ -275,6 +293,20 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
             "sil_with_pil_delay_ratio": out["tracking"]["mean_abs_error"] / sil_delayed_mean_abs_error,
             "pil_delay_seconds": st["latency_mean"] / build.F_CPU})
     return out
+
+
+def rx_noise_summary(r: PilRun, noise: RxNoise) -> dict:
+    """What the receive line carried (the harness's counts) against what the firmware did with it
+    (its lnoc_params counters, from RAM): every delimited frame refused by reason or applied."""
+    h = r.harness["rx_noise"]
+    p = r.stats.get("params") or {"rejected": {}, "revision": 0}
+    refused = sum(p["rejected"].values())
+    return {"t0": noise.t0, "t1": noise.t1, "frame_bytes": noise.length, "seed": noise.seed,
+            "bytes_per_second": round(build.F_CPU / build.byte_cycles(r.fw.baud), 1),
+            "bytes": h["bytes"], "frames": h["frames"], "receiver_fifo_full": h["fifo_full"],
+            "refused": dict(p["rejected"]), "refused_total": refused, "applied": p["revision"],
+            "unaccounted": h["frames"] - refused - p["revision"],
+            "telemetry_lost": int(r.frames.lost), "overrun_run_max": r.stats.get("overrun_run_max", 0)}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,7 +20,7 @@ from lnoc_codegen.errors import ModelError
 
 NET_VERSION = 1
 DEFAULT_BAUD = 250_000
-BITS_PER_BYTE_SIM = 11        # simavr counts a byte as 11 bit times (docs/network-pil.md)
+BITS_PER_BYTE_SIM = pil_build.BITS_PER_BYTE_SIM   # simavr counts a byte as 11 bit times (docs/network-pil.md)
 LINE_MARGIN = 0.8             # a board's receive line may be busy at most this share of a period
 LEAD_MARGIN_CYCLES = 1_600    # the sensor frame ends 100 us before the tick
 AGENT_DIR = pil_build.FIRMWARE_DIR / "agent"
@@ -99,9 +99,7 @@ def wire_bytes(n_floats: int) -> int:
     return 4 + 4 * n_floats + 2 + 2
 
 
-def byte_cycles(baud: int) -> int:
-    """Cycles a byte takes on a line in simavr (11 bits, whole microseconds), as net_pil.c."""
-    return -(-BITS_PER_BYTE_SIM * 1_000_000 // baud) * (pil_build.F_CPU // 1_000_000)
+byte_cycles = pil_build.byte_cycles   # cycles a byte takes on a line in simavr, as net_pil.c
 
 
 def schedule(model, baud: int | None = None) -> dict:
