@@ -13,7 +13,10 @@ owns.  Semantics, identical in the Python reference and in the emitted C:
 Two kinds of state are not real-valued: the sample counter `tick` and the
 reference phases.  A phase is an unsigned 32-bit integer in which 2**32 is one
 turn; it advances by a fixed integer increment per step and wraps for free, so
-periodic references stay accurate in float for as long as the chip runs.
+periodic references stay accurate in float for as long as the chip runs.  The
+counter k, which only the non-periodic parts of a reference read (a ramp t = k h),
+is 64 bits when they do: `tick` and its high word `tick_hi`, so that k never
+wraps (2**32 samples are 49.7 days at 1 kHz; 2**64, 585 million years).
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 TURN = 2**32
+TICK_WRAP = 2**32  # the generated step's `tick` counts modulo this; `tick_hi` counts its wraps
 PHASE_TO_RAD = 2.0 * math.pi / TURN
 
 # Status bits of one step (bit i of the value `<name>_step` returns; `<NAME>_<BIT>` in C).
@@ -258,6 +262,15 @@ class StepProgram:
 
     def layers(self) -> list:
         return [b for b in self.blocks if isinstance(b, LayerBlock)]
+
+    @property
+    def uses_tick(self) -> bool:
+        """True when an expression reads the sample counter k (a non-periodic part of y_d): the
+        state then carries `tick_hi`, the counter's high word (TICK_WRAP samples a count)."""
+        exprs = [e for b in self.blocks for _, e in b.assigns + b.updates]
+        for lb in self.layers():
+            exprs += lb.forward_exprs() + [e for _, e in lb.sums + lb.array_updates]
+        return any(self.tick in e.free_symbols for e in exprs)
 
     def derived(self) -> list:
         """(symbol, expression in the tunables) of every block, in block order."""
