@@ -9,13 +9,10 @@ import json
 import pathlib
 import shutil
 
-import pytest
-
 from host_tools.cli import main
 from host_tools.fuzz import build
 from host_tools.fuzz.run import fuzz
 
-pytestmark = pytest.mark.skipif(shutil.which("clang") is None, reason="clang is installed by scripts/setup.sh")
 CI_RUNS = 5_000
 WORK = pathlib.Path("build/fuzz-test")   # the binaries are kept between runs (rebuilt when a source changes)
 
