@@ -14,8 +14,6 @@
 #define TX_MASK ((uint8_t)(LNOC_TX_RING_SIZE - 1))
 #define RX_MASK ((uint8_t)(RX_RING_SIZE - 1))
 
-/* Every index is masked where it is used, not only where it is stored: in the ring whatever
- * the RAM holds. */
 static uint8_t tx_buf[LNOC_TX_RING_SIZE];
 static volatile uint8_t tx_head, tx_tail;  /* head: next write (main), tail: next send (ISR) */
 #ifdef LNOC_UART_RX
@@ -52,7 +50,7 @@ void uart_tx_resume(void)
 
 uint8_t uart_write(const uint8_t *data, size_t n)
 {
-    uint8_t head = tx_head & TX_MASK;
+    uint8_t head = tx_head;
     uint8_t used = (uint8_t)(head - tx_tail) & TX_MASK;
     if (n > (size_t)(LNOC_TX_RING_SIZE - 1 - used)) return 0;
     size_t first = (size_t)(LNOC_TX_RING_SIZE - head);   /* up to the end of the buffer */
@@ -71,8 +69,8 @@ uint8_t uart_free(void)
 
 ISR(USART_UDRE_vect)
 {
-    uint8_t tail = tx_tail & TX_MASK;
-    if (tail == (tx_head & TX_MASK)) {
+    uint8_t tail = tx_tail;
+    if (tail == tx_head) {
         UCSR0B &= (uint8_t)~_BV(UDRIE0);
         return;
     }
@@ -84,10 +82,9 @@ ISR(USART_UDRE_vect)
 ISR(USART_RX_vect)
 {
     uint8_t c = UDR0;
-    uint8_t head = rx_head & RX_MASK;
-    uint8_t next = (uint8_t)(head + 1) & RX_MASK;
-    if (next != (rx_tail & RX_MASK)) {
-        rx_buf[head] = c;
+    uint8_t next = (uint8_t)(rx_head + 1) & RX_MASK;
+    if (next != rx_tail) {
+        rx_buf[rx_head] = c;
         rx_head = next;
     }
 }
@@ -96,10 +93,9 @@ int16_t uart_getc(void)
 {
     int16_t c = -1;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        uint8_t tail = rx_tail & RX_MASK;
-        if (tail != (rx_head & RX_MASK)) {
-            c = rx_buf[tail];
-            rx_tail = (uint8_t)(tail + 1) & RX_MASK;
+        if (rx_tail != rx_head) {
+            c = rx_buf[rx_tail];
+            rx_tail = (uint8_t)(rx_tail + 1) & RX_MASK;
         }
     }
     return c;
