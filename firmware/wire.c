@@ -20,7 +20,7 @@ static uint16_t crc_update(uint16_t crc, uint8_t b)
 uint16_t wire_crc16(const uint8_t *p, uint8_t n)
 {
     uint16_t crc = 0xFFFFu;
-    for (uint8_t k = 0; k != n; k++) crc = WIRE_CRC_UPDATE(crc, p[k]);
+    for (; n != 0u; n--) crc = WIRE_CRC_UPDATE(crc, *p++);
     return crc;
 }
 
@@ -46,36 +46,21 @@ uint8_t wire_cobs_encode(const uint8_t *src, uint8_t n, uint8_t *dst)
 
 uint8_t wire_cobs_decode(uint8_t *buf, uint8_t n)
 {
-    /* 16-bit indices: in + code cannot wrap (in <= n <= 255, code <= 255).  out <= in - 1 after
-     * each code byte, so the in-place copy writes only where it has already read. */
-    uint16_t in = 0, out = 0;
+    /* The bound is checked in 16 bits: in + code cannot wrap there (in <= n <= 255, code <= 255),
+     * and once it holds, every index below stays under n <= 255 and fits its byte.  out <= in - 1
+     * after each code byte, so the in-place copy writes only where it has already read. */
+    uint8_t in = 0, out = 0;
     while (in < n) {
-        uint16_t code = buf[in];
-        if (code == 0u || in + code > n) return WIRE_COBS_BAD;
-        for (uint16_t k = in + 1u; k < in + code; k++) {
-            if (buf[k] == 0u) return WIRE_COBS_BAD;
-            buf[out++] = buf[k];
+        uint8_t code = buf[in];
+        if (code == 0u || (uint16_t)in + code > n) return WIRE_COBS_BAD;
+        uint8_t end = (uint8_t)(in + code);
+        while (++in != end) {
+            if (buf[in] == 0u) return WIRE_COBS_BAD;
+            buf[out++] = buf[in];
         }
-        in += code;
         if (code != 0xFFu && in < n) buf[out++] = 0u;
     }
-    return (uint8_t)out;
-}
-
-uint8_t wire_rx_byte(wire_rx_t *rx, uint8_t *buf, uint8_t cap, uint8_t byte, uint8_t *len)
-{
-    if (byte != 0u) {
-        if (rx->n < cap) buf[rx->n++] = byte;
-        else rx->overflow = 1;
-        return WIRE_RX_NONE;
-    }
-    uint8_t n = rx->n, over = rx->overflow;
-    rx->n = 0;
-    rx->overflow = 0;
-    if (over) return WIRE_RX_OVERFLOW;
-    if (n == 0u) return WIRE_RX_NONE;   /* back-to-back delimiters: nothing between them */
-    *len = n;
-    return WIRE_RX_FRAME;
+    return out;
 }
 
 /* Header offsets of the decoded parameter frame. */

@@ -39,8 +39,23 @@ typedef struct {
 enum { WIRE_RX_NONE = 0, WIRE_RX_FRAME = 1, WIRE_RX_OVERFLOW = 2 };
 /* WIRE_RX_FRAME at a delimiter: buf[0..*len) holds the (still encoded) frame; WIRE_RX_OVERFLOW:
  * the delimited frame was longer than cap (dropped); WIRE_RX_NONE otherwise (back-to-back
- * delimiters included).  buf is written only below cap. */
-uint8_t wire_rx_byte(wire_rx_t *rx, uint8_t *buf, uint8_t cap, uint8_t byte, uint8_t *len);
+ * delimiters included).  buf is written only below cap.  Inline: one call site a receiver, and a
+ * byte's cost (the boards' flash is tight). */
+static inline uint8_t wire_rx_byte(wire_rx_t *rx, uint8_t *buf, uint8_t cap, uint8_t byte, uint8_t *len)
+{
+    if (byte != 0u) {
+        if (rx->n < cap) buf[rx->n++] = byte;
+        else rx->overflow = 1;
+        return WIRE_RX_NONE;
+    }
+    uint8_t n = rx->n, over = rx->overflow;
+    rx->n = 0;
+    rx->overflow = 0;
+    if (over) return WIRE_RX_OVERFLOW;
+    if (n == 0u) return WIRE_RX_NONE;   /* back-to-back delimiters: nothing between them */
+    *len = n;
+    return WIRE_RX_FRAME;
+}
 
 /* A parameter-write frame (params.h):
  *   COBS( [version u8 = 1][schema id u16][kind u8 = 'P'][request id u8][n u8]

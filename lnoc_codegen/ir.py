@@ -15,8 +15,9 @@ reference phases.  A phase is an unsigned 32-bit integer in which 2**32 is one
 turn; it advances by a fixed integer increment per step and wraps for free, so
 periodic references stay accurate in float for as long as the chip runs.  The
 counter k, which only the non-periodic parts of a reference read (a ramp t = k h),
-is 64 bits when they do: `tick` and its high word `tick_hi`, so that k never
-wraps (2**32 samples are 49.7 days at 1 kHz; 2**64, 585 million years).
+goes on past the 32-bit counter's wrap when they do: `tick` and `tick_base`, a real
+that gains 2**32 at each wrap, k = tick_base + tick (2**32 samples are 49.7 days at
+1 kHz; tick_base holds multiples of 2**32 exactly, in float for 2**24 wraps).
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 TURN = 2**32
-TICK_WRAP = 2**32  # the generated step's `tick` counts modulo this; `tick_hi` counts its wraps
+TICK_WRAP = 2**32  # the generated step's `tick` counts modulo this; `tick_base` gains it at each wrap
 PHASE_TO_RAD = 2.0 * math.pi / TURN
 
 # Status bits of one step (bit i of the value `<name>_step` returns; `<NAME>_<BIT>` in C).
@@ -266,7 +267,7 @@ class StepProgram:
     @property
     def uses_tick(self) -> bool:
         """True when an expression reads the sample counter k (a non-periodic part of y_d): the
-        state then carries `tick_hi`, the counter's high word (TICK_WRAP samples a count)."""
+        state then carries `tick_base`, TICK_WRAP times the counter's wraps (k = tick_base + tick)."""
         exprs = [e for b in self.blocks for _, e in b.assigns + b.updates]
         for lb in self.layers():
             exprs += lb.forward_exprs() + [e for _, e in lb.sums + lb.array_updates]

@@ -33,7 +33,7 @@ def test_the_fuzzer_finds_the_old_8_bit_bound_of_the_cobs_decoder(tmp_path):
     fw = tmp_path / "firmware"
     fw.mkdir()
     src = (build.FIRMWARE_DIR / "wire.c").read_text()
-    fixed = "if (code == 0u || in + code > n) return WIRE_COBS_BAD;"
+    fixed = "if (code == 0u || (uint16_t)in + code > n) return WIRE_COBS_BAD;"
     assert fixed in src
     (fw / "wire.c").write_text(src.replace(fixed, "if (code == 0u || (uint8_t)(in + code) > n) return WIRE_COBS_BAD;"))
     shutil.copy(build.FIRMWARE_DIR / "wire.h", fw / "wire.h")

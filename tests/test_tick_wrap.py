@@ -1,6 +1,6 @@
 """Time that never wraps within a board's life: a reference with a non-periodic part (a ramp,
-y_d = 2 sin(4 pi t) + t / 10) reads the sample counter k, which the generated step keeps in 64 bits
-(`tick` and its high word `tick_hi`, lnoc_codegen/ir.py): started 5 samples before the 32-bit wrap
+y_d = 2 sin(4 pi t) + t / 10) reads the sample counter k, which the generated step keeps past the
+32-bit wrap (`tick` and `tick_base`, 2^32 times its wraps, lnoc_codegen/ir.py): started 5 samples before the 32-bit wrap
 (2^32 samples, 49.7 days at 1 kHz), y_d goes on rising across it in the Python reference, the C
 double build and the C float build, each equal to the closed form at k (double to 1e-9, float to
 float accuracy).  With the 32-bit counter alone the C's t jumped back from 4,294,967 s to 0."""
@@ -62,7 +62,8 @@ def test_a_ramp_reference_is_continuous_across_the_tick_wrap(ramp, kind):
 def test_the_c_carries_the_high_word_only_when_k_is_read(ramp, tmp_path):
     h = ramp.h_file.read_text() if hasattr(ramp, "h_file") else (ramp.out_dir / "dc_motor.h").read_text()
     c = ramp.c_file.read_text()
-    assert "uint32_t tick_hi;" in h and "state->tick_hi++" in c
+    assert "LNOC_REAL tick_base;" in h and "state->tick_base += (LNOC_REAL)4294967296.0;" in c
+    assert c.count("dc_motor_wrap_(state);") == 1 and "return state->tick_base + (LNOC_REAL)state->tick;" in c
     pure = generate(load("dc_motor"), tmp_path / "pure")
     assert not pure.program.uses_tick
-    assert "tick_hi" not in pure.c_file.read_text() and "tick_hi" not in (pure.out_dir / "dc_motor.h").read_text()
+    assert "tick_base" not in pure.c_file.read_text() and "tick_base" not in (pure.out_dir / "dc_motor.h").read_text()

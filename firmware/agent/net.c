@@ -26,8 +26,8 @@ uint8_t net_encode(const net_frame_t *f, uint8_t *wire)
 
 static uint8_t parse(uint8_t *b, uint8_t n, net_frame_t *f)
 {
-    uint8_t len = wire_cobs_decode(b, n);
-    if (len == WIRE_COBS_BAD || len < NET_SENSOR_LEN || b[0] != NET_VERSION) return NET_RX_BAD;
+    uint8_t len = wire_cobs_decode(b, n);   /* WIRE_COBS_BAD (0xFF) is no frame's length: refused below */
+    if (len < NET_SENSOR_LEN || b[0] != NET_VERSION) return NET_RX_BAD;
     uint8_t want = b[1] == NET_SOURCE_SENSOR ? NET_SENSOR_LEN : NET_AGENT_LEN;
     if (len != want) return NET_RX_BAD;
     uint16_t crc = wire_crc16(b, (uint8_t)(len - 2u));

@@ -66,7 +66,7 @@ class CController:
         self.Inputs = struct("Inputs", [(i.name, ct) for i in p.inputs])
         self.Outputs = struct("Outputs", [(o.name, ct) for o in p.outputs])
         self._arrays = [(a.name, layer.count) for layer in p.layers() for a in layer.arrays]
-        ticks = [("tick", ctypes.c_uint32)] + ([("tick_hi", ctypes.c_uint32)] if p.uses_tick else [])
+        ticks = [("tick", ctypes.c_uint32)] + ([("tick_base", ct)] if p.uses_tick else [])
         self.State = struct("State", ticks + [(ph.name, ctypes.c_uint32) for ph in p.phases]
                             + [(s.name, ct) for s in p.states] + [(n, ct * c) for n, c in self._arrays])
         self._step = getattr(self._lib, f"{p.name}_step")
@@ -103,16 +103,16 @@ class CController:
 
     @property
     def tick(self) -> int:
-        """k, samples since init: tick_hi 2^32 + tick when the step reads k (it never wraps then)."""
-        hi = int(self.state_struct.tick_hi) if self.program.uses_tick else 0
-        return hi * ir.TICK_WRAP + int(self.state_struct.tick)
+        """k, samples since init: tick_base + tick when the step reads k (it never wraps then)."""
+        base = int(self.state_struct.tick_base) if self.program.uses_tick else 0
+        return base + int(self.state_struct.tick)
 
     @tick.setter
     def tick(self, k: int) -> None:
         """Start the counter at k (a test starts it just before the wrap); the phases are not moved."""
         self.state_struct.tick = k % ir.TICK_WRAP
         if self.program.uses_tick:
-            self.state_struct.tick_hi = k // ir.TICK_WRAP
+            self.state_struct.tick_base = float(k // ir.TICK_WRAP * ir.TICK_WRAP)
 
     def phases(self) -> dict:
         """The integer phase counters, by name."""

@@ -159,7 +159,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "estimates": program.estimates(),
         "phases": program.phases,
         "uses_tick": program.tick in used,
-        "tick_hi": program.uses_tick,
+        "tick_base": program.uses_tick,
         "tick_name": printer._print(program.tick),
         "blocks": code_blocks,
         "commits": [(s.name, printer._print(next_symbol(s.symbol))) for s in program.states

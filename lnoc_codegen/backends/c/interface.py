@@ -55,12 +55,12 @@ def describe(program, config, ctx: dict, header_text: str = "") -> dict:
     reader can tell a stale interface file from the header it belongs to)."""
     real_members = [(s.name, "LNOC_REAL", None, s.doc) for s in ctx["states"]]
     real_members += [(a["name"], "LNOC_REAL", a["count"], a["doc"]) for a in ctx["arrays"]]
-    # model.h.j2: `uint32_t tick` first (and `tick_hi` when k is read), then one uint32_t per phase,
-    # then the real states and arrays
-    if ctx["tick_hi"]:
+    # model.h.j2: `uint32_t tick` first (and `LNOC_REAL tick_base` when k is read), then one uint32_t
+    # per phase, then the real states and arrays
+    if ctx["tick_base"]:
         state_members = [("tick", "uint32_t", None, "samples since init, modulo 2^32"),
-                         ("tick_hi", "uint32_t", None, "its wraps: k = tick_hi 2^32 + tick never wraps (2^32 "
-                                                       "samples: 49.7 days at 1 kHz)")]
+                         ("tick_base", "LNOC_REAL", None, "2^32 times its wraps: k = tick_base + tick never wraps "
+                                                          "(2^32 samples: 49.7 days at 1 kHz)")]
     else:
         state_members = [("tick", "uint32_t", None, "samples since init")]
     state_members += [(ph.name, "uint32_t", None, _phase_doc(ph, ctx["turn"])) for ph in ctx["phases"]]
