@@ -19,7 +19,7 @@ import sympy as sp
 
 from lnoc_codegen import ir
 from lnoc_codegen.backends.c.printer import FUNCTIONS, power_of_two_exponent
-from lnoc_codegen.lower import lower
+from lnoc_codegen.lower import lowered
 
 
 @dataclass
@@ -147,7 +147,7 @@ def count_program(program: ir.StepProgram, cse: bool = True) -> dict:
     "table_reads" (flash-table entries read per step) and "learning" (the part of its
     counts that is the learning loop, same keys as a block's)."""
     blocks, functions, comparisons, ops = {}, Counter(), 0, {}
-    for lb in lower(program, cse=cse):
+    for lb in lowered(program, cse=cse):
         c = Count()
         for line in lb.lines:
             c += count(line.expr)

@@ -318,8 +318,8 @@ class StepProgram:
                 "u_max": self.u_max,
                 "inputs": [i.name for i in self.inputs],
                 "outputs": [o.name for o in self.outputs],
-                "states": [dataclasses.asdict(s) | {"symbol": str(s.symbol)} for s in self.states],
-                "phases": [{k: (str(v) if isinstance(v, sp.Basic) else v) for k, v in dataclasses.asdict(p).items()}
+                "states": [_fields(s) | {"symbol": str(s.symbol)} for s in self.states],
+                "phases": [{k: (str(v) if isinstance(v, sp.Basic) else v) for k, v in _fields(p).items()}
                            for p in self.phases],
                 "blocks": [blk(b) for b in self.blocks],
                 "meta": self.meta,
@@ -327,6 +327,12 @@ class StepProgram:
             },
             indent=1,
         )
+
+
+def _fields(obj) -> dict:
+    """A flat dataclass's fields by name, as dataclasses.asdict without its deep copy (which
+    copies every sympy symbol: a second for the 900 states of a 30-state model)."""
+    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
 
 
 def phase_angle(phase: int, modulus: int = TURN) -> float:

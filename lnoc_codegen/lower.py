@@ -250,7 +250,24 @@ def next_symbol(state: sp.Symbol) -> sp.Symbol:
     return sp.Symbol(f"next_{state.name}", real=True)
 
 
+def lowered(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
+    """`lower(program, cse)`, once per program and content: the budget estimate, the FLOP
+    counts and the C backend of one command read the same lowering (lowering a 30-state model
+    takes most of its generation).  The memo lives on the program and is keyed by what lowering
+    reads (name, phases, each block's assigns and updates), so a program changed after it was
+    lowered is lowered again.  The blocks are shared: read them, do not change them."""
+    key = (cse, program.name, tuple(program.phases),
+           tuple((b.name, b.doc, tuple(b.assigns), tuple(b.updates), id(b) if isinstance(b, ir.LayerBlock) else 0)
+                 for b in program.blocks))
+    memo = program.__dict__.setdefault("_lowered", {})   # cse -> (key, blocks)
+    if cse not in memo or memo[cse][0] != key:
+        memo[cse] = (key, lower(program, cse))
+    return memo[cse][1]
+
+
 def lower(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
+    """Every block of the program as straight-line code (a LayerBlock as its loop); a new
+    lowering each call (`lowered` reuses one)."""
     out = []
     for b in program.blocks:
         if isinstance(b, ir.LayerBlock):

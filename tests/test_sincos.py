@@ -75,10 +75,9 @@ def test_a_pair_is_printed_only_in_its_own_block(monkeypatch, tmp_path):
 
     import sympy as sp
 
-    from lnoc_codegen.lower import Line
+    from lnoc_codegen.lower import Line, lower
 
     emit = importlib.import_module("lnoc_codegen.backends.c.emit")
-    lower = emit.lower
 
     def with_probe(program, cse=True):
         blocks = lower(program, cse)
@@ -87,7 +86,7 @@ def test_a_pair_is_printed_only_in_its_own_block(monkeypatch, tmp_path):
                                                                         sp.sin(x3), "signal"))
         return blocks
 
-    monkeypatch.setattr(emit, "lower", with_probe)
+    monkeypatch.setattr(emit, "lowered", with_probe)
     gen = generate(load("vessel"), tmp_path / "gen")
     text = gen.c_file.read_text()
     assert "aux_probe = LNOC_SIN(in->x3)" in text and "lnoc_sincos_(in->x3)" in text

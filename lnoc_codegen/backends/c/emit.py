@@ -13,7 +13,7 @@ from lnoc_codegen import ir
 from lnoc_codegen.backends.c import interface
 from lnoc_codegen.backends.c.config import CConfig
 from lnoc_codegen.backends.c.printer import LnocCPrinter, function_names, literal
-from lnoc_codegen.lower import DIRECT_TABLE_DOC, lower, next_symbol
+from lnoc_codegen.lower import DIRECT_TABLE_DOC, lowered, next_symbol
 
 TEMPLATES = Path(__file__).parent / "templates"
 STATUS_BITS = ir.STATUS_BITS  # bit i of the step's return value
@@ -44,7 +44,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
     names = {i.symbol: f"in->{i.name}" for i in program.inputs}
     names.update({s.symbol: f"state->{s.name}" for s in program.states})
     printer = LnocCPrinter(names)
-    blocks = lower(program, cse=config.cse)
+    blocks = lowered(program, cse=config.cse)
 
     used = set()
     for lb in blocks:
@@ -118,6 +118,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
             if (sym in needed_late and sym not in early_out)
             or (kind == "next" and state_of_next[sym].name not in committed)]
 
+    targets = {line.target for lb in blocks for line in lb.lines}
     all_exprs = [line.expr for lb in blocks for line in lb.lines]
     for layer in program.layers():
         all_exprs += layer.forward_exprs() + [e for _, e in layer.sums + layer.array_updates]
@@ -163,8 +164,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "tick_name": printer._print(program.tick),
         "blocks": code_blocks,
         "commits": [(s.name, printer._print(next_symbol(s.symbol))) for s in program.states
-                    if any(next_symbol(s.symbol) == line.target for lb in blocks for line in lb.lines)
-                    and s.name not in committed],
+                    if next_symbol(s.symbol) in targets and s.name not in committed],
         "functions": sorted(function_names(all_exprs)),
         "default_real": config.real,
         "phase_to_rad": literal(ir.PHASE_TO_RAD),
