@@ -307,8 +307,10 @@ class StepProgram:
             return {
                 "name": b.name,
                 "doc": b.doc,
-                "assigns": [[str(s), sp.srepr(e) if False else str(e)] for s, e in b.assigns],
-                "updates": [[str(s), str(e)] for s, e in b.updates],
+                # terms in sympy's internal order: the printer's canonical order sorts every sum
+                # again (most of the time of the dump for a large model)
+                "assigns": [[str(s), sp.sstr(e, order="none")] for s, e in b.assigns],
+                "updates": [[str(s), sp.sstr(e, order="none")] for s, e in b.updates],
             }
 
         return json.dumps(

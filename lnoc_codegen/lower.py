@@ -158,10 +158,12 @@ def _factor_sum(terms):
     for _, fs in terms:
         for f in set(fs):
             counts[f] = counts.get(f, 0) + 1
-    best = max(counts.items(), key=lambda kv: (kv[1], -len(str(kv[0])), str(kv[0])), default=(None, 0))
-    if best[1] < 2:
+    top = max(counts.values(), default=0)
+    if top < 2:
         return sp.Add(*[_product(c, fs) for c, fs in terms], evaluate=False)
-    f = best[0]
+    # the most shared factor; of several, the shortest printed, then the last in print order
+    # (printed only among those: printing every candidate at every level was most of the time)
+    f = max((f for f, n in counts.items() if n == top), key=lambda f: (-len(s := str(f)), s))
     inner, rest = [], []
     for c, fs in terms:
         if f in fs:
@@ -250,6 +252,55 @@ def next_symbol(state: sp.Symbol) -> sp.Symbol:
     return sp.Symbol(f"next_{state.name}", real=True)
 
 
+class _Increment(sp.Function):
+    """x + d while sympy's CSE runs (`_wrap_increments`): the sum hidden, d still seen."""
+    nargs = 2
+
+    @classmethod
+    def eval(cls, *args):
+        return None
+
+
+def _wrap_increments(exprs: list, states: list) -> list:
+    """The next value of a state that is the state plus one product, x + c e p (a learning
+    update), as _Increment(x, c e p) for sympy's CSE, which then still shares the product's
+    parts but skips the sum: a sum of two terms has nothing to share when it occurs once and
+    its state is a term of no other sum, and sympy's sign test of each sum (which sorts the
+    terms of both signs) was half the lowering of a model with hundreds of estimates.
+    states: the state of each expression, None for a signal."""
+    seen, twice, in_sums = set(), set(), {}
+
+    def walk(e):
+        if e.is_Atom:
+            return
+        if e in seen:
+            twice.add(e)
+            return
+        seen.add(e)
+        if e.is_Add:
+            for a in e.args:
+                if a.is_Symbol:
+                    in_sums[a] = in_sums.get(a, 0) + 1
+        for a in e.args:
+            walk(a)
+
+    for e in exprs:
+        walk(e)
+    out = []
+    for e, x in zip(exprs, states):
+        if (x is not None and e.is_Add and len(e.args) == 2 and x in e.args and e not in twice
+                and in_sums.get(x) == 1):
+            d = e.args[1] if e.args[0] == x else e.args[0]
+            if d.is_Mul:
+                e = _Increment(x, d)
+        out.append(e)
+    return out
+
+
+def _unwrap(e):
+    return sp.Add(*e.args) if isinstance(e, _Increment) else e
+
+
 def lowered(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
     """`lower(program, cse)`, once per program and content: the budget estimate, the FLOP
     counts and the C backend of one command read the same lowering (lowering a 30-state model
@@ -278,7 +329,9 @@ def lower(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
         lb = LoweredBlock(b.name, b.doc)
         temps = {}
         if cse and exprs:
+            exprs = _wrap_increments(exprs, [None] * len(b.assigns) + [s for s, _ in b.updates])
             found, exprs = sp.cse(exprs, symbols=sp.numbered_symbols(f"{b.name}_t", real=True), order="none")
+            exprs = [_unwrap(e) for e in exprs]
             temps = dict(found)
         placed: set = set()
 

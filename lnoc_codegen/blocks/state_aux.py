@@ -41,6 +41,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import sympy as sp
+
 from lnoc_codegen import ir
 from lnoc_codegen.blocks.common import num, real
 from lnoc_codegen.blocks.sliding_aux import NONE, Modifications, dead_zone, robust_updates
@@ -106,15 +108,22 @@ def build(spec: StateAuxSpec, *, x, dx, xprev, phi_f, psi, Wf, Wg, learnt: set) 
         e, drift, learnt_f, learnt_g = _row(block, i, x, dx, xprev, phi_f, psi, Wf, Wg, learnt)
         if scheme == "euler":
             block.updates.append((dx[i], e + hh * (drift - num(Kx[i]) * e)))
-            block.rates += [(w, -num(Kf[i]) * e * p) for w, p in learnt_f]
-            block.rates += [(w, -num(Kg[i]) * e * p) for w, p in learnt_g]
+            kf_e, kg_e = -num(Kf[i]) * e, -num(Kg[i]) * e   # once a row, not once an element
+            block.rates += [(w, kf_e * p) for w, p in learnt_f]
+            block.rates += [(w, kg_e * p) for w, p in learnt_g]
         else:
-            G = num(Kf[i]) * sum(p * p for _, p in learnt_f) + num(Kg[i]) * sum(p * p for _, p in learnt_g)
+            G = num(Kf[i]) * _squares(learnt_f) + num(Kg[i]) * _squares(learnt_g)
             en = block.assign(real(f"aux_en{i}"), (e + hh * drift) / (1 + num(h * Kx[i]) + num(h * h) * G))
             block.updates.append((dx[i], en))
-            block.updates += [(w, w - num(h * Kf[i]) * en * p) for w, p in learnt_f]
-            block.updates += [(w, w - num(h * Kg[i]) * en * p) for w, p in learnt_g]
+            kf_en, kg_en = num(h * Kf[i]) * en, num(h * Kg[i]) * en   # once a row, not once an element
+            block.updates += [(w, w - kf_en * p) for w, p in learnt_f]
+            block.updates += [(w, w - kg_en * p) for w, p in learnt_g]
     return block
+
+
+def _squares(pairs):
+    """sum_j p_j^2 over the (estimate, regressor) pairs, as one Add."""
+    return sp.Add(*[p * p for _, p in pairs])
 
 
 def _row(block: ir.Block, i: int, x, dx, xprev, phi_f, psi, Wf, Wg, learnt: set):
@@ -122,7 +131,8 @@ def _row(block: ir.Block, i: int, x, dx, xprev, phi_f, psi, Wf, Wg, learnt: set)
     (estimate, regressor) pairs; x_prev takes the new sample."""
     step = block.assign(real(f"aux_dxm{i}"), xprev[i] - x[i])
     e = block.assign(real(f"aux_e{i}"), dx[i] + step)
-    drift = sum(w * p for w, p in zip(Wf[i], phi_f)) + sum(w * p for w, p in zip(Wg[i], psi))
+    # one Add of all terms (a Python sum re-sorts the growing Add at every term: n^2 a row)
+    drift = sp.Add(*[w * p for w, p in zip(Wf[i], phi_f)], *[w * p for w, p in zip(Wg[i], psi)])
     learnt_f = [(w, p) for w, p in zip(Wf[i], phi_f) if w in learnt]
     learnt_g = [(w, p) for w, p in zip(Wg[i], psi) if w in learnt]
     block.updates.append((xprev[i], x[i]))
@@ -143,7 +153,7 @@ def _build_modified(spec: StateAuxSpec, block: ir.Block, *, x, dx, xprev, phi_f,
             block.updates.append((dx[i], e + hh * (drift - num(Kx[i]) * e)))
             e_l = block.assign(real(f"aux_el{i}"), dead_zone(e, delta)) if delta > 0 else e
         else:
-            G = num(Kf[i]) * sum(p * p for _, p in learnt_f) + num(Kg[i]) * sum(p * p for _, p in learnt_g)
+            G = num(Kf[i]) * _squares(learnt_f) + num(Kg[i]) * _squares(learnt_g)
             D = 1 + num(h * Kx[i]) + num(h * h) * G
             if delta > 0:
                 r = block.assign(real(f"aux_r{i}"), e + hh * drift)
