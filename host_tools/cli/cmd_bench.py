@@ -6,6 +6,7 @@ import pathlib
 import sys
 
 from host_tools.cli.common import positive
+from lnoc_codegen.scaling import NEURONS, STATES
 
 BENCH_STEPS = 500
 
@@ -21,12 +22,17 @@ def register(subparsers) -> None:
                    help="models to bench (shipped names, path/to/model.py[:function]; default: all shipped)")
     p.add_argument("--steps", type=positive(int), default=BENCH_STEPS,
                    help=f"steps replayed per example (default {BENCH_STEPS})")
-    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("build/bench.json"),
-                   help="JSON file to write (default build/bench.json)")
+    p.add_argument("--out", type=pathlib.Path, default=None,
+                   help="JSON file to write (default build/bench.json; build/bench_generator.json with --generator)")
     p.add_argument("--json", action="store_true", help="print the JSON on stdout instead of the table")
     p.add_argument("--host", action="store_true",
                    help="instead of the chip: the host paths (lnoc replay end to end, the SIL closed loop), each "
                         "against the implementation it replaced, on the first MODEL (default dc_motor)")
+    p.add_argument("--generator", action="store_true",
+                   help="instead of the chip: the generator's time and peak memory against the model's size, one "
+                        "fresh `lnoc generate` per model (example1, the n-state chain of lnoc_codegen.scaling for "
+                        f"n in {', '.join(map(str, STATES))}, ch4_sim with N neurons for N in "
+                        f"{', '.join(map(str, NEURONS))}; docs/generated-c.md)")
     p.add_argument("--vs", choices=["casadi"], default=None,
                    help="also measure an anchor on the same inputs: casadi, the same step as a CasADi SX "
                         "function in CasADi's generated C (docs/casadi-anchor.md); default: none")
@@ -123,6 +129,9 @@ def run(args) -> int:
 
     from lnoc_codegen.errors import ToolError
 
+    if args.generator:
+        return _generator(args)
+    args.out = args.out or pathlib.Path("build/bench.json")
     if args.host:
         from host_tools.sil.hostbench import closed_loop_bench, format_host, replay_bench
         from lnoc_codegen.errors import ModelError
@@ -180,6 +189,24 @@ def run(args) -> int:
     print(f"(cycles per block: mean over {args.steps} replayed steps; written to {args.out})")
     if args.vs == "casadi":
         _print_casadi(results)
+    return 0
+
+
+def _generator(args) -> int:
+    """--generator: generation time and memory against the number of states and neurons."""
+    from host_tools import genbench
+    from lnoc_codegen.errors import ModelError
+
+    for given, name in ((args.examples, "MODEL"), (args.host, "--host"), (args.vs, "--vs"),
+                        (args.steps != BENCH_STEPS, "--steps")):
+        if given:
+            raise ModelError(name, "does not apply to --generator, which times its own models",
+                             f"leave {name} out with --generator")
+    doc = genbench.run(progress=lambda m: print(f"lnoc bench --generator: {m} ...", file=sys.stderr))
+    out = args.out or pathlib.Path("build/bench_generator.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2))
+    print(json.dumps(doc, indent=2) if args.json else genbench.format_table(doc))
     return 0
 
 
