@@ -307,10 +307,8 @@ class StepProgram:
             return {
                 "name": b.name,
                 "doc": b.doc,
-                # terms in sympy's internal order: the printer's canonical order sorts every sum
-                # again (most of the time of the dump for a large model)
-                "assigns": [[str(s), sp.sstr(e, order="none")] for s, e in b.assigns],
-                "updates": [[str(s), sp.sstr(e, order="none")] for s, e in b.updates],
+                "assigns": [[str(s), dump_text(e)] for s, e in b.assigns],
+                "updates": [[str(s), dump_text(e)] for s, e in b.updates],
             }
 
         return json.dumps(
@@ -329,6 +327,33 @@ class StepProgram:
             },
             indent=1,
         )
+
+
+def dump_text(expr) -> str:
+    """An expression as the --dump shows it: sympy's notation, terms and factors in sympy's
+    internal order (its printer sorts every sum and product again, which was most of the time
+    of the dump of a model with hundreds of estimates)."""
+    if expr.is_Symbol:
+        return expr.name
+    if expr.is_Atom:
+        return sp.sstr(expr)
+    if expr.is_Add:
+        text = " + ".join(dump_text(a) for a in expr.args)
+        return text.replace(" + -", " - ")
+    if expr.is_Mul:
+        args, sign = list(expr.args), ""
+        if args[0].is_Number and args[0] < 0:
+            sign, args = "-", ([-args[0]] if args[0] != -1 else []) + args[1:]
+        return sign + "*".join(_dump_factor(a) for a in args)
+    if expr.is_Pow:
+        return f"{_dump_factor(expr.base)}**{_dump_factor(expr.exp)}"
+    return str(expr)   # functions, Piecewise, comparisons: sympy's own text
+
+
+def _dump_factor(expr) -> str:
+    text = dump_text(expr)
+    negative = expr.is_Number and expr < 0 or expr.is_Mul and text.startswith("-")
+    return f"({text})" if expr.is_Add or negative or (expr.is_Rational and not expr.is_Integer) else text
 
 
 def _fields(obj) -> dict:

@@ -154,9 +154,10 @@ def factor_common(expr):
 
 def _factor_sum(terms):
     """terms: [(coefficient, [factors])] of a sum; the factored sum."""
+    sets = [set(fs) for _, fs in terms]
     counts: dict = {}
-    for _, fs in terms:
-        for f in set(fs):
+    for fset in sets:
+        for f in fset:
             counts[f] = counts.get(f, 0) + 1
     top = max(counts.values(), default=0)
     if top < 2:
@@ -165,8 +166,8 @@ def _factor_sum(terms):
     # (printed only among those: printing every candidate at every level was most of the time)
     f = max((f for f, n in counts.items() if n == top), key=lambda f: (-len(s := str(f)), s))
     inner, rest = [], []
-    for c, fs in terms:
-        if f in fs:
+    for (c, fs), fset in zip(terms, sets):
+        if f in fset:   # a set: testing the list compared f with every factor of every term
             fs = list(fs)
             fs.remove(f)
             inner.append((c, fs))
@@ -336,9 +337,10 @@ def lower(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
         placed: set = set()
 
         def place(expr):
-            # a temporary goes right before its first use, after what it uses
-            for sym in sorted(expr.free_symbols, key=str):
-                if sym in temps and sym not in placed:
+            # a temporary goes right before its first use, after what it uses (by name: the
+            # free symbols are plain Symbols, whose str is their name)
+            for sym in sorted((s for s in expr.free_symbols if s in temps), key=lambda s: s.name):
+                if sym not in placed:
                     place(temps[sym])
                     placed.add(sym)
                     lb.lines.append(Line(sym, temps[sym], "temp"))

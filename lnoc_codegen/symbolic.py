@@ -13,7 +13,9 @@ from lnoc_codegen.model import t
 
 def lie(expr, vector, states):
     """L_v expr = (d expr / dx) v."""
-    return sp.expand(sum(sp.diff(expr, x) * v for x, v in zip(states, vector)))
+    # only the states expr has: a zero derivative times a long v costs a product and adds nothing
+    has = expr.free_symbols
+    return sp.expand(sp.Add(*[sp.diff(expr, x) * v for x, v in zip(states, vector) if x in has]))
 
 
 def relative_degree(f, g, h, states, max_degree: int = 6):

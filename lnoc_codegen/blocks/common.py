@@ -56,10 +56,13 @@ def nfloat(expr):
     """Exact rationals become correctly rounded floats (one literal each in C,
     and a multiplication instead of a division); integer exponents stay."""
     expr = sp.sympify(expr)
-    expr = expr.xreplace({c: sp.Float(float(c), 17) for c in expr.atoms(sp.NumberSymbol)})
-    return expr.xreplace({r: sp.Float(float(r), 17) for r in expr.atoms(sp.Rational)
-                          if not isinstance(r, sp.Integer) and not _is_exponent(expr, r)})
-
-
-def _is_exponent(expr, r) -> bool:
-    return any(p.exp == r for p in expr.atoms(sp.Pow))
+    found = expr.atoms(sp.NumberSymbol, sp.Rational)   # one walk; most expressions have neither
+    consts = {c for c in found if isinstance(c, sp.NumberSymbol)}
+    if consts:
+        expr = expr.xreplace({c: sp.Float(float(c), 17) for c in consts})
+        found = expr.atoms(sp.Rational)
+    rationals = [r for r in found if isinstance(r, sp.Rational) and not isinstance(r, sp.Integer)]
+    if not rationals:
+        return expr
+    exponents = {p.exp for p in expr.atoms(sp.Pow)}
+    return expr.xreplace({r: sp.Float(float(r), 17) for r in rationals if r not in exponents})

@@ -103,7 +103,7 @@ def build(spec: StateAuxSpec, *, x, dx, xprev, phi_f, psi, Wf, Wg, learnt: set) 
     if spec.modified:
         return _build_modified(spec, block, x=x, dx=dx, xprev=xprev, phi_f=phi_f, psi=psi, Wf=Wf, Wg=Wg,
                                learnt=learnt)
-    hh = num(h)
+    hh, squares = num(h), {}
     for i in range(len(x)):
         e, drift, learnt_f, learnt_g = _row(block, i, x, dx, xprev, phi_f, psi, Wf, Wg, learnt)
         if scheme == "euler":
@@ -112,18 +112,24 @@ def build(spec: StateAuxSpec, *, x, dx, xprev, phi_f, psi, Wf, Wg, learnt: set) 
             block.rates += [(w, kf_e * p) for w, p in learnt_f]
             block.rates += [(w, kg_e * p) for w, p in learnt_g]
         else:
-            G = num(Kf[i]) * _squares(learnt_f) + num(Kg[i]) * _squares(learnt_g)
+            G = num(Kf[i]) * _squares(learnt_f, squares) + num(Kg[i]) * _squares(learnt_g, squares)
             en = block.assign(real(f"aux_en{i}"), (e + hh * drift) / (1 + num(h * Kx[i]) + num(h * h) * G))
             block.updates.append((dx[i], en))
-            kf_en, kg_en = num(h * Kf[i]) * en, num(h * Kg[i]) * en   # once a row, not once an element
-            block.updates += [(w, w - kf_en * p) for w, p in learnt_f]
-            block.updates += [(w, w - kg_en * p) for w, p in learnt_g]
+            # -h k e+ once a row, and each W + (-h k e+) p as one Add of one product (the same
+            # expression as W - h k e+ p, which builds and negates a product more an element)
+            kf_en, kg_en = -(num(h * Kf[i]) * en), -(num(h * Kg[i]) * en)
+            block.updates += [(w, sp.Add(w, sp.Mul(kf_en, p))) for w, p in learnt_f]
+            block.updates += [(w, sp.Add(w, sp.Mul(kg_en, p))) for w, p in learnt_g]
     return block
 
 
-def _squares(pairs):
-    """sum_j p_j^2 over the (estimate, regressor) pairs, as one Add."""
-    return sp.Add(*[p * p for _, p in pairs])
+def _squares(pairs, memo: dict):
+    """sum_j p_j^2 over the (estimate, regressor) pairs, as one Add, built once (`memo`) for
+    the rows that learn from the same regressors."""
+    key = tuple(p for _, p in pairs)
+    if key not in memo:
+        memo[key] = sp.Add(*[p * p for p in key])
+    return memo[key]
 
 
 def _row(block: ir.Block, i: int, x, dx, xprev, phi_f, psi, Wf, Wg, learnt: set):
@@ -144,7 +150,7 @@ def _build_modified(spec: StateAuxSpec, block: ir.Block, *, x, dx, xprev, phi_f,
     elements' next values through sliding_aux.robust_updates (the ball over all
     rows' learnt elements together)."""
     Kx, Kf, Kg, h, scheme = spec.Kx, spec.Kf, spec.Kg, spec.h, spec.scheme
-    hh = num(h)
+    hh, squares = num(h), {}
     items = []
     for i in range(len(x)):
         e, drift, learnt_f, learnt_g = _row(block, i, x, dx, xprev, phi_f, psi, Wf, Wg, learnt)
@@ -153,7 +159,7 @@ def _build_modified(spec: StateAuxSpec, block: ir.Block, *, x, dx, xprev, phi_f,
             block.updates.append((dx[i], e + hh * (drift - num(Kx[i]) * e)))
             e_l = block.assign(real(f"aux_el{i}"), dead_zone(e, delta)) if delta > 0 else e
         else:
-            G = num(Kf[i]) * _squares(learnt_f) + num(Kg[i]) * _squares(learnt_g)
+            G = num(Kf[i]) * _squares(learnt_f, squares) + num(Kg[i]) * _squares(learnt_g, squares)
             D = 1 + num(h * Kx[i]) + num(h * h) * G
             if delta > 0:
                 r = block.assign(real(f"aux_r{i}"), e + hh * drift)

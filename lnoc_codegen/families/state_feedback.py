@@ -188,12 +188,15 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
     # Lie derivatives of the estimated model (2.25)
     phi_f = [sp.sympify(e) for e in a.phi_f]
     phi_g = sp.Matrix([[sp.sympify(e) for e in row] for row in a.phi_g])
-    fhat = sp.Matrix(Wf) * sp.Matrix(phi_f)
-    ghat = sp.Matrix(Wg) * phi_g
+    # f^ = Wf phi_f and g^ = Wg phi_g, each entry one Add of its products (sympy's matrix product
+    # gives the same sums through its domain arithmetic, several times slower for 30 x 30)
+    fhat = [sp.Add(*[sp.sympify(w) * f for w, f in zip(row, phi_f)]) for row in Wf]
+    ghat = [[sp.Add(*[sp.sympify(row[k]) * phi_g[k, c] for k in range(phi_g.rows)]) for c in range(m)]
+            for row in Wg]
     lies = [[sp.sympify(h) for h in p.outputs]]
     for _ in range(rho):
-        lies.append([lie(e, list(fhat), xs) for e in lies[-1]])
-    M = sp.Matrix(m, m, lambda i, c: lie(lies[rho - 1][i], list(ghat[:, c]), xs))
+        lies.append([lie(e, fhat, xs) for e in lies[-1]])
+    M = sp.Matrix(m, m, lambda i, c: lie(lies[rho - 1][i], [g[c] for g in ghat], xs))
     if L.nu == 0 and not any(_per(L.R, m)):
         _check_invertible(M, xs, p.x0, [s for s in sf + sg])
     yhat = [[ys[i]] + [lies[j][i] for j in range(1, rho + 1)] for i in range(m)]
@@ -246,8 +249,8 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
         sensors=sensors,
     )
     for i in range(n):
-        energy = sum(a.Kf[i] * phi_f[j] ** 2 for j in range(len(phi_f)) if Wf[i][j] in lf)
-        energy += sum(a.Kg[i] * psi[j] ** 2 for j in range(len(psi)) if Wg[i][j] in lg)
+        energy = sp.Add(*[a.Kf[i] * phi_f[j] ** 2 for j in range(len(phi_f)) if Wf[i][j] in lf],
+                        *[a.Kg[i] * psi[j] ** 2 for j in range(len(psi)) if Wg[i][j] in lg])
         if energy != 0:
             prog.learning.append((f"row {i} (x{i + 1})", model.h * energy, float(a.Kx[i])))
     # what each estimate learns from, row by row (host tools: the excitation of the regressor)
