@@ -2,7 +2,7 @@
 (and the tests) use these; nothing here knows the host tools."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from lnoc_codegen import ir
@@ -31,6 +31,9 @@ class GeneratedCode:
     c_file: Path
     h_file: Path
     out_dir: Path
+    # the .h and .c as this generation wrote them (file name -> text): what a host build
+    # compiles, whatever another generation of the same name wrote into out_dir since
+    texts: dict = field(default_factory=dict)
 
     @property
     def json_file(self) -> Path:
@@ -117,11 +120,13 @@ def emit_program(program: ir.StepProgram, model, out_dir, config: CConfig, out_h
     program.meta.update(provenance(model, out_hint))
     counts = count_program(program, cse=config.cse)
     out_dir = Path(out_dir if out_dir is not None else BUILD_ROOT / model.name / "gen")
-    paths = emit(program, counts, config).write(out_dir)
+    emitted = emit(program, counts, config)
+    paths = emitted.write(out_dir)
     h_file = next(p for p in paths if p.suffix == ".h")
     c_file = next(p for p in paths if p.suffix == ".c")
     (out_dir / f"{program.name}.json").write_text(program.to_json())
-    return GeneratedCode(program, counts, c_file, h_file, out_dir)
+    return GeneratedCode(program, counts, c_file, h_file, out_dir,
+                         texts={p.name: emitted.files[p.name] for p in (h_file, c_file)})
 
 
 def provenance(model: LnocModel, out_hint: str | None = None) -> dict:

@@ -34,12 +34,37 @@ def run_tool(cmd: list[str]) -> None:
         raise ToolError(f"{' '.join(cmd)} failed:\n{proc.stderr.strip()}")
 
 
+def source_dir(gen: Generated) -> Path:
+    """An absolute directory holding exactly this generation's .h and .c, named by their text.
+
+    gen.out_dir is shared by every generation of a model's name (generate(model, None) writes
+    build/<name>/gen), so its files may be another generation's by now: a build that read them
+    back compiled that generation's step under this one's program.  A GeneratedCode made
+    without its texts (gen.texts empty) is built from its files as they are."""
+    texts = getattr(gen, "texts", None) or {f.name: f.read_text() for f in (gen.h_file, gen.c_file)}
+    tag = hashlib.sha256("\0".join(f"{n}\0{t}" for n, t in sorted(texts.items())).encode()).hexdigest()[:12]
+    out = gen.out_dir.resolve() / "src" / tag
+    if not all((out / n).is_file() for n in texts):
+        out.mkdir(parents=True, exist_ok=True)
+        for name, text in texts.items():
+            tmp = out / f".{name}.tmp"
+            tmp.write_text(text)
+            tmp.replace(out / name)
+    return out
+
+
 def compile_host(gen: Generated, real: str) -> Path:
-    text = gen.c_file.read_text()
-    tag = hashlib.sha256((text + real).encode()).hexdigest()[:10]
-    so = gen.out_dir / f"lib{gen.program.name}_{real}_{tag}.so"
+    """The host shared library of the generation in `real`: an absolute path (dlopen returns a
+    library loaded earlier under the same relative name, from whatever directory that was),
+    named by the sources it is built from and the flags."""
+    src = source_dir(gen)
+    tag = hashlib.sha256(f"{src.name}\0{real}\0{' '.join(HOST_CFLAGS)}".encode()).hexdigest()[:10]
+    so = src / f"lib{gen.program.name}_{real}_{tag}.so"
     if not so.exists():
-        run_tool(["gcc", *HOST_CFLAGS, f"-DLNOC_REAL={real}", "-I", str(gen.out_dir), str(gen.c_file), "-o", str(so), "-lm"])
+        tmp = src / f".{so.name}.tmp"
+        run_tool(["gcc", *HOST_CFLAGS, f"-DLNOC_REAL={real}", "-I", str(src), str(src / gen.c_file.name),
+                  "-o", str(tmp), "-lm"])
+        tmp.replace(so)   # whole or absent: never a half-written library under its final name
     return so
 
 

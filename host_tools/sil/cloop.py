@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from host_tools.scenario import scenario_of
-from host_tools.sil.build import generate, run_tool
+from host_tools.sil.build import generate, run_tool, source_dir
 from host_tools.sil.cloop_plant import CPlant, c_plant
 from host_tools.sil.run import Trajectory
 from lnoc_codegen.errors import ModelError, ToolError
@@ -191,16 +191,16 @@ def library_dir(gen, kind: str, real: str, glue_name: str, glue_text: str, sourc
         if not src.is_file():
             raise ToolError(f"{src} is missing: it must be installed as package data of host_tools.sil "
                             "(pyproject.toml [tool.setuptools.package-data]); reinstall lnoc")
-    key = "\0".join([glue_text, gen.c_file.read_text(), gen.h_file.read_text(), *(f.read_text() for f in sources),
-                     real, " ".join(STEP_CFLAGS + flags)])
+    step = source_dir(gen)   # this generation's .h and .c (the directory may hold another's by now)
+    key = "\0".join([glue_text, step.name, *(f.read_text() for f in sources), real, " ".join(STEP_CFLAGS + flags)])
     tag = hashlib.sha256(key.encode()).hexdigest()[:12]
-    out = gen.out_dir / kind / f"{gen.program.name}_{real}_{tag}"
+    out = gen.out_dir.resolve() / kind / f"{gen.program.name}_{real}_{tag}"
     so = out / f"lib{gen.program.name}_{kind}_{real}.so"
     if so.exists():
         return out, so, True
     out.mkdir(parents=True, exist_ok=True)
     (out / glue_name).write_text(glue_text)
-    _compile(["gcc", *STEP_CFLAGS, f"-DLNOC_REAL={real}", "-I", str(gen.out_dir), "-c", str(gen.c_file)],
+    _compile(["gcc", *STEP_CFLAGS, f"-DLNOC_REAL={real}", "-I", str(step), "-c", str(step / gen.c_file.name)],
              out / "step.o")
     return out, so, False
 
@@ -219,7 +219,7 @@ def build_cloop(gen, plant: CPlant, real: str) -> Path:
         o = out / f"plant{i}.o"
         _compile(["gcc", f"-std={std}", "-O2", "-fPIC", "-c", str(src)], o)
         objs.append(o)
-    incs = [a for d in [out, gen.out_dir, *plant.include_dirs] for a in ("-I", str(d))]
+    incs = [a for d in [out, source_dir(gen), *plant.include_dirs] for a in ("-I", str(d))]
     loop_o = out / "cloop.o"
     _compile(["gcc", *LOOP_CFLAGS, f"-DLNOC_REAL={real}", *incs, "-c", str(CLOOP_C)], loop_o)
     objs.append(loop_o)

@@ -78,6 +78,7 @@ static void cr_load_inputs(cr_inputs_t *in, const double *m)
 
 def build_replay(gen, real: str) -> Path:
     """The shared library of the batched replay for `gen` in `real` ("float" or "double"), cached."""
+    from host_tools.sil.build import source_dir
     from host_tools.sil.cloop import _compile, library_dir
 
     _check_real(real)
@@ -87,7 +88,7 @@ def build_replay(gen, real: str) -> Path:
         return so
     loop_o = out / "creplay.o"
     _compile(["gcc", *LOOP_CFLAGS, f"-DLNOC_REAL={real}", f"-DCR_FLOAT={1 if real == 'float' else 0}",
-              "-I", str(out), "-I", str(gen.out_dir), "-I", str(HERE), "-c", str(CREPLAY_C)], loop_o)
+              "-I", str(out), "-I", str(source_dir(gen)), "-I", str(HERE), "-c", str(CREPLAY_C)], loop_o)
     _compile(["gcc", "-shared", "-pthread", str(out / "step.o"), str(loop_o), "-lm"], so)
     return so
 
