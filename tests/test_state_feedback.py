@@ -100,7 +100,9 @@ def test_an_ill_conditioned_replay_does_not_excuse_a_wrong_float_step(tmp_path, 
     text = gen.c_file.read_text()
     line = "\n    out->ref0 = ref0;\n"  # the normal step's (the refused path's is indented twice)
     assert text.count(line) == 1
-    gen.c_file.write_text(text.replace(line, "\n    out->ref0 = ref0 * (LNOC_REAL)(sizeof(LNOC_REAL) == 4 ? 1.002 : 1.0);\n"))
+    wrong = text.replace(line, "\n    out->ref0 = ref0 * (LNOC_REAL)(sizeof(LNOC_REAL) == 4 ? 1.002 : 1.0);\n")
+    gen.c_file.write_text(wrong)
+    gen.texts[gen.c_file.name] = wrong   # what the host builds compile (sil.build.source_dir)
     traj = run_closed_loop(model, 10.0, gen=gen)
     _, good = gen_cache("linear", 3)
     eq_good = equivalence(model, good, traj.inputs)

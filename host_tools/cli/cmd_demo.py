@@ -57,7 +57,7 @@ def run(args) -> int:
           f"inputs {[i.name for i in gen.program.inputs]}")
     print(f"wrote {gen.h_file}, {gen.c_file}")
     for real in ("float", "double"):
-        print(f"gcc   LNOC_REAL={real:<6} -> {compile_host(gen, real)}")
+        print(f"gcc   LNOC_REAL={real:<6} -> {_here(compile_host(gen, real))}")
     print(f"avr-gcc -mmcu=atmega328p -Os  -> {compile_avr(gen)}")
 
     section("FLOPs per step (section 2.4.4)")
@@ -121,3 +121,11 @@ def _later_stages():
     except ImportError as exc:
         info(f"(PIL stage not available: {exc})")
     return stages
+
+
+def _here(path: Path) -> Path:
+    """path relative to the working directory when it is under it (the library's path is absolute)."""
+    try:
+        return path.relative_to(Path.cwd())
+    except ValueError:
+        return path
