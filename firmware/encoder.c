@@ -88,9 +88,11 @@ uint16_t encoder_edges(void)
  * tick drains LNOC_ENC_ERR_FAULT_N, and more than ENC_BUCKET_LIMIT latches the fault: a
  * burst of more than N errors, or more than N per window sustained.  16-bit, so that the
  * tick interrupt stays short. */
-#define ENC_WINDOW_TICKS ((uint16_t)(LNOC_ENC_ERR_WINDOW_MS * 1e-3 / MU_(_H_SECONDS) + 0.5))
+/* the window in periods (the exact period of lnoc_io.h), at least one */
+#define ENC_WINDOW_TICKS_ ((LNOC_ENC_ERR_WINDOW_MS * (F_CPU / 1000UL) + LNOC_TICK_PERIOD_CYCLES / 2u) / LNOC_TICK_PERIOD_CYCLES)
+#define ENC_WINDOW_TICKS ((uint16_t)(ENC_WINDOW_TICKS_ ? ENC_WINDOW_TICKS_ : 1u))
 #define ENC_BUCKET_LIMIT ((uint16_t)(LNOC_ENC_ERR_FAULT_N * ENC_WINDOW_TICKS))
-_Static_assert((uint32_t)((LNOC_ENC_ERR_FAULT_N + 1.0) * (LNOC_ENC_ERR_WINDOW_MS * 1e-3 / MU_(_H_SECONDS) + 0.5))
+_Static_assert((LNOC_ENC_ERR_FAULT_N + 1UL) * (ENC_WINDOW_TICKS_ ? ENC_WINDOW_TICKS_ : 1UL)
                < 65535u, "LNOC_ENC_ERR_FAULT_N x LNOC_ENC_ERR_WINDOW_MS in ticks must stay below 65,535");
 #if LNOC_ENC_ERR_FAULT_N < 1 || LNOC_ENC_ERR_WINDOW_MS < 1
 #error "LNOC_ENC_ERR_FAULT_N and LNOC_ENC_ERR_WINDOW_MS must be >= 1"

@@ -1,7 +1,9 @@
 /* lnoc firmware: the generated controller in a fixed-rate loop on the ATmega328P.
  *
- * A runtime that knows no plant.  Timer2 interrupts every h and sets `tick`; the main loop
- * sleeps until then and runs one step: read the sensors, run the generated step, check the
+ * A runtime that knows no plant.  Timer2 ticks every h and sets `tick` (every
+ * LNOC_TICK_DIVIDER-th compare match: the tick plan of lnoc_codegen/tick.py, which lnoc build
+ * writes into lnoc_io.h, so that any h from 100 us to 10 s that the timer can make runs); the
+ * main loop sleeps until then and runs one step: read the sensors, run the generated step, check the
  * result, write the actuators.  What the sensors and actuators are -- pins, units, limits,
  * safe values -- is the generated adapter's (lnoc_io.h/.c, from the model's I/O map).
  * A tick that arrives while a step (or its telemetry) still runs is an overrun: counted,
@@ -27,8 +29,39 @@
 #include "timing.h"
 #include "uart.h"
 
-#define PERIOD_CYCLES ((uint32_t)(F_CPU * MU_(_H_SECONDS) + 0.5))
-#define TELEMETRY_EVERY ((uint16_t)(LNOC_TELEMETRY_PERIOD_MS * 1e-3 / MU_(_H_SECONDS) + 0.5))
+/* The period in CPU cycles, exact (lnoc_io.h, from the tick plan): not F_CPU x h in the
+ * preprocessor, whose double is a 32-bit float on the AVR. */
+#define PERIOD_CYCLES LNOC_TICK_PERIOD_CYCLES
+_Static_assert((uint64_t)LNOC_TICK_PRESCALER * (LNOC_TICK_TOP + 1u) * LNOC_TICK_DIVIDER == LNOC_TICK_PERIOD_CYCLES,
+               "the tick plan in lnoc_io.h does not make the period: regenerate it with lnoc build");
+#if LNOC_TICK_TOP > 255 || LNOC_TICK_DIVIDER < 1 || LNOC_TICK_DIVIDER > 65535
+#error "the tick plan in lnoc_io.h is out of range: regenerate it with lnoc build"
+#endif
+/* A frame every this many ticks: the telemetry period in whole periods, rounded, at least one. */
+#define TELEMETRY_EVERY_ ((LNOC_TELEMETRY_PERIOD_MS * (F_CPU / 1000UL) + PERIOD_CYCLES / 2u) / PERIOD_CYCLES)
+#define TELEMETRY_EVERY ((uint16_t)(TELEMETRY_EVERY_ ? TELEMETRY_EVERY_ : 1u))
+/* The watchdog: at least three periods and 30 ms (at most its 8 s).  The loop resets it every
+ * tick, and while it waits for a tick also at every compare match, so a long period does not
+ * starve it; a hung step or loop does. */
+#if PERIOD_CYCLES * 3u <= F_CPU * 30u / 1000u
+#define LNOC_WDTO WDTO_30MS
+#elif PERIOD_CYCLES * 3u <= F_CPU * 60u / 1000u
+#define LNOC_WDTO WDTO_60MS
+#elif PERIOD_CYCLES * 3u <= F_CPU * 120u / 1000u
+#define LNOC_WDTO WDTO_120MS
+#elif PERIOD_CYCLES * 3u <= F_CPU / 4u
+#define LNOC_WDTO WDTO_250MS
+#elif PERIOD_CYCLES * 3u <= F_CPU / 2u
+#define LNOC_WDTO WDTO_500MS
+#elif PERIOD_CYCLES * 3u <= F_CPU
+#define LNOC_WDTO WDTO_1S
+#elif PERIOD_CYCLES * 3u <= F_CPU * 2u
+#define LNOC_WDTO WDTO_2S
+#elif PERIOD_CYCLES * 3u <= F_CPU * 4u
+#define LNOC_WDTO WDTO_4S
+#else
+#define LNOC_WDTO WDTO_8S
+#endif
 
 #if LNOC_OVERRUN_FAULT_N < 1 || LNOC_OVERRUN_FAULT_N > 255
 #error "LNOC_OVERRUN_FAULT_N must be 1..255"
@@ -52,11 +85,15 @@ struct lnoc_stats {
     uint8_t wdt_resets;         /* watchdog resets since power-on (kept in .noinit across them) */
     uint16_t frames_deferred;   /* telemetry frames sent a period late so as not to overrun, saturating */
     uint16_t frame_cycles_max;  /* the longest telemetry frame (packing and queueing), cycles */
+    uint32_t fault_tick;        /* the tick at which the first fault latched (0xFFFFFFFF: none) */
+    uint8_t fault_first;        /* the fault bits that latched at that tick */
 #ifdef LNOC_TEST_SUMS_START   /* test build only: the sums start near 2^32, to show they do not wrap */
-} lnoc_stats = {.cycles_min = 0xFFFF, .cycles_sum = LNOC_TEST_SUMS_START, .latency_sum = LNOC_TEST_SUMS_START};
+} lnoc_stats = {.cycles_min = 0xFFFF, .cycles_sum = LNOC_TEST_SUMS_START, .latency_sum = LNOC_TEST_SUMS_START,
+               .fault_tick = 0xFFFFFFFFul};
 #else
-} lnoc_stats = {.cycles_min = 0xFFFF};
+} lnoc_stats = {.cycles_min = 0xFFFF, .fault_tick = 0xFFFFFFFFul};
 #endif
+#define NO_FAULT_TICK 0xFFFFFFFFul
 
 /* Survives a watchdog reset: .noinit is not cleared by the C start-up, and a watchdog
  * reset keeps SRAM.  Power-on (or brown-out, or garbage) starts the count at 0. */
@@ -79,14 +116,37 @@ static uint8_t ack_pending;          /* a parameter set was applied: a frame say
 #define TLM_MARGIN_CYCLES 600u       /* the tick interrupt and wake-up before t_busy, the loop's own work, a few ISRs */
 static uint16_t dropped;
 
+/* The tick and bits of the first fault to latch (interrupts off, or in an interrupt). */
+__attribute__((always_inline)) static inline void note_fault(uint32_t at, uint8_t fault)
+{
+    if (lnoc_stats.fault_tick == NO_FAULT_TICK) {
+        lnoc_stats.fault_tick = at;
+        lnoc_stats.fault_first = fault;
+    }
+}
+
 __attribute__((always_inline)) static inline void latch_in_isr(uint8_t fault)
 {
+    note_fault(ticks, fault);
     isr_faults |= fault;
     lnoc_io_lock();
 }
 
+/* A fault the main loop found in step `at`. */
+static void latch_in_loop(uint32_t at, uint8_t fault)
+{
+    cli();
+    note_fault(at, fault);
+    sei();
+}
+
 ISR(TIMER2_COMPA_vect)
 {
+#if LNOC_TICK_DIVIDER > 1
+    static uint16_t matches;   /* compare matches since the last tick */
+    if (++matches < LNOC_TICK_DIVIDER) return;
+    matches = 0;
+#endif
     if (busy || tick) {
         if (lnoc_stats.overruns != 0xFFFF) lnoc_stats.overruns++;
         uint8_t run = overrun_run;
@@ -111,6 +171,9 @@ static void wait_tick(void)
         sei();
         sleep_cpu();   /* the instruction after sei always runs: no lost wake-up */
         sleep_disable();
+#if LNOC_TICK_DIVIDER > 1
+        wdt_reset();   /* waiting for a tick of a long period: woken by a compare match, alive */
+#endif
         cli();
     }
     tick = 0;
@@ -167,7 +230,10 @@ static void control_step(void)
     test_slow_step();
 #endif
 
-    if (!lnoc_io_finite(&out) || (status & MU_(_NONFINITE))) flags |= LNOC_FLAG_FAULT_NONFINITE;
+    if (!lnoc_io_finite(&out) || (status & MU_(_NONFINITE))) {
+        if (!(flags & LNOC_FLAG_FAULT_NONFINITE)) latch_in_loop(step_tick, LNOC_FLAG_FAULT_NONFINITE);
+        flags |= LNOC_FLAG_FAULT_NONFINITE;
+    }
     if (status & MU_(_SATURATED)) flags |= LNOC_FLAG_SATURATED;
     else flags &= (uint8_t)~LNOC_FLAG_SATURATED;
     if ((flags & LNOC_FAULTS) || isr_faults) {
@@ -178,6 +244,7 @@ static void control_step(void)
         flags |= LNOC_FLAG_RUNNING;
         uint8_t f = lnoc_io_check();
         if (f) {
+            latch_in_loop(step_tick, f);
             flags |= f;
             lnoc_io_lock();
         }
@@ -263,14 +330,12 @@ int main(void)
     cycle_overhead = cycles_init();
     M_(_init)(&lnoc_ctrl_state, &M_(_default_params));
     lnoc_stats.period_cycles_lo = (uint16_t)PERIOD_CYCLES;
-    if (!tick_init(PERIOD_CYCLES)) {
-        for (;;) { }   /* h not reachable with Timer2; lnoc build checks this first */
-    }
+    tick_start(LNOC_TICK_CS, LNOC_TICK_TOP);   /* the plan's: lnoc build refuses an h the timer cannot make */
     /* A COBS delimiter first, so that the receiver can take the very first frame. */
     static const uint8_t delimiter = 0;
     uart_write(&delimiter, 1);
     set_sleep_mode(SLEEP_MODE_IDLE);
-    wdt_enable(WDTO_30MS);
+    wdt_enable(LNOC_WDTO);
     sei();
 
     /* Frames by ticks, at least TELEMETRY_EVERY apart: the same frames as every

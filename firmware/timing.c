@@ -15,19 +15,24 @@ uint8_t cycles_init(void)
     return (uint8_t)(b - a);
 }
 
+void tick_start(uint8_t clock_select, uint8_t top)
+{
+    TCCR2A = _BV(WGM21);             /* CTC, TOP = OCR2A */
+    TCCR2B = 0;
+    TCNT2 = 0;
+    OCR2A = top;
+    TIFR2 = _BV(OCF2A);
+    TIMSK2 = _BV(OCIE2A);
+    TCCR2B = clock_select;           /* CS22..0: 1..7 = prescaler 1, 8, 32, 64, 128, 256, 1024 */
+}
+
 uint8_t tick_init(uint32_t period_cycles)
 {
     static const uint16_t prescalers[] = {1, 8, 32, 64, 128, 256, 1024};
     for (uint8_t i = 0; i < sizeof prescalers / sizeof prescalers[0]; i++) {
         uint32_t counts = period_cycles / prescalers[i];
         if (counts <= 256 && counts * prescalers[i] == period_cycles) {
-            TCCR2A = _BV(WGM21);             /* CTC, TOP = OCR2A */
-            TCCR2B = 0;
-            TCNT2 = 0;
-            OCR2A = (uint8_t)(counts - 1);
-            TIFR2 = _BV(OCF2A);
-            TIMSK2 = _BV(OCIE2A);
-            TCCR2B = (uint8_t)(i + 1);      /* CS22..0 = 1..7 in the order of the table */
+            tick_start((uint8_t)(i + 1), (uint8_t)(counts - 1));   /* CS22..0 = 1..7 in the order of the table */
             return 1;
         }
     }

@@ -6,7 +6,11 @@
 
 /* Starts Timer1 at F_CPU; returns the cost of two back-to-back reads, to subtract. */
 uint8_t cycles_init(void);
-/* Starts the periodic tick of `period_cycles` CPU cycles; returns 0 if Timer2 cannot make it. */
+/* Starts Timer2's compare-match interrupt every (top + 1) x prescaler cycles (clock_select
+ * 1..7: prescaler 1, 8, 32, 64, 128, 256, 1024), the control firmware's plan from lnoc_io.h. */
+void tick_start(uint8_t clock_select, uint8_t top);
+/* Starts the periodic interrupt of `period_cycles` CPU cycles, the smallest prescaler that
+ * makes it (the network boards' sub-tick); returns 0 if one Timer2 period cannot make it. */
 uint8_t tick_init(uint32_t period_cycles);
 
 static inline uint16_t cycles_now(void) { return TCNT1; }

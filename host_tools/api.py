@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import pathlib
 
+from lnoc_codegen import tick
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.loader import load
 
@@ -78,7 +79,8 @@ def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int
     from lnoc_codegen.backends import uno
 
     io, io_note = uno.resolve_io(fw_model, hdr.interface)
-    uart = build.check_uart(frames.schema_for(hdr, io=io).wire_len, telemetry_period_ms, baud)
+    uart = build.check_uart(frames.schema_for(hdr, io=io).wire_len,
+                            build.frame_period_ms(telemetry_period_ms, hdr.h_seconds), baud)
     uart.update(line_share(uart, budget))
     fw = build.build_firmware(fw_model if fw_model is not None else name, gen_dir=gen_dir, build_dir=build_dir,
                               telemetry_period_ms=telemetry_period_ms, baud=baud)
@@ -276,9 +278,13 @@ def pil(model, seconds: float = 8.0, gen_dir=None, compare_sil: bool = True, see
         noise = pil_run.RxNoise(RX_NOISE_MARGIN_S, seconds - RX_NOISE_MARGIN_S, RX_NOISE_FRAME_BYTES, rx_noise_seed)
     r = pil_run.run_pil(fw.example, seconds, fw=fw, rx_noise=noise)
     sil_e = delayed = None
-    if compare_sil and fw.model is not None:
+    latency = r.stats["latency_mean"]
+    if compare_sil and fw.model is not None and r.stats["steps"] > 0:
         sil_e = compare.sil_mean_abs_error(fw.model, seconds)
-        delayed = compare.sil_mean_abs_error(fw.model, seconds, r.stats["latency_mean"] / build.F_CPU)
+        # the SIL delays the input by the PIL's latency, which it can only do within a period: a
+        # step and its I/O longer than that overran, which the summary's board failure says
+        if latency < r.stats["period_cycles"]:
+            delayed = compare.sil_mean_abs_error(fw.model, seconds, latency / build.F_CPU)
     s = pil_run.summarise(r, sizes, sil_e, delayed)
     if noise is not None:
         s["rx_noise"] = pil_run.rx_noise_summary(r, noise)
@@ -301,6 +307,7 @@ def _generated(model, gen_dir, build_dir, seed, sets):
 
     if gen_dir is None:
         m = load(model, seed=seed, sets=sets)
+        tick.plan(m.h)   # an h the control tick cannot make is refused before anything is written
         bdir = pathlib.Path(build_dir or build.DEFAULT_BUILD / "firmware" / m.name).resolve()
         return m, m.name, build.generate(m, bdir / "gen")
     m, name = build.model_and_name(model, gen_dir)

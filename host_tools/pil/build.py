@@ -11,6 +11,7 @@ import subprocess
 import sys
 from types import SimpleNamespace
 
+from lnoc_codegen import tick
 from lnoc_codegen.errors import ModelError, ToolError
 
 from . import header, telemetry_files
@@ -156,9 +157,9 @@ def build_firmware(model, gen_dir: pathlib.Path | None = None, build_dir: pathli
             raise ModelError(option, f"{path} has a space or a character make cannot take in a path",
                              "choose a directory whose path has no spaces, tabs, #, $, : or ;")
     hdr = header.parse(gen_dir / f"{example}.h")
-    every = telemetry_period_ms * 1e-3 / hdr.h_seconds
-    if not 1 <= round(every) <= 65535:
-        raise ModelError("--telemetry-period-ms", f"{telemetry_period_ms} ms is {every:.0f} control periods of "
+    every = tick.frames_every(telemetry_period_ms, round(F_CPU * hdr.h_seconds))
+    if every > 65535:
+        raise ModelError("--telemetry-period-ms", f"{telemetry_period_ms} ms is {every} control periods of "
                          f"{hdr.h_seconds * 1e3:g} ms; the firmware counts up to 65,535",
                          f"give 1 .. {int(65535 * hdr.h_seconds * 1e3)} ms")
     schema = io = io_note = None
@@ -257,7 +258,15 @@ def symbol_address(elf: pathlib.Path, name: str) -> tuple[int, int]:
     raise ToolError(f"symbol {name} not found in {elf}")
 
 
+def frame_period_ms(telemetry_period_ms: int, h_seconds: float) -> float:
+    """The period of the firmware's frames: the telemetry period in whole control periods (at
+    least one; tick.frames_every), in ms."""
+    period = round(F_CPU * h_seconds)
+    ms = round(tick.frames_every(telemetry_period_ms, period) * period * 1e3 / F_CPU, 9)
+    return int(ms) if ms == int(ms) else ms
+
+
 def uart_info(fw: FirmwareBuild) -> dict:
-    return check_uart(fw.schema.wire_len, fw.telemetry_period_ms, fw.baud)
+    return check_uart(fw.schema.wire_len, frame_period_ms(fw.telemetry_period_ms, fw.header.h_seconds), fw.baud)
 
 

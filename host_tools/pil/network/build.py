@@ -15,7 +15,7 @@ import sys
 import sympy as sp
 
 from host_tools.pil import build as pil_build
-from lnoc_codegen import __version__
+from lnoc_codegen import __version__, tick
 from lnoc_codegen.errors import ModelError
 
 NET_VERSION = 1
@@ -167,20 +167,17 @@ def take_macro(board: Board, interface: dict) -> str:
     return "#define NET_TAKE_OUTPUTS(o, out) do { " + " ".join(parts) + " } while (0)"
 
 
-TIMER2_PRESCALERS = (1, 8, 32, 64, 128, 256, 1024)
-
-
 def subticks(h: float) -> int:
-    """Timer2 interrupts per period: the fewest that make h exactly (firmware/timing.c tick_init:
-    at most 256 counts at one of the prescalers) each shorter than 2^15 cycles (the boards unwrap
-    Timer1's 16 bits with them, firmware/agent/main.c).  ModelError when none does."""
+    """Timer2 interrupts per period: the fewest that make h exactly (lnoc_codegen.tick's planner,
+    firmware/timing.c tick_init: at most 256 counts at one of the prescalers), each shorter than
+    2^15 cycles (the boards unwrap Timer1's 16 bits with them, firmware/agent/main.c) and at most
+    255 of them (the agent counts them in 8 bits).  ModelError when none does."""
     period = round(float(h) * pil_build.F_CPU)
-    for s in range(1, 256):
-        sub = period // s
-        if period % s == 0 and sub < 2**15 and any(sub % p == 0 and sub // p <= 256 for p in TIMER2_PRESCALERS):
-            return s
-    raise ModelError("h", f"{h:g} s ({period} cycles) is not a whole number of Timer2 periods",
-                     "give h a whole number of milliseconds, e.g. 0.01")
+    p = tick.plan_cycles(period, hw_min=1, hw_max=2**15 - 1)
+    if p is None or p.divider > 255 or abs(float(h) * pil_build.F_CPU - period) > 1e-6:
+        raise ModelError("h", f"{h:g} s ({period} cycles) is not a whole number of Timer2 periods",
+                         "give h a whole number of milliseconds, e.g. 0.01")
+    return p.divider
 
 
 def net_config(model, board: Board, plant: Plant, baud: int, interface: dict) -> str:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from lnoc_codegen import iomap
+from lnoc_codegen import iomap, tick
 from lnoc_codegen.backends.uno import adapter
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.telemetry import emit_telemetry, rig_schema, rig_signals
@@ -52,10 +52,12 @@ def schema(interface: dict, io: iomap.IoMap, model_hash: str = ""):
 
 
 def emit(gen_dir: str | Path, interface: dict, io: iomap.IoMap, model_hash: str = ""):
-    """Writes the adapter and the telemetry packer (<prefix>_telemetry.h/.c/.json) into gen_dir."""
+    """Writes the adapter and the telemetry packer (<prefix>_telemetry.h/.c/.json) into gen_dir;
+    ModelError("h", ...) when the control tick cannot make the controller's period."""
     prefix = interface["prefix"]
+    plan = tick.plan(interface["h_seconds"])
     sch = schema(interface, io, model_hash)
     paths = adapter.write(gen_dir, prefix, io, rig_signals(interface, rate_names(io)),
-                          len(interface.get("tunables") or []))
+                          len(interface.get("tunables") or []), plan)
     paths += emit_telemetry(sch, Path(gen_dir), prefix=prefix, period_s=None) or []
     return sch, paths

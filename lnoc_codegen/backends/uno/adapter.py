@@ -4,7 +4,8 @@ The firmware (firmware/) is a runtime that knows no plant: tick, cycle counting,
 overruns, watchdog, UART ring, telemetry scheduling, fault latching.  What meets
 the rig is generated here, into the controller's directory:
 
-    lnoc_io.h    the pins (LNOC_ENC_A_BIT ...), the PWM prescaler, the adapter's API
+    lnoc_io.h    the pins (LNOC_ENC_A_BIT ...), the PWM prescaler, the control tick's timer plan
+                 (lnoc_codegen/tick.py), the adapter's API
     lnoc_io.c    sensors -> controller inputs, controller outputs -> actuators (limits,
                  safe values, an interrupt-safe lock), the stall check, the telemetry
                  sample's signal fields
@@ -20,6 +21,7 @@ import math
 from pathlib import Path
 
 from lnoc_codegen import iomap
+from lnoc_codegen.tick import TickPlan
 from lnoc_codegen.iomap import Analog, DigitalIn, Encoder, HBridge, IoMap, UnipolarPWM
 
 
@@ -68,9 +70,26 @@ def _encoder_scale(s: Encoder) -> str:
     return _f(s.units_per_count)
 
 
-def render(prefix: str, io: IoMap, signals, n_tunables: int = 0) -> dict[str, str]:
+def tick_lines(tick: TickPlan) -> list[str]:
+    """The control tick's timer plan, for firmware/main.c (exact integers: the AVR preprocessor's
+    double is a 32-bit float)."""
+    return [f"/* The control tick (lnoc_codegen/tick.py): h = {tick.h_seconds:.9g} s = {tick.period_cycles:,} cycles, "
+            f"{tick.describe()} */",
+            f"#define LNOC_TICK_PERIOD_CYCLES {tick.period_cycles}UL",
+            f"#define LNOC_TICK_PRESCALER {tick.prescaler}UL",
+            f"#define LNOC_TICK_CS {tick.clock_select}   /* TCCR2B clock select */",
+            f"#define LNOC_TICK_TOP {tick.top}u   /* OCR2A */",
+            f"#define LNOC_TICK_DIVIDER {tick.divider}u   /* compare matches a tick */"]
+
+
+def render(prefix: str, io: IoMap, signals, n_tunables: int = 0, tick: TickPlan | None = None) -> dict[str, str]:
     """{"lnoc_io.h": ..., "lnoc_io.c": ...} for controller `prefix`; `signals`: the frame's
-    signal fields (lnoc_codegen.telemetry.rig_signals), in order."""
+    signal fields (lnoc_codegen.telemetry.rig_signals), in order; `tick`: the control tick's
+    plan (default 1 ms, the plan of h = 0.001)."""
+    if tick is None:
+        from lnoc_codegen.tick import plan
+
+        tick = plan(1e-3)
     enc = [(n, s) for n, s in io.inputs.items() if isinstance(s, Encoder)]
     adcs = [(n, s) for n, s in io.inputs.items() if isinstance(s, Analog)]
     digs = [(n, s) for n, s in io.inputs.items() if isinstance(s, DigitalIn)]
@@ -107,7 +126,8 @@ def render(prefix: str, io: IoMap, signals, n_tunables: int = 0) -> dict[str, st
          f"#define LNOC_IO_ENCODER {1 if enc else 0}", f"#define LNOC_IO_STALL_CHECK {1 if stall else 0}",
          f"#define LNOC_IO_ADC_MASK 0x{mask:02X}u",
          f"#define LNOC_IO_SLOW_READ {1 if adcs else 0}   /* reading waits for ADC conversions */",
-         f"#define LNOC_N_TUNABLES {int(n_tunables)}   /* parameters writable over the UART (firmware/params.c) */"]
+         f"#define LNOC_N_TUNABLES {int(n_tunables)}   /* parameters writable over the UART (firmware/params.c) */",
+         "", *tick_lines(tick)]
     if enc:
         H += ["#define LNOC_ENC_A_BIT PD2   /* INT0 [D2] */", "#define LNOC_ENC_B_BIT PD3   /* INT1 [D3] */"]
     H += ["",
@@ -230,7 +250,9 @@ def render(prefix: str, io: IoMap, signals, n_tunables: int = 0) -> dict[str, st
               "    if (lnoc_io_bridge_value < (uint8_t)(255.0f * LNOC_STALL_FRACTION) || edges != last_edges) quiet_steps = 0;",
               "    else if (quiet_steps < 0xFFFF) quiet_steps++;",
               "    last_edges = edges;",
-              "    return quiet_steps >= (uint16_t)(LNOC_STALL_MS * 1e-3 / MU_(_H_SECONDS) + 0.5) ? LNOC_FLAG_FAULT_STALL : 0;"]
+              "    /* LNOC_STALL_MS in periods, at least one */",
+              "    const uint16_t limit = (uint16_t)((LNOC_STALL_MS * (F_CPU / 1000UL) + LNOC_TICK_PERIOD_CYCLES / 2u) / LNOC_TICK_PERIOD_CYCLES);",
+              "    return quiet_steps >= (limit ? limit : 1u) ? LNOC_FLAG_FAULT_STALL : 0;"]
     else:
         HOT.append("    return 0;")
     HOT.append("}")
@@ -262,11 +284,12 @@ def render(prefix: str, io: IoMap, signals, n_tunables: int = 0) -> dict[str, st
     return {"lnoc_io.h": "\n".join(H), "lnoc_io.c": "\n".join(C)}
 
 
-def write(out_dir: str | Path, prefix: str, io: IoMap, signals, n_tunables: int = 0) -> list[Path]:
+def write(out_dir: str | Path, prefix: str, io: IoMap, signals, n_tunables: int = 0,
+          tick: TickPlan | None = None) -> list[Path]:
     """Writes lnoc_io.h, lnoc_io.c and lnoc_io.json into out_dir (unchanged files are not
     rewritten, so make does not rebuild them); returns the paths."""
     out_dir = Path(out_dir)
-    files = render(prefix, io, signals, n_tunables)
+    files = render(prefix, io, signals, n_tunables, tick)
     files["lnoc_io.json"] = json.dumps({"model": prefix, "io": to_json(io),
                                         "signals": [s.__dict__ for s in signals]}, indent=2) + "\n"
     paths = []
