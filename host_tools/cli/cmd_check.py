@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 from host_tools.cli.common import add_example, add_json, load_model, print_json
+from lnoc_codegen import tick
+from lnoc_codegen.model import LnocModel
 
 
 def register(sub) -> None:
@@ -18,6 +20,8 @@ def run(args) -> int:
     from lnoc_codegen import api
 
     model = load_model(args)
+    if isinstance(model, LnocModel):
+        tick.plan(model.h)   # an h the board's control tick cannot make: one line, exit 2
     rep = api.check(model)
     if args.design:
         from host_tools.sil.sampled_design import design, format_design
