@@ -233,10 +233,14 @@ def test_parse_stats_layout_matches_the_firmware(fw):
     _addr, size = build.symbol_address(fw.elf, "lnoc_stats")
     assert size == struct.calcsize(run.STATS_FORMAT)
     raw = struct.pack(run.STATS_FORMAT, 10_000_000, 7_300 * 10_000_000, 5_400, 8_000, 7_000, 3, 16_000 & 0xFFFF,
-                      12_000, 8_000, 7_300 * 10_000_000, 17, 6, frames.FLAG["fault_overrun"], 2, 11, 4_950)
+                      12_000, 8_000, 7_300 * 10_000_000, 17, 6, frames.FLAG["fault_overrun"], 2, 11, 4_950,
+                      254, frames.FLAG["fault_overrun"])
     st = run.parse_stats(raw, 16_000)
     assert st["frames_deferred"] == 11 and st["frame_cycles_max"] == 4_950
-    before = raw[:-4]          # an ELF from before the two telemetry counters
+    assert st["fault_tick"] == 254 and st["fault_first"] == ["fault_overrun"]
+    no_tick = raw[:-5]         # an ELF from before the first fault's tick
+    assert run.parse_stats(no_tick, 16_000)["fault_tick"] is None and run.parse_stats(no_tick, 16_000)["frame_cycles_max"] == 4_950
+    before = raw[:-9]          # an ELF from before the two telemetry counters
     assert run.parse_stats(before, 16_000)["frames_deferred"] == 0 and run.parse_stats(before, 16_000)["wdt_resets"] == 2
     assert st["cycles_mean"] == 7_300 and st["latency_mean"] == 7_300      # 7.3e10: past 2^32
     assert st["faults"] == ["fault_overrun"] and st["wdt_resets"] == 2

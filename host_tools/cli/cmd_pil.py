@@ -9,6 +9,7 @@ import json
 import pathlib
 import sys
 
+from host_tools.cli import EXIT_TOOL_FAILED
 from host_tools.cli.common import add_example, non_negative_int, positive, positive_float
 
 
@@ -159,34 +160,59 @@ def run_single(args) -> int:
             sets=args.sets, telemetry_period_ms=args.telemetry_period_ms, rx_noise_seed=args.rx_noise)
     if args.json:
         print(json.dumps(s, indent=2))
+    else:
+        print("\n".join(format_single(s)))
+    return board_exit("pil", s)
+
+
+def board_exit(command: str, s: dict) -> int:
+    """0 for a clean run; 3 (the board failed) with one line on stderr naming what happened."""
+    if s.get("ok", True):
         return 0
+    print(f"lnoc {command}: board failed: {s['example']}: {s['board_failure']}", file=sys.stderr)
+    return EXIT_TOOL_FAILED
+
+
+def format_single(s: dict) -> list[str]:
     c = s["cycles_per_step"]
     tr = s["tracking"]
     units = s.get("units") or {"y": "1", "u": "1"}
-    print(f"{s['example']}: {s['seconds']:g} s of PIL in simavr ({s['sim_wall_seconds']:.1f} s wall), {s['steps']} steps")
-    print(f"  cycles/step  min {c['min']}  mean {c['mean']:.0f}  max {c['max']}  of {s['period_cycles']}"
-          f"  (CPU load {s['cpu_load']:.1%}, worst {s['cpu_load_worst']:.1%})")
-    print(f"  overruns     {s['overruns']}")
+    lines = [f"{s['example']}: {s['seconds']:g} s of PIL in simavr ({s['sim_wall_seconds']:.1f} s wall), {s['steps']} steps",
+             f"  cycles/step  min {c['min']}  mean {c['mean']:.0f}  max {c['max']}  of {s['period_cycles']}"
+             f"  (CPU load {s['cpu_load']:.1%}, worst {s['cpu_load_worst']:.1%})",
+             f"  overruns     {s['overruns']}"]
     plant = "its own sympy plant" if s.get("plant") == "symbolic" else f"the {s.get('plant')} plant"
-    print(f"  plant        {plant}; I/O: {s.get('io')}")
+    lines.append(f"  plant        {plant}; I/O: {s.get('io')}")
     if s["overrun_risk"]:
-        print(f"  OVERRUN RISK: worst step {c['max']} cycles, with telemetry {s['busy_cycles_max']}; "
-              f"achievable rate {s['achievable_rate_hz']:.0f} Hz")
-    print(f"  flash {s['flash_bytes']} B, static RAM {s['static_ram_bytes']} B, stack {s['stack_bytes']} B")
-    print(f"  tracking     max|e| {tr['max_abs_error']:.4f}  mean|e| {tr['mean_abs_error']:.4f}  "
-          f"final {tr['final_window_seconds']:g} s max|e| {tr['final_window_max_abs_error']:.4f} {units['y']}")
+        lines.append(f"  OVERRUN RISK: worst step {c['max']} cycles, with telemetry {s['busy_cycles_max']}; "
+                     f"achievable rate {s['achievable_rate_hz']:.0f} Hz")
+    lines.append(f"  flash {s['flash_bytes']} B, static RAM {s['static_ram_bytes']} B, stack {s['stack_bytes']} B")
+    if tr is None:
+        lines.append("  tracking     no telemetry frame: nothing measured")
+    else:
+        final = (f"max|e| of the whole {tr['final_window_seconds']:g} s run (the final window is as long)"
+                 if tr.get("final_window_is_whole_run") else f"final {tr['final_window_seconds']:g} s max|e|")
+        lines.append(f"  tracking     max|e| {tr['max_abs_error']:.4f}  mean|e| {tr['mean_abs_error']:.4f}  "
+                     f"{final} {tr['final_window_max_abs_error']:.4f} {units['y']}")
     if "pil_vs_sil" in s:
         v = s["pil_vs_sil"]
-        print(f"  PIL vs SIL   mean|e| ratio {v['mean_abs_error_ratio']:.3f} (SIL mean|e| {v['sil_mean_abs_error']:.4f}); "
-              f"vs SIL with the PIL's {v['pil_delay_seconds'] * 1e3:.2f} ms input delay "
-              f"{v['sil_with_pil_delay_ratio']:.3f} (mean|e| {v['sil_with_pil_delay_mean_abs_error']:.4f})")
-    print(f"  flags        {', '.join(s['flags_final']) or '-'};  max|u| {s['max_abs_u']:.2f} {units['u']}", file=sys.stdout)
+        line = (f"  PIL vs SIL   mean|e| ratio {v['mean_abs_error_ratio']:.3f} (SIL mean|e| {v['sil_mean_abs_error']:.4f})")
+        if "sil_with_pil_delay_ratio" in v:
+            line += (f"; vs SIL with the PIL's {v['pil_delay_seconds'] * 1e3:.2f} ms input delay "
+                     f"{v['sil_with_pil_delay_ratio']:.3f} (mean|e| {v['sil_with_pil_delay_mean_abs_error']:.4f})")
+        lines.append(line)
+    flags = ", ".join(s["flags_final"]) or "-"
+    lines.append(f"  flags        {flags};  max|u| " + (f"{s['max_abs_u']:.2f} {units['u']}" if s["max_abs_u"] is not None
+                                                     else "-"))
     if "rx_noise" in s:
         n = s["rx_noise"]
-        print(f"  telemetry    {s['frames']} frames sent, {n['telemetry_lost']} lost, {s['frames_dropped']} dropped")
-        print(f"  rx noise     {n['t1'] - n['t0']:g} s of random bytes at {n['bytes_per_second']:,.0f} B/s (seed {n['seed']}): "
-              f"{n['bytes']:,} bytes, {n['frames']:,} frames received; receiver FIFO full {n['receiver_fifo_full']} times")
-        print(f"  refusals     {n['refused_total']:,} (" + ", ".join(f"{k} {v:,}" for k, v in n["refused"].items())
-              + f"), applied {n['applied']}, unaccounted {n['unaccounted']}; loop busy at most "
-              f"{s['busy_cycles_max']} of {s['period_cycles']} cycles")
-    return 0
+        lines.append(f"  telemetry    {s['frames']} frames sent, {n['telemetry_lost']} lost, {s['frames_dropped']} dropped")
+        lines.append(f"  rx noise     {n['t1'] - n['t0']:g} s of random bytes at {n['bytes_per_second']:,.0f} B/s (seed "
+                     f"{n['seed']}): {n['bytes']:,} bytes, {n['frames']:,} frames received; receiver FIFO full "
+                     f"{n['receiver_fifo_full']} times")
+        lines.append(f"  refusals     {n['refused_total']:,} (" + ", ".join(f"{k} {v:,}" for k, v in n["refused"].items())
+                     + f"), applied {n['applied']}, unaccounted {n['unaccounted']}; loop busy at most "
+                     f"{s['busy_cycles_max']} of {s['period_cycles']} cycles")
+    if not s.get("ok", True):
+        lines.append(f"  BOARD FAILED {s['board_failure']}")
+    return lines

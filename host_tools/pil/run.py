@@ -29,25 +29,35 @@ FINAL_WINDOW_SECONDS = 1.0
 
 # struct lnoc_stats of firmware/main.c (AVR: no alignment padding, little-endian): steps,
 # cycles_sum (64-bit), cycles min/max/last, overruns, period_cycles_lo, busy_max,
-# latency_max, latency_sum (64-bit), encoder_errors, overrun_run_max, faults, wdt_resets.
-STATS_FORMAT = "<IQHHHHHHHQHBBBHH"   # ... frames_deferred, frame_cycles_max (u16, last)
+# latency_max, latency_sum (64-bit), encoder_errors, overrun_run_max, faults, wdt_resets,
+# frames_deferred, frame_cycles_max, fault_tick (u32), fault_first (u8).
+STATS_FORMAT = "<IQHHHHHHHQHBBBHHIB"
+_STATS_FORMAT_NO_FAULT_TICK = "<IQHHHHHHHQHBBBHH"
 _STATS_FORMAT_NO_DEFERRED = "<IQHHHHHHHQHBBB"
 _STATS_FORMAT_32 = "<IIHHHHHHHI"   # before the 64-bit sums (no fault fields)
+NO_FAULT_TICK = 0xFFFFFFFF
+
+
+def _flag_names(bits: int) -> list[str]:
+    return ([n for b, n in sorted(frames.FLAG_NAMES.items()) if bits >> b & 1]
+            + [f"bit{b}" for b in range(8) if bits >> b & 1 and b not in frames.FLAG_NAMES])
 
 
 def parse_stats(raw: bytes, period_cycles: int) -> dict:
     """struct lnoc_stats as the harness dumped it from RAM (the whole symbol: its size
-    tells the layout; an ELF from before the 64-bit sums still parses)."""
+    tells the layout; an ELF from before the 64-bit sums, or the fault tick, still parses)."""
     extra = {}
     if len(raw) >= struct.calcsize(_STATS_FORMAT_NO_DEFERRED):
-        tail = struct.unpack("<HH", raw[-4:]) if len(raw) >= struct.calcsize(STATS_FORMAT) else (0, 0)
-        fmt = _STATS_FORMAT_NO_DEFERRED
+        fmt = next(f for f in (STATS_FORMAT, _STATS_FORMAT_NO_FAULT_TICK, _STATS_FORMAT_NO_DEFERRED)
+                   if len(raw) >= struct.calcsize(f))
+        fields = struct.unpack(fmt, raw[:struct.calcsize(fmt)]) + (0, 0, NO_FAULT_TICK, 0)[len(fmt) - 15:]
         (steps, cyc_sum, cmin, cmax, clast, overruns, _period_lo, busy_max, lat_max, lat_sum,
-         enc_errors, run_max, faults, wdt_resets) = struct.unpack(fmt, raw[:struct.calcsize(fmt)])
+         enc_errors, run_max, faults, wdt_resets, deferred, frame_max, fault_tick, fault_first) = fields
         extra = {"encoder_errors": enc_errors, "overrun_run_max": run_max, "wdt_resets": wdt_resets,
-                 "frames_deferred": tail[0], "frame_cycles_max": tail[1],
-                 "faults": [n for b, n in sorted(frames.FLAG_NAMES.items()) if faults >> b & 1]
-                 + [f"bit{b}" for b in range(8) if faults >> b & 1 and b not in frames.FLAG_NAMES]}
+                 "frames_deferred": deferred, "frame_cycles_max": frame_max,
+                 "faults": _flag_names(faults),
+                 "fault_tick": None if fault_tick == NO_FAULT_TICK else fault_tick,
+                 "fault_first": _flag_names(fault_first)}
     else:
         (steps, cyc_sum, cmin, cmax, clast, overruns, _period_lo, busy_max, lat_max,
          lat_sum) = struct.unpack(_STATS_FORMAT_32, raw[:struct.calcsize(_STATS_FORMAT_32)])
@@ -150,14 +160,24 @@ class PilRun:
         return self.plant_y[np.minimum(ticks.astype(int), len(self.plant_y) - 1), k]
 
 
-def tracking_measures(t: np.ndarray, e: np.ndarray, final_window_seconds: float = FINAL_WINDOW_SECONDS) -> dict:
+def tracking_measures(t: np.ndarray, e: np.ndarray, final_window_seconds: float = FINAL_WINDOW_SECONDS,
+                      run_seconds: float | None = None) -> dict | None:
     """The SIL's tracking keys (but J_final, which needs every sample), on
-    e = y_d - y at the telemetry's sample times t."""
+    e = y_d - y at the telemetry's sample times t; None with no sample.  A final window as long
+    as the run or longer (run_seconds, default the samples' span) is the whole run: its
+    `final_window_seconds` says how long it really is and `final_window_is_whole_run` is set,
+    so that no report calls it a final window of the scenario's length."""
+    if not len(t):
+        return None
     a = np.abs(e)
-    final = a[t >= t[-1] - final_window_seconds + 1e-9] if len(t) else a
+    span = float(run_seconds) if run_seconds is not None else float(t[-1] - t[0])
+    whole = final_window_seconds >= span
+    final = a[t >= t[-1] - final_window_seconds + 1e-9]
     return {"max_abs_error": float(a.max()), "min_abs_error": float(a.min()), "mean_abs_error": float(a.mean()),
             "mean_error": float(np.mean(e)), "std_error": float(np.std(e)),
-            "final_window_max_abs_error": float(final.max()), "final_window_seconds": final_window_seconds,
+            "final_window_max_abs_error": float(final.max()),
+            "final_window_seconds": round(span, 6) if whole else final_window_seconds,
+            "final_window_is_whole_run": bool(whole),
             "sample_period_seconds": float(t[1] - t[0]) if len(t) > 1 else None}
 
 
@@ -251,6 +271,50 @@ def _units(fw) -> dict:
             "u": fw.schema.field(acts[0]).unit if acts else "1"}
 
 
+def _first_tick(r: PilRun, bit: int | None = None, overrun: bool = False) -> int | None:
+    """The tick of the first telemetry frame that shows flag `bit` (or, overrun=True, an overrun)."""
+    if not len(r.frames):
+        return None
+    hit = (r.frames.flags.astype(int) >> bit & 1).astype(bool) if bit is not None else r.frames.overruns > 0
+    idx = np.flatnonzero(hit)
+    return int(r.frames.tick[idx[0]]) if len(idx) else None
+
+
+def board_faults(r: PilRun) -> tuple[list[dict], str | None]:
+    """What went wrong on the board in a run: ([{"fault": ..., ...}], one line saying it), ([], None)
+    for a clean run -- every period's step on time, no latched fault, no watchdog reset."""
+    st, h = r.stats, r.fw.header.h_seconds
+    period = st["period_cycles"]
+    faults, words = [], []
+    if st["steps"] == 0:
+        started = bool(r.harness.get("timer_starts"))
+        faults.append({"fault": "no_steps", "timer_started": started})
+        words.append(f"the firmware ran no control step in {r.seconds:g} s"
+                     + ("" if started else " (its tick timer never started)"))
+    if st["overruns"]:
+        first = _first_tick(r, overrun=True)
+        faults.append({"fault": "overruns", "count": st["overruns"], "longest_run": st.get("overrun_run_max"),
+                       "busy_cycles_max": st["busy_max"], "latency_cycles_mean": round(st["latency_mean"], 1),
+                       "period_cycles": period, "first_seen_tick": first})
+        words.append(f"{st['overruns']} overruns ({st.get('overrun_run_max', '?')} in a row at most"
+                     + (f", the first by tick {first}" if first is not None else "")
+                     + f"): the busiest period took {st['busy_max']:,} cycles of the {period:,}-cycle period"
+                     + (f", the step with its I/O {st['latency_mean']:,.0f} on average"
+                        if st["latency_mean"] >= period else ""))
+    for name in st.get("faults", []):
+        bit = frames.FLAG[name].bit_length() - 1 if name in frames.FLAG else None
+        exact = name in st.get("fault_first", []) and st.get("fault_tick") is not None
+        tick = st["fault_tick"] if exact else (_first_tick(r, bit) if bit is not None else None)
+        faults.append({"fault": name, "tick": tick, "seconds": None if tick is None else round(tick * h, 6),
+                       "tick_exact": exact})
+        words.append(f"{name} latched " + ("at" if exact else "by") + f" tick {tick} ({tick * h:g} s)"
+                     if tick is not None else f"{name} latched")
+    if st.get("wdt_resets"):
+        faults.append({"fault": "watchdog_reset", "count": st["wdt_resets"]})
+        words.append(f"{st['wdt_resets']} watchdog resets")
+    return faults, ("; ".join(words) if words else None)
+
+
 def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | None = None,
               sil_delayed_mean_abs_error: float | None = None) -> dict:
     h = r.fw.header.h_seconds
@@ -258,7 +322,11 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
     e = tracking_error(r)
     st = r.stats
     period = st["period_cycles"]
+    faults, failure = board_faults(r)
     out = {
+        "ok": not faults,
+        "faults": faults,
+        "board_failure": failure,
         "example": r.fw.example,
         "seconds": r.seconds,
         "plant": r.harness.get("plant"),
@@ -278,12 +346,14 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
         "frames_dropped": int(r.frames.dropped[-1]) if len(r.frames) else None,
         "flags_final": [n for b, n in frames.FLAG_NAMES.items() if len(r.frames) and int(r.frames.flags[-1]) >> b & 1],
         "max_abs_u": float(np.abs(r.frames.u).max()) if len(r.frames) else None,
-        "tracking": tracking_measures(t, e, _final_window(r.fw)),
+        "tracking": tracking_measures(t, e, _final_window(r.fw), r.seconds),
         "sim_wall_seconds": r.harness["wall_seconds"],
     }
     if sizes:
         out.update({"flash_bytes": sizes["flash_bytes"], "static_ram_bytes": sizes["static_ram_bytes"],
                     "stack_bytes": sizes["stack_bytes"]})
+    if out["tracking"] is None:
+        return out
     if sil_mean_abs_error is not None:
         out["pil_vs_sil"] = {"mean_abs_error_ratio": out["tracking"]["mean_abs_error"] / sil_mean_abs_error,
                              "sil_mean_abs_error": sil_mean_abs_error}
