@@ -184,6 +184,23 @@ static void wait_tick(void)
 
 static model_outputs_t out;
 
+#ifdef LNOC_TEST_REGIONS
+/* Calibration build only (host_tools/pil/costs.py): the cycles of each part of a period -- the
+ * sensor read, the generated step, the checks and actuator write, the telemetry frame or the
+ * parameter poll -- with interrupts off for the whole busy period, so that they and the loop's
+ * own work (busy minus the parts) are their own cycles (the budget adds the interrupts); the
+ * busiest period's parts, and each part's maximum. */
+struct lnoc_regions {
+    uint16_t busy, read, step, post, frame, params;
+} lnoc_regions, lnoc_region_max;
+static struct lnoc_regions region;
+#define REGION_BEGIN(t) uint16_t t = cycles_now()
+#define REGION_END(field, t) (region.field = cycles_since((t), cycle_overhead))
+#else
+#define REGION_BEGIN(t) ((void)0)
+#define REGION_END(field, t) ((void)0)
+#endif
+
 #ifdef LNOC_TEST_SLOW_FROM_TICK
 /* Test build only (host_tools/pil/run.py Faults.slow_step): from that tick on, every
  * LNOC_TEST_SLOW_EVERY-th step (default every one) busy-waits LNOC_TEST_SLOW_CYCLES more,
@@ -214,18 +231,25 @@ static void control_step(void)
 #if LNOC_IO_SLOW_READ
     /* ADC conversions (~1,700 cycles each) are a wait, not work: the UART sends through them */
     uint16_t t0 = cycles_now();
+    REGION_BEGIN(t_read);
     lnoc_io_read(&in);
+    REGION_END(read, t_read);
     if (!overrun_run) uart_tx_pause();
 #else
     if (!overrun_run) uart_tx_pause();
     uint16_t t0 = cycles_now();
+    REGION_BEGIN(t_read);
     lnoc_io_read(&in);
+    REGION_END(read, t_read);
 #endif
     /* One call.  The generated <model>_output / <model>_update pair would write the actuators
      * before the learning (input-to-actuation delay ~0.3 ms instead of 0.46 ms, measured on the
      * thesis's motor example) but costs ~260 cycles a step more; against an 8,000-cycle budget
      * the single step wins, and the SIL models the delay (the scenario's latency). */
+    REGION_BEGIN(t_step);
     unsigned status = M_(_step)(&lnoc_ctrl_state, &in, &out);
+    REGION_END(step, t_step);
+    REGION_BEGIN(t_post);
 #ifdef LNOC_TEST_SLOW_FROM_TICK
     test_slow_step();
 #endif
@@ -250,6 +274,7 @@ static void control_step(void)
         }
     }
     /* the actuators are written last, so the input-to-actuation delay is the step itself */
+    REGION_END(post, t_post);
     uint16_t c = cycles_since(t0, cycle_overhead);
     if (c > lnoc_stats.latency_max) lnoc_stats.latency_max = c;
     lnoc_stats.latency_sum += c;
@@ -345,6 +370,9 @@ int main(void)
     for (;;) {
         wait_tick();
         uint16_t t_busy = cycles_now();
+#ifdef LNOC_TEST_REGIONS
+        cli();
+#endif
         wdt_reset();
 #ifdef LNOC_TEST_WDT_HANG_TICK
         /* Test build only (run.py Faults.wdt_hang): at that tick the loop hangs, interrupts
@@ -381,7 +409,9 @@ int main(void)
             ack_pending = 0;
 #endif
             uint16_t t_tlm = cycles_now();
+            REGION_BEGIN(t_frame);
             send_telemetry();
+            REGION_END(frame, t_frame);
             uint16_t c = cycles_since(t_tlm, cycle_overhead);
             if (c > lnoc_stats.frame_cycles_max) lnoc_stats.frame_cycles_max = c;
         }
@@ -389,11 +419,23 @@ int main(void)
         else {
             /* between two steps, in a period without a frame; a set applied is acknowledged by a
              * frame as soon as the transmit ring can take one (the frames go on a period apart from it) */
+            REGION_BEGIN(t_params);
             if (params_poll(&lnoc_ctrl_state, step_tick)) ack_pending = 1;
+            REGION_END(params, t_params);
         }
 #endif
         uint16_t b = cycles_since(t_busy, cycle_overhead);
         if (b > lnoc_stats.busy_max) lnoc_stats.busy_max = b;
+#ifdef LNOC_TEST_REGIONS
+        region.busy = b;
+        if (b > lnoc_regions.busy) lnoc_regions = region;
+        for (uint8_t k = 0; k < sizeof region / sizeof(uint16_t); k++) {
+            uint16_t *m = (uint16_t *)&lnoc_region_max + k;
+            if (((const uint16_t *)&region)[k] > *m) *m = ((const uint16_t *)&region)[k];
+        }
+        memset(&region, 0, sizeof region);
+        sei();
+#endif
         busy = 0;
     }
 }

@@ -23,6 +23,8 @@
  *                    and over; the summary's "rx_noise" counts the bytes and the delimited frames the
  *                    receiver got, the bytes sent while it was off, and how often simavr's 64-byte input
  *                    FIFO was full (a byte then lost: must stay 0 for the counts to be exact)
+ *   ... --isr-stats  per interrupt vector, the cycles from its dispatch to its reti (count, min,
+ *                    max, sum: "isr" in the summary), for host_tools/pil/costs.py
  *   ... --pty LINK   UART0 output also to a pseudo-terminal whose slave LINK symlinks to;
  *                    what a program writes to LINK reaches UART0's receiver (as --rx);
  *                    waits for a reader to open LINK, then runs paced to real time and
@@ -56,6 +58,7 @@
 #include <avr_ioport.h>
 #include <avr_uart.h>
 #include <sim_avr.h>
+#include <sim_interrupts.h>
 #include <sim_elf.h>
 #include <sim_irq.h>
 
@@ -123,6 +126,12 @@ static struct {
     uint32_t rxn_state;
     avr_cycle_count_t rxn_cycles;
     uint64_t rxn_bytes, rxn_frames, rxn_seg, rxn_unheard, rxn_fifo_full;
+    /* --isr-stats: per vector, cycles from dispatch to reti */
+    int isr_stats;
+    int isr_vector;                      /* running (no nesting: the firmware's ISRs keep I clear) */
+    avr_cycle_count_t isr_start;
+    uint64_t isr_n[64], isr_sum[64];
+    uint32_t isr_min[64], isr_max[64];
 } g;
 
 static void fail(const char *what)
@@ -145,6 +154,23 @@ static void mirror_flash(avr_t *avr)
     if (!f) fail("out of memory");
     for (uint32_t a = size; a < 0x10000u; a++) f[a] = f[a % size];
     avr->flash = f;
+}
+
+/* The global "running" IRQ: the vector number on dispatch, 0 (or the interrupted one) on reti. */
+static void isr_running(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)param;
+    if (g.isr_vector > 0 && g.isr_vector < 64 && (int)value != g.isr_vector) {
+        uint32_t c = (uint32_t)(g.avr->cycle - g.isr_start);
+        int v = g.isr_vector;
+        if (!g.isr_n[v] || c < g.isr_min[v]) g.isr_min[v] = c;
+        if (c > g.isr_max[v]) g.isr_max[v] = c;
+        g.isr_n[v]++;
+        g.isr_sum[v] += c;
+    }
+    g.isr_vector = (int)value;
+    g.isr_start = g.avr->cycle;
 }
 
 static void no_sleep(avr_t *avr, avr_cycle_count_t how_long)
@@ -575,6 +601,7 @@ int main(int argc, char **argv)
             n_dumps++;
         } else if (!strcmp(a, "--replay")) replay_path = v;
         else if (!strcmp(a, "--pty")) pty_link = v;
+        else if (!strcmp(a, "--isr-stats")) { g.isr_stats = atoi(v); }
         else if (!strcmp(a, "--rx")) read_rx_schedule(v);
         else if (!strcmp(a, "--rx-noise")) {
             unsigned long long cyc;
@@ -612,6 +639,8 @@ int main(int argc, char **argv)
     avr_irq_register_notify(avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), uart_byte, NULL);
     g.irq_uart_in = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
     avr_irq_register_notify(avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), rx_fifo_full, NULL);
+    if (g.isr_stats)
+        avr_irq_register_notify(avr_get_interrupt_irq(g.avr, AVR_INT_ANY) + AVR_INT_IRQ_RUNNING, isr_running, NULL);
     g.irq_a = avr_io_getirq(g.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), ENC_A_PIN);
     g.irq_b = avr_io_getirq(g.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), ENC_B_PIN);
     g.avr->vcc = g.avr->avcc = g.avr->aref = 5000;   /* mV: the UNO's 5 V, AVcc the ADC's reference */
@@ -699,6 +728,16 @@ int main(int argc, char **argv)
         printf("\"");
     }
     printf("]");
+    if (g.isr_stats) {
+        printf(", \"isr\": {");
+        for (int v = 0, first = 1; v < 64; v++) {
+            if (!g.isr_n[v]) continue;
+            printf("%s\"%d\": [%llu, %u, %u, %llu]", first ? "" : ", ", v, (unsigned long long)g.isr_n[v],
+                   g.isr_min[v], g.isr_max[v], (unsigned long long)g.isr_sum[v]);
+            first = 0;
+        }
+        printf("}");
+    }
     print_cycles("resets", g.resets, g.n_resets);
     print_cycles("timer_starts", g.starts, g.n_starts);
     printf("}\n");

@@ -183,9 +183,12 @@ def tracking_measures(t: np.ndarray, e: np.ndarray, final_window_seconds: float 
 
 def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareBuild | None = None,
             gen_dir: pathlib.Path | None = None, faults: Faults | None = None,
-            workdir: pathlib.Path | None = None, rx: list | None = None, rx_noise: RxNoise | None = None) -> PilRun:
+            workdir: pathlib.Path | None = None, rx: list | None = None, rx_noise: RxNoise | None = None,
+            isr_stats: bool = False, symbols: tuple[str, ...] = ()) -> PilRun:
     """rx: [(t seconds, bytes)] for UART0's receiver (parameter writes, host_tools/tune.py);
-    rx_noise: random bytes there at the line's rate."""
+    rx_noise: random bytes there at the line's rate; isr_stats: the harness times every interrupt
+    (harness["isr"]: vector -> [count, min, max, sum] cycles from dispatch to reti); symbols: more
+    RAM symbols of the ELF read at the end (harness["symbols"]: name -> bytes)."""
     fw = fw or build.build_firmware(example, gen_dir=gen_dir)
     if fw.model is None:
         from lnoc_codegen.errors import ModelError
@@ -208,11 +211,16 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
            "--period-cycles", str(round(build.F_CPU * fw.header.h_seconds))]
     if params_at is not None:
         cmd += ["--dump", f"{params_at[0]},{params_at[1]}"]
+    extra = [build.symbol_address(fw.elf, name) for name in symbols]
+    for addr, size in extra:
+        cmd += ["--dump", f"{addr},{size}"]
     if rx:
         (wd / "rx.txt").write_text("".join(f"{float(t)!r} {bytes(b).hex()}\n" for t, b in rx))
         cmd += ["--rx", str(wd / "rx.txt")]
     if rx_noise is not None:
         cmd += ["--rx-noise", rx_noise.option(fw.baud)]
+    if isr_stats:
+        cmd += ["--isr-stats", "1"]
     if faults.stuck_at is not None:
         cmd += ["--stuck", repr(faults.stuck_at)]
     if faults.noise is not None:
@@ -230,6 +238,8 @@ def run_pil(example: str = "dc_motor", seconds: float = 8.0, fw: build.FirmwareB
     fr = frames.decode(uart.read_bytes(), fw.schema)
     if params_at is not None:
         stats["params"] = parse_params(bytes.fromhex(summary["dumps"][1]))
+    first = 2 if params_at is not None else 1
+    summary["symbols"] = {name: bytes.fromhex(d) for name, d in zip(symbols, summary["dumps"][first:])}
     run = make_run(fw, seconds, fr, plant.read_bytes(), stats, summary)
     if tmp is not None:
         tmp.cleanup()
