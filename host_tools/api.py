@@ -11,6 +11,7 @@ the same dict that the command's --json prints.
 """
 from __future__ import annotations
 
+import math
 import pathlib
 
 from lnoc_codegen import tick
@@ -75,12 +76,13 @@ def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int
     # the step's cycles first, a property of the model whatever the I/O and the telemetry
     budget = step_budget(fw_model, hdr, gen_dir, build_dir, allow_overrun)
     # the I/O map (the model's, else the thesis's rig for a one-input, one-output controller), checked
-    # before anything is built; the frame is made from it
+    # before anything is built; the frame is made from it; then the step with its I/O in the period
     from lnoc_codegen.backends import uno
 
     io, io_note = uno.resolve_io(fw_model, hdr.interface)
-    uart = build.check_uart(frames.schema_for(hdr, io=io).wire_len,
-                            build.frame_period_ms(telemetry_period_ms, hdr.h_seconds), baud)
+    frame_len = frames.schema_for(hdr, io=io).wire_len
+    budget = board_budget(budget, fw_model, hdr, io, frame_len, baud, allow_overrun)
+    uart = build.check_uart(frame_len, build.frame_period_ms(telemetry_period_ms, hdr.h_seconds), baud)
     uart.update(line_share(uart, budget))
     fw = build.build_firmware(fw_model if fw_model is not None else name, gen_dir=gen_dir, build_dir=build_dir,
                               telemetry_period_ms=telemetry_period_ms, baud=baud)
@@ -99,7 +101,7 @@ def line_share(uart: dict, budget: dict) -> dict:
     """The firmware holds the UART's transmitter while the step runs (a clean cycle count), so the
     line carries a frame only in the rest of the period: {"bytes_beside_step": ..., "warning": ...}
     when the frame does not fit there (frames are then dropped now and then)."""
-    share = budget.get("share")
+    share = budget.get("step_share", budget.get("share"))
     if not isinstance(share, (int, float)):
         return {}
     # the step's share, and ~5 % more for the loop's own work around it (sensors, actuators, checks)
@@ -127,7 +129,27 @@ class StepOverrun(ModelError):
 
     def __init__(self, name: str, budget: dict):
         self.budget = budget
-        super().__init__(name, _budget_sentence(budget), OVERRUN_FIX)
+        super().__init__(name, _budget_sentence(budget), _overrun_fix(budget))
+
+
+def _overrun_fix(b: dict) -> str:
+    """OVERRUN_FIX, or when the I/O is what does not fit: the shortest period that holds the step
+    and its I/O, and the I/O's costliest part."""
+    if "io_cycles" not in b or b["io_cycles"] is None or b["total_cycles"] is None:
+        return OVERRUN_FIX
+    from lnoc_codegen import budget as cycle_budget
+
+    need = b["total_cycles"] / b["share_max"]
+    near = [n for n in tick.nearest(math.ceil(need) - 1) if n >= need] or [math.ceil(need)]
+    parts = b["io"]["parts"]
+    part = max(("read", "post", b["io"]["telemetry"]), key=parts.get)
+    what = {"read": f"the sensors' {parts['read']:,} cycles (each ADC conversion ~{cycle_budget.IO_COSTS['read']['analog_conversion']:,}: "
+                    "less oversampling)",
+            "post": f"the actuators' {parts['post']:,} cycles",
+            "frame": f"the telemetry frame's {parts['frame']:,} cycles (fewer fields)",
+            "params": f"the parameter frame's {parts['params']:,} cycles"}[part]
+    return (f"raise h to {near[0] / cycle_budget.F_CPU * 1e3:.4g} ms or more, lighten the I/O ({what}) or the step "
+            f"(the costliest block first), or pass --allow-overrun")
 
 
 def _code_sha256(gen_dir: pathlib.Path, name: str) -> str:
@@ -194,11 +216,11 @@ def _measurement(hdr, gen_dir: pathlib.Path, build_dir) -> tuple[dict, pathlib.P
 def step_budget(fw_model, hdr, gen_dir: pathlib.Path, build_dir=None, allow_overrun: bool = False) -> dict:
     """The step's cycles against the period 16e6 h (lnoc_codegen.budget.step_budget: at most
     STEP_SHARE_MAX of it): `lnoc bench`'s worst step when it measured this exact code, else the
-    generation-time estimate.  Raises StepOverrun when it does not fit, unless allow_overrun.
-    Returns {"source": "measured"|"estimate"|None, "cycles_max" or "cycles_estimate",
-    "period_cycles", "share", "share_max", "fits", "costliest_block": {"name", "cycles"},
-    "allowed_overrun", "warning"} (source None, nothing checked: generated files whose model
-    is not at hand, never benched)."""
+    generation-time estimate.  Raises StepOverrun when the step alone does not fit, unless
+    allow_overrun (board_budget then adds the I/O).  Returns {"source": "measured"|"estimate"|None,
+    "cycles_max" or "cycles_estimate", "step_cycles", "period_cycles", "share", "share_max", "fits",
+    "costliest_block": {"name", "cycles"}, "allowed_overrun", "warning"} (source None, nothing
+    checked: generated files whose model is not at hand, never benched)."""
     from lnoc_codegen import budget as cycle_budget
 
     period = round(cycle_budget.F_CPU * hdr.h_seconds)
@@ -217,13 +239,14 @@ def step_budget(fw_model, hdr, gen_dir: pathlib.Path, build_dir=None, allow_over
         blocks = dict(est["blocks"])
         out.update(source="estimate", cycles_estimate=cycles)
     else:
-        out.update(share=None, fits=None, costliest_block=None, allowed_overrun=False,
+        out.update(step_cycles=None, share=None, fits=None, costliest_block=None, allowed_overrun=False,
                    warning=f"{hdr.name}: step cycles not checked against the period: the model of these generated "
                            f"files is not at hand and `lnoc bench` has not measured them")
         return out
     decision = cycle_budget.step_budget(cycles, period)
     costliest = max(blocks, key=blocks.get) if blocks else None
-    out.update(share=round(decision["share"], 4), share_max=decision["share_max"], fits=decision["fits"],
+    out.update(step_cycles=cycles, share=round(decision["share"], 4), share_max=decision["share_max"],
+               fits=decision["fits"],
                costliest_block={"name": costliest, "cycles": blocks[costliest]} if costliest else None,
                allowed_overrun=bool(not decision["fits"] and allow_overrun), warning=None)
     if not decision["fits"]:
@@ -232,9 +255,43 @@ def step_budget(fw_model, hdr, gen_dir: pathlib.Path, build_dir=None, allow_over
         out["warning"] = (f"{hdr.name}: {_budget_sentence(out)}; built anyway (--allow-overrun): on the chip the "
                           f"loop overruns, about {cycle_budget.F_CPU / cycles:.0f} Hz are achievable, and "
                           f"overruns in a row latch the overrun fault (drive off)")
-    elif decision["share"] > NEAR_SHARE:
-        out["warning"] = (f"{hdr.name}: the step takes {decision['share']:.0%} of the period, "
-                          f"{_cycles_phrase(out)}: little room left for I/O and telemetry; check with lnoc pil")
+    return out
+
+
+def board_budget(step: dict, fw_model, hdr, io, frame_len: int, baud: int = 115200,
+                 allow_overrun: bool = False) -> dict:
+    """step_budget's result with the firmware's I/O in the period (lnoc_codegen.budget.board_budget):
+    the period holds the step and its I/O within STEP_SHARE_MAX, else StepOverrun naming both
+    (unless allow_overrun); the worst case (the step's bound and the I/O) is reported beside,
+    with a warning when it is above the period.  Adds "step_cycles", "step_bound_cycles",
+    "io_cycles", "total_cycles", "worst_case_cycles", "worst_case_share", "io" and "notes"; "share"
+    and "fits" become the step's and the I/O's; "step_share" keeps the step's alone."""
+    from lnoc_codegen import budget as cycle_budget
+    from lnoc_codegen.compose import compose
+
+    if step["source"] is None:
+        return step
+    program = compose(fw_model) if fw_model is not None and fw_model.fingerprint() == hdr.model_hash else None
+    plan = tick.plan(hdr.h_seconds)
+    tunables = bool(hdr.interface.get("tunables"))
+    b = cycle_budget.board_budget(program, io, frame_len, step["step_cycles"], plan.period_cycles,
+                                  plan.hardware_cycles, plan.divider, baud, tunables,
+                                  hdr.interface.get("input_ranges"))
+    out = dict(step, step_share=step["share"], **{k: v for k, v in b.items() if k not in ("share_max",)})
+    out["allowed_overrun"] = bool(not b["fits"] and allow_overrun)
+    if not b["fits"] and step["fits"]:
+        if not allow_overrun:
+            raise StepOverrun(hdr.name, out)
+        out["warning"] = (f"{hdr.name}: {_budget_sentence(out)}; built anyway (--allow-overrun): on the chip the "
+                          f"loop overruns, and overruns in a row latch the overrun fault (actuators safe)")
+    elif b["fits"] and b["share"] > NEAR_SHARE:
+        out["warning"] = (f"{hdr.name}: the step and its I/O take {b['share']:.0%} of the period ({_cycles_phrase(out)} "
+                          f"and {b['io_cycles']:,} of I/O): little room left; check with lnoc pil")
+    if b["fits"] and b["worst_case_cycles"] is not None and b["worst_case_cycles"] > plan.period_cycles:
+        out["worst_case_warning"] = (
+            f"{hdr.name}: the worst case, {b['worst_case_cycles']:,} cycles (the step's bound "
+            f"{b['step_bound_cycles']:,}: every float routine at its slowest, and the I/O), is above the "
+            f"{plan.period_cycles:,}-cycle period: a period whose operands all take the slow paths overruns")
     return out
 
 
@@ -245,11 +302,17 @@ def _cycles_phrase(b: dict) -> str:
 
 
 def _budget_sentence(b: dict) -> str:
+    from lnoc_codegen.budget import io_phrase
+
     cb = b["costliest_block"]
-    return (f"the step needs {_cycles_phrase(b)}, but the period is {b['period_cycles']:,} cycles "
-            f"(16 MHz x h, h = {b['h_seconds'] * 1e3:g} ms): {b['share']:.0%} of it, above the "
-            f"{b['share_max']:.0%} the step may use (the rest is the firmware's I/O and telemetry)"
-            + (f"; the costliest block is {cb['name']} with {cb['cycles']:,} cycles" if cb else ""))
+    block = f"; the costliest block is {cb['name']} with {cb['cycles']:,} cycles" if cb else ""
+    head = (f"the period is {b['period_cycles']:,} cycles (16 MHz x h, h = {b['h_seconds'] * 1e3:g} ms)")
+    if "io_cycles" not in b:   # the step alone does not fit
+        return (f"the step needs {_cycles_phrase(b)}, but {head}: {b['share']:.0%} of it, above the "
+                f"{b['share_max']:.0%} the step may use (the rest is the firmware's I/O and telemetry){block}")
+    return (f"the step needs {_cycles_phrase(b)} and its I/O {b['io_cycles']:,} ({io_phrase(b)}): "
+            f"{b['total_cycles']:,} cycles, but {head}: {b['share']:.0%} of it, above the {b['share_max']:.0%} a "
+            f"period may hold{block}")
 
 
 def pil(model, seconds: float = 8.0, gen_dir=None, compare_sil: bool = True, seed: int = 0, sets=(),
@@ -312,3 +375,29 @@ def _generated(model, gen_dir, build_dir, seed, sets):
         return m, m.name, build.generate(m, bdir / "gen")
     m, name = build.model_and_name(model, gen_dir)
     return m, name, pathlib.Path(gen_dir).resolve()
+
+
+def check_budget(model, baud: int = 115200) -> dict | None:
+    """`lnoc check`'s budget of a one-board model: the estimated step and its I/O in the period, the
+    worst case (lnoc_codegen.budget.board_budget; the same figures lnoc build holds against the
+    period, before anything is generated).  None when the model has no I/O map the firmware can
+    take (lnoc build names the field); ModelError("h", ...) when the tick cannot make h."""
+    from lnoc_codegen import budget as cycle_budget
+    from lnoc_codegen.backends.uno import resolve_io_for
+    from lnoc_codegen.compose import compose
+
+    plan = tick.plan(model.h)
+    program = compose(model)
+    try:
+        io, note = resolve_io_for(model, program.name, [i.name for i in program.inputs], list(program.u_names))
+    except ModelError:
+        return None
+    est = cycle_budget.estimate_cycles(program)
+    costliest = est["costliest"]
+    b = cycle_budget.board_budget(program, io, cycle_budget.frame_bytes(program, io), est["step"], plan.period_cycles,
+                                  plan.hardware_cycles, plan.divider, baud, bool(program.tunables),
+                                  model.declared_input_ranges([i.name for i in program.inputs]))
+    return {"source": "estimate", "cycles_estimate": int(est["step"]), "h_seconds": float(model.h),
+            "step_share": round(est["step"] / plan.period_cycles, 4), "tick": plan.describe(),
+            "costliest_block": {"name": costliest, "cycles": est["blocks"][costliest]} if costliest else None,
+            "allowed_overrun": False, "io_note": note, **b}

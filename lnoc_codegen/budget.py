@@ -31,14 +31,25 @@ A Piecewise counts its costliest branch (as the FLOP counter does), so the
 estimate leans to the worst case; libm times depend on the argument a little.
 The model is per operation, not per example: the same constants for every
 program.  `tests/test_budget_estimate.py` checks it against `lnoc bench`.
+
+The same model at the float routines' maxima is the step's worst-case bound
+(`step_bound`): every +, -, x, / and libm call at the most cycles the chip took for
+it over its input range (lnoc_codegen/data/uno.json, measured by
+`python -m host_tools.pil.costs`: an addition that cancels 23 bits takes 298 cycles,
+a typical one ~120), every Piecewise -- saturation, the box projection, the dead
+zone, the bad-input guard's comparisons -- in its costliest branch, every product by
+2^k on its slow path.  `io_budget` adds what the firmware does around the step in
+one period (the sensors, the actuators, the telemetry frame or a parameter frame,
+the loop's own work and the interrupts that fall into it), from the same file.
 """
 from __future__ import annotations
 
+import math
 
-from lnoc_codegen import ir
+from lnoc_codegen import board, ir
 from lnoc_codegen.design import Finding
 
-F_CPU = 16_000_000  # Hz, the UNO's crystal
+F_CPU = board.F_CPU  # Hz, the UNO's crystal
 
 # measured cycles of the float routines (avr-libc 2.0, avr-gcc 5.4; avr-facts.md)
 OP_CYCLES = {"add": 120, "mul": 130, "div": 470, "cmp": 15}  # cmp: against a constant on the bit pattern (_fastpaths.j2)
@@ -66,6 +77,27 @@ COSTS = {"ops": OP_CYCLES, "calls": CALL_CYCLES, "scale": SCALE_CYCLES, "int_to_
          "loop_iteration": LOOP_ITERATION, "step_fixed": STEP_FIXED, "per_state": PER_STATE,
          "per_output": PER_OUTPUT, "isfinite": ISFINITE}
 
+MEASURED = board.FACTS.get("measured", {})
+ROUTINES = MEASURED.get("float_routines", {})
+
+
+def _routine_max(name: str, typical: int) -> int:
+    """The measured maximum of a float routine (data/uno.json), the typical cost when not measured."""
+    return int(ROUTINES[name]["max"]) if name in ROUTINES else typical
+
+
+# the prices of the worst case: every routine at its measured maximum over its input range; an
+# addition and a subtraction are one routine (__addsf3); a product by 2^k may take the slow path
+# (a zero, a subnormal, an overflow: a real multiplication after the exponent test)
+WORST_COSTS = dict(COSTS,
+                   ops={"add": max(_routine_max("add", 120), _routine_max("sub", 120)),
+                        "mul": _routine_max("mul", 130), "div": _routine_max("div", 470),
+                        "cmp": OP_CYCLES["cmp"]},   # the fast path is inline integer code
+                   calls={**CALL_CYCLES, **{f: _routine_max(f, c) for f, c in CALL_CYCLES.items() if f != "copysign"}},
+                   scale=SCALE_CYCLES + _routine_max("mul", 130),
+                   int_to_float=_routine_max("int_to_float", INT_TO_FLOAT),
+                   float_to_int=_routine_max("float_to_int", FLOAT_TO_INT))
+
 
 def _used_symbols(program: ir.StepProgram) -> set:
     used = set()
@@ -79,30 +111,33 @@ def _used_symbols(program: ir.StepProgram) -> set:
     return used
 
 
-def _phase_cycles(program: ir.StepProgram) -> int:
+def _phase_cycles(program: ir.StepProgram, costs: dict = COSTS) -> int:
     """The angles and table reads of the phases (the C computes them before the first block)."""
     used = _used_symbols(program)
+    op, i2f = costs["ops"], costs["int_to_float"]
     cycles = 0
     for ph in program.phases:
         if ph.symbol in used:
-            cycles += INT_TO_FLOAT + OP_CYCLES["mul"] + MOVE_PER_FLOP
+            cycles += i2f + op["mul"] + MOVE_PER_FLOP
         if ph.two_level and (ph.sin_symbol in used or ph.cos_symbol in used):   # ir.TWO_LEVEL_DOC, float
-            cycles += 4 * TABLE_READ + INT_TO_FLOAT + 7 * OP_CYCLES["mul"] + 4 * OP_CYCLES["add"] + 11 * MOVE_PER_FLOP
+            cycles += 4 * TABLE_READ + i2f + 7 * op["mul"] + 4 * op["add"] + 11 * MOVE_PER_FLOP
         elif ph.split and (ph.sin_symbol in used or ph.cos_symbol in used):    # ir.SPLIT_DOC
-            cycles += 4 * TABLE_READ + UDIV16 + 4 * OP_CYCLES["mul"] + 2 * OP_CYCLES["add"] + 6 * MOVE_PER_FLOP
+            cycles += 4 * TABLE_READ + UDIV16 + 4 * op["mul"] + 2 * op["add"] + 6 * MOVE_PER_FLOP
         elif ph.tabulated and (ph.sin_symbol in used or ph.cos_symbol in used):
             cycles += 2 * TABLE_READ
     return cycles
 
 
-def block_cycles(ops: dict) -> dict:
-    """One block's estimate from its `count_program(...)["ops"]` entry:
+def block_cycles(ops: dict, costs: dict = COSTS) -> dict:
+    """One block's estimate from its `count_program(...)["ops"]` entry, at `costs` (COSTS, the
+    typical cycles; WORST_COSTS, the maxima):
     {"ops": cycles of + - x / and compares, "calls": of math calls, "overhead": moves, loops, tables,
     "total": their sum}, and for a LayerBlock "learning": the part of "total" that is its learning loop."""
+    op, call = costs["ops"], costs["calls"]
     n_ops = sum(ops[k] for k in OP_CYCLES)
-    arith = sum(OP_CYCLES[k] * ops[k] for k in OP_CYCLES)
-    arith -= (OP_CYCLES["mul"] - SCALE_CYCLES) * ops.get("scaled", 0)   # x 2^k: an exponent add
-    calls = sum(CALL_CYCLES.get(f, CALL_CYCLES["pow"]) * n for f, n in ops["calls"].items())
+    arith = sum(op[k] * ops[k] for k in OP_CYCLES)
+    arith -= (op["mul"] - costs["scale"]) * ops.get("scaled", 0)   # x 2^k: an exponent add
+    calls = sum(call.get(f, call["pow"]) * n for f, n in ops["calls"].items())
     n_calls = sum(n for f, n in ops["calls"].items() if f != "copysign")
     overhead = MOVE_PER_FLOP * n_ops + CALL_SETUP * n_calls
     overhead += TABLE_READ * ops.get("table_reads", 0)
@@ -110,12 +145,13 @@ def block_cycles(ops: dict) -> dict:
     overhead += 2 * LOOP_ITERATION * ops.get("iterations", 0)
     out = {"ops": arith, "calls": calls, "overhead": overhead, "total": arith + calls + overhead}
     if "learning" in ops:  # the part of the total that runs when the state advances
-        out["learning"] = block_cycles(ops["learning"])["total"] + LOOP_ITERATION * ops.get("iterations", 0)
+        out["learning"] = block_cycles(ops["learning"], costs)["total"] + LOOP_ITERATION * ops.get("iterations", 0)
     return out
 
 
-def estimate_cycles(program: ir.StepProgram, counts: dict | None = None) -> dict:
-    """Estimated ATmega328P cycles of one `<name>_step` at 16 MHz.
+def estimate_cycles(program: ir.StepProgram, counts: dict | None = None, costs: dict = COSTS) -> dict:
+    """Estimated ATmega328P cycles of one `<name>_step` at 16 MHz, at `costs` (COSTS: the typical
+    cycles of each operation, the estimate; WORST_COSTS: their maxima, the bound of step_bound).
 
     Returns {"blocks": {block: cycles}, "detail": {block: {"ops", "calls", "overhead", "total"}},
     "overhead": cycles outside the blocks' arithmetic (call, state commits, output copies, status),
@@ -126,8 +162,8 @@ def estimate_cycles(program: ir.StepProgram, counts: dict | None = None) -> dict
         from lnoc_codegen.flops import count_program
 
         counts = count_program(program)
-    detail = {name: block_cycles(ops) for name, ops in counts["ops"].items()}
-    phases = _phase_cycles(program)
+    detail = {name: block_cycles(ops, costs) for name, ops in counts["ops"].items()}
+    phases = _phase_cycles(program, costs)
     if detail and phases:  # the angles are computed right after the first block's hook
         first = detail[next(iter(detail))]
         first["overhead"] += phases
@@ -140,7 +176,12 @@ def estimate_cycles(program: ir.StepProgram, counts: dict | None = None) -> dict
     period = F_CPU * float(program.h)
     return {"blocks": blocks, "detail": detail, "overhead": overhead, "step": step,
             "period_cycles": round(period), "load": step / period if period > 0 else float("inf"),
-            "costliest": max(blocks, key=blocks.get) if blocks else None, "costs": COSTS}
+            "costliest": max(blocks, key=blocks.get) if blocks else None, "costs": costs}
+
+
+def step_bound(program: ir.StepProgram, counts: dict | None = None) -> dict:
+    """The step's worst-case cycles: estimate_cycles at WORST_COSTS (see the module docstring)."""
+    return estimate_cycles(program, counts, WORST_COSTS)
 
 
 def _breakdown(ops: dict, d: dict) -> str:
@@ -202,3 +243,179 @@ def step_budget(cycles: float, period_cycles: float, share_max: float = STEP_SHA
     limit = round(share_max * period_cycles)
     share = cycles / period_cycles if period_cycles > 0 else float("inf")
     return {"share": share, "share_max": share_max, "limit_cycles": limit, "fits": cycles <= limit}
+
+
+# --- the firmware's I/O around the step, per period ---------------------------------------------
+
+IO_COSTS = MEASURED.get("io", {})
+ISR_ENTRY = 8    # cycles: the interrupt response (4, datasheet) and the instruction it waits for (<= 4)
+WAKE = 50        # cycles from the tick interrupt's reti to the loop's first timestamp (wait_tick's tail,
+                 # counted in the disassembly): in the period, before the PIL's busy window
+DIGITAL_READ = 20  # a pin read and a choice of two float constants (inline; not calibrated)
+UART_RING = 128    # bytes the transmit ring holds (firmware/config.h LNOC_TX_RING_SIZE)
+
+
+def _margin(*routines: str) -> int:
+    """What the float routines inside a measured I/O part may take beyond what the calibration
+    run saw: each routine's maximum over its mean (data/uno.json)."""
+    return sum(int(ROUTINES[r]["max"]) - int(ROUTINES[r]["mean"]) for r in routines if r in ROUTINES)
+
+
+def _input_cycles(s) -> int:
+    read = IO_COSTS["read"]
+    offset = _routine_max("add", 120) if getattr(s, "offset", 0) else 0
+    if s.kind == "analog":
+        return read["analog_fixed"] + s.oversample * read["analog_conversion"] + _margin("uint_to_float", "mul") + offset
+    if s.kind == "encoder":
+        return read["encoder"] + _margin("int_to_float", "mul") + offset
+    return DIGITAL_READ
+
+
+def _output_cycles(s) -> int:
+    post = IO_COSTS["post"]
+    base = post["hbridge_stall"] if s.kind == "hbridge" else post["unipolar"]
+    return base + _margin("cmp_gt", "cmp_lt", "mul", "float_to_int")
+
+
+def encoder_edge_rate(io, input_ranges: dict | None = None) -> tuple[float | None, str | None]:
+    """(counts per second the encoder can produce, where that bound comes from), (None, None)
+    without an encoder; (None, why) when nothing bounds it.  Bounds: the encoder's max_rate, else a
+    declared input range of its measured first derivative (the controller input dy1)."""
+    enc = [(n, s) for n, s in io.inputs.items() if s.kind == "encoder"]
+    if not enc:
+        return None, None
+    name, s = enc[0]
+    if s.max_rate is not None:
+        return float(s.max_rate) / abs(s.scale), f"io.inputs.{name}.max_rate = {s.max_rate:g} per s"
+    rng = (input_ranges or {}).get("dy1")
+    if rng is not None:
+        top = max(abs(float(rng[0])), abs(float(rng[1])))
+        return top / abs(s.scale), f"input_ranges.dy1 (|{name}'| <= {top:g} per s)"
+    return None, (f"io.inputs.{name}: nothing bounds the encoder's count rate (give Encoder(max_rate=...) or an input "
+                  f"range of the measured rate, dy1); its interrupt is counted once a period")
+
+
+def frame_bytes(program: ir.StepProgram, io) -> int:
+    """The telemetry frame's bytes on the wire for this controller and I/O map (what lnoc build's
+    packer sends; lnoc_codegen.telemetry.rig_schema), without generating the code."""
+    from lnoc_codegen.backends.c.interface import build as interface_of
+    from lnoc_codegen.telemetry import rig_schema
+
+    iface = interface_of(program.name, inputs=[i.name for i in program.inputs],
+                         outputs=[o.name for o in program.outputs], state=[], h_seconds=float(program.h),
+                         estimates=[e.name for e in program.estimates()], u=program.u_names,
+                         ref0=program.ref0_names, y=program.meta.get("y"),
+                         tunables=[{"id": k, "path": t.path, "field": t.name, "lo": t.lo, "hi": t.hi,
+                                    "default": t.default} for k, t in enumerate(program.tunables)])
+    rates = {n: s.rate_name for n, s in io.inputs.items() if s.rate_name}
+    return rig_schema(iface, rates).wire_len
+
+
+def io_budget(io, step_cycles: float, frame_len: int, period_cycles: int, hardware_cycles: int, divider: int,
+              baud: int = 115200, tunables: bool = False, edge_rate: float | None = None) -> dict:
+    """The cycles of the busiest period around a step of `step_cycles`: {"parts": {...}, "interrupts":
+    {source: {"count", "cycles"}}, "io_cycles": all but the step, "total_cycles": the step and
+    everything else, "busy_window": the part the PIL times (busy_cycles_max: from the loop's first
+    timestamp, without the tick interrupt and the wake-up)}.  The busiest period reads every
+    sensor, runs the step, writes every actuator, packs a telemetry frame (or, with tunables,
+    decodes a parameter frame, the costlier of the two) and does the loop's own work; the
+    interrupts that fall into it -- the tick's divider matches, the encoder's counts at
+    `edge_rate` a second, the UART's bytes -- are counted for the length of the window they fall
+    into, which they lengthen (a fixed point)."""
+    isr = IO_COSTS["isr"]
+    parts = {
+        "tick": isr["timer2_compa"]["max"] + ISR_ENTRY + WAKE,
+        "read": sum(_input_cycles(s) for s in io.inputs.values()),
+        "post": sum(_output_cycles(s) for s in io.outputs.values()),
+        "frame": round(IO_COSTS["frame"]["fixed"] + IO_COSTS["frame"]["per_byte"] * frame_len),
+        "params": IO_COSTS["params_poll"] if tunables else 0,
+        "loop": IO_COSTS["loop"],
+    }
+    telemetry = max(parts["frame"], parts["params"])
+    base = parts["read"] + step_cycles + parts["post"] + telemetry + parts["loop"]
+    byte = baud / 10 / F_CPU   # bytes a cycle, 8N1 (silicon; simavr's 11-bit frames are slower)
+    # (rate a cycle, cycles each, the share of the window it can fall into, at most this many)
+    sources = {"tick divider": (1 / hardware_cycles if divider > 1 else 0.0, isr["timer2_compa"]["max"] + ISR_ENTRY, 1.0, None),
+               "encoder": ((edge_rate or 0.0) / F_CPU, isr.get("int0", {"max": 119})["max"] + ISR_ENTRY, 1.0, None),
+               "uart tx": (byte, isr["usart_udre"]["max"] + ISR_ENTRY, "outside the step", UART_RING),
+               "uart rx": (byte if tunables else 0.0, isr.get("usart_rx", {"max": 59})["max"] + ISR_ENTRY, 1.0, None)}
+    if edge_rate is None and any(s.kind == "encoder" for s in io.inputs.values()):
+        sources["encoder"] = (0.0, sources["encoder"][1], 1.0, 1)   # unbounded: once a period (a note says so)
+
+    def count(window: float, rate: float, share, cap) -> int:
+        span = window - step_cycles - parts["post"] if share == "outside the step" else window
+        n = math.floor(max(span, 0.0) * rate) + 1 if rate > 0 else (cap or 0)
+        return min(n, cap) if cap else n
+
+    window = base
+    for _ in range(200):
+        extra = sum(count(window, r, sh, cap) * c for r, c, sh, cap in sources.values())
+        if base + extra == window:
+            break
+        window = base + extra
+        if window > 100 * period_cycles:   # the interrupts alone take the CPU
+            window = math.inf
+            break
+    interrupts = {k: {"count": count(window, r, sh, cap) if math.isfinite(window) else None, "cycles_each": c}
+                  for k, (r, c, sh, cap) in sources.items() if r > 0 or cap}
+    total = parts["tick"] + window
+    return {"parts": parts, "telemetry": "params" if parts["params"] > parts["frame"] else "frame",
+            "interrupts": interrupts, "busy_window": window, "total_cycles": total,
+            "io_cycles": total - step_cycles}
+
+
+def board_budget(program: ir.StepProgram | None, io, frame_len: int, step_cycles: float, period_cycles: int,
+                 hardware_cycles: int, divider: int, baud: int = 115200, tunables: bool = False,
+                 input_ranges: dict | None = None, share_max: float = STEP_SHARE_MAX) -> dict:
+    """The period's budget on the board: the step (`step_cycles`: lnoc bench's worst step or the
+    estimate) and the firmware's I/O around it, against the period, and the worst case.
+
+    {"step_cycles", "step_bound_cycles" (the step's bound, None without the program),
+     "io_cycles" (all the period holds besides the step, the interrupts included, around the
+     bound), "total_cycles" (step_cycles + io_cycles: what lnoc build holds against share_max of
+     the period), "worst_case_cycles" (step_bound_cycles + io_cycles: the period's bound),
+     "period_cycles", "share", "worst_case_share", "share_max", "fits", "io": io_budget's parts and
+     interrupts, "encoder_rate": counts a second (or None) and "notes"}."""
+    bound = None
+    notes = []
+    if program is not None:
+        bound = step_bound(program)["step"]
+        if bound < step_cycles:   # a measurement above the bound: the bound is wrong, never below it
+            notes.append(f"the measured step, {step_cycles:,.0f} cycles, is above its bound {bound:,}: "
+                         "the bound takes the measurement")
+            bound = step_cycles
+    rate, why = encoder_edge_rate(io, input_ranges)
+    if rate is None and why:
+        notes.append(why)
+    window_step = bound if bound is not None else step_cycles
+    io_b = io_budget(io, window_step, frame_len, period_cycles, hardware_cycles, divider, baud, tunables, rate)
+    io_cycles = io_b["io_cycles"]
+    total = step_cycles + io_cycles
+    worst = window_step + io_cycles
+    limit = round(share_max * period_cycles)
+    return {"step_cycles": round(step_cycles), "step_bound_cycles": None if bound is None else round(bound),
+            "io_cycles": round(io_cycles) if math.isfinite(io_cycles) else None,
+            "total_cycles": round(total) if math.isfinite(total) else None,
+            "worst_case_cycles": round(worst) if math.isfinite(worst) else None,
+            "period_cycles": period_cycles, "limit_cycles": limit,
+            "share": round(total / period_cycles, 4) if math.isfinite(total) else None,
+            "worst_case_share": round(worst / period_cycles, 4) if math.isfinite(worst) else None,
+            "share_max": share_max, "fits": bool(math.isfinite(total) and total <= limit),
+            "io": {"parts": io_b["parts"], "telemetry": io_b["telemetry"], "interrupts": io_b["interrupts"],
+                   "frame_bytes": frame_len},
+            "encoder_rate": rate, "notes": notes}
+
+
+def io_phrase(b: dict) -> str:
+    """The I/O of a board budget in words: its parts and interrupts with their cycles."""
+    p, names = b["io"]["parts"], {"read": "sensors", "post": "checks and actuators", "loop": "loop"}
+    words = [f"{names[k]} {p[k]:,}" for k in ("read", "post") if p[k]]
+    tel = b["io"]["telemetry"]
+    words.append(f"{'parameter frame' if tel == 'params' else 'telemetry frame'} {p[tel]:,}"
+                 + (f" ({b['io']['frame_bytes']} B)" if tel == "frame" else ""))
+    words.append(f"tick {p['tick']:,}")
+    words.append(f"loop {p['loop']:,}")
+    for k, v in b["io"]["interrupts"].items():
+        if v["count"]:
+            words.append(f"{k} {v['count']} x {v['cycles_each']}")
+    return ", ".join(words)

@@ -58,13 +58,18 @@ def _finite(x) -> bool:
 class Encoder:
     """Quadrature encoder on D2 (A) / D3 (B), 4x decoding: value = count units_per_count + offset.
     cpr: counts per revolution after 4x decoding; units_per_count defaults to 2 pi / cpr (rad).
-    rate_name: the telemetry name of the differentiator's estimate of this signal's rate."""
+    rate_name: the telemetry name of the differentiator's estimate of this signal's rate.
+    max_rate: the fastest the measured value moves, in its units per second (a shaft's top speed
+    in rad/s): every count is an interrupt, so the cycle budget counts max_rate / units_per_count
+    of them a second (lnoc_codegen/budget.py; without it, a declared input range of the measured
+    rate, else one a period)."""
 
     cpr: int = 1040
     units_per_count: Optional[float] = None
     offset: float = 0.0
     pins: tuple = ENCODER_PINS
     rate_name: Optional[str] = None
+    max_rate: Optional[float] = None
     kind = "encoder"
 
     @property
@@ -249,6 +254,8 @@ def validate_io(io, input_names, output_names, where: str = "io") -> IoMap:
             if s.units_per_count is not None:
                 _number(s.units_per_count, f"{f}.units_per_count", nonzero=True)
             _number(s.offset, f"{f}.offset")
+            if s.max_rate is not None:
+                _number(s.max_rate, f"{f}.max_rate", positive=True)
             for p in pins:
                 claim(p, f)
         elif isinstance(s, Analog):

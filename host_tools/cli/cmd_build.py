@@ -16,9 +16,11 @@ def register(subparsers) -> None:
         description="Generate EXAMPLE's C, build firmware/ with avr-gcc (ELF + HEX) and report flash, "
                     "static RAM and worst-case stack against the UNO's 32,256 B flash and 2,048 B SRAM. "
                     "Before avr-gcc runs, the controller step's cycles (lnoc bench's worst step when it "
-                    "measured this exact generated code, else the generation-time estimate) are checked "
-                    "against the control period, 16 MHz x h: a step above 95 % of it "
-                    "(lnoc_codegen.budget.STEP_SHARE_MAX) is refused unless --allow-overrun.  Exit 1 when a flash/RAM budget is exceeded; exit 2 when the step does "
+                    "measured this exact generated code, else the generation-time estimate) and the firmware's I/O "
+                    "around it (sensors, actuators, the telemetry frame or a parameter frame, the interrupts; "
+                    "lnoc_codegen/budget.py) are checked against the control period, 16 MHz x h: above 95 % of it "
+                    "(lnoc_codegen.budget.STEP_SHARE_MAX) the build is refused unless --allow-overrun; the worst "
+                    "case (the step's bound, every float routine at its slowest) is printed beside.  Exit 1 when a flash/RAM budget is exceeded; exit 2 when the step does "
                     "not fit the period or the telemetry period/baud cannot carry the frame.")
     add_example(p)
     p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
@@ -48,16 +50,34 @@ def _step_line(b: dict) -> str:
     cycles = b.get("cycles_max", b.get("cycles_estimate"))
     how = "measured max" if b["source"] == "measured" else "estimated"
     cb = b["costliest_block"]
-    return (f"  step        {cycles:6,d} / {b['period_cycles']:,} cycles ({b['share']:.0%} of the period, {how}; "
-            f"limit {b['share_max']:.0%}" + (f"; costliest {cb['name']} {cb['cycles']:,}" if cb else "") + ")"
-            + ("  OVERRUN ALLOWED" if b["allowed_overrun"] else ""))
+    return (f"  step        {cycles:6,d} / {b['period_cycles']:,} cycles ({b.get('step_share', b['share']):.0%} of the "
+            f"period, {how}" + (f"; costliest {cb['name']} {cb['cycles']:,}" if cb else "") + ")")
+
+
+def budget_lines(b: dict) -> list[str]:
+    """The period's budget: the step, its I/O, their sum against the limit, the worst case."""
+    from lnoc_codegen.budget import io_phrase
+
+    lines = [_step_line(b)]
+    if b["source"] is None or "io_cycles" not in b:
+        return lines
+    lines.append(f"  I/O cycles  {b['io_cycles']:6,d} ({io_phrase(b)})")
+    lines.append(f"  budget      {b['total_cycles']:6,d} / {b['period_cycles']:,} cycles ({b['share']:.0%} of the "
+                 f"period, step and I/O; limit {b['share_max']:.0%})" + ("  OVERRUN ALLOWED" if b["allowed_overrun"] else ""))
+    if b.get("worst_case_cycles") is not None:
+        lines.append(f"  worst case  {b['worst_case_cycles']:6,d} cycles ({b['worst_case_share']:.0%}: the step's bound "
+                     f"{b['step_bound_cycles']:,}, every float routine at its slowest, and the I/O)")
+    return lines
 
 
 def run(args) -> int:
     report, problems = build_and_report(args)
     budget = report["budget"]
-    if budget.get("warning"):
-        print(f"lnoc build: warning: {budget['warning']}", file=sys.stderr)
+    for key in ("warning", "worst_case_warning"):
+        if budget.get(key):
+            print(f"lnoc build: warning: {budget[key]}", file=sys.stderr)
+    for note in budget.get("notes") or []:
+        print(f"lnoc build: note: {note}", file=sys.stderr)
     if report["telemetry"].get("warning"):
         print(f"lnoc build: warning: {report['telemetry']['warning']}", file=sys.stderr)
     if args.json:
@@ -74,7 +94,7 @@ def run(args) -> int:
         print(f"  SRAM total  {ram:6d} / {report['sram_budget']} B ({ram / report['sram_budget']:.1%})")
         print(f"  telemetry   {t['frame_bytes']} B every {t['period_ms']} ms at {t['baud']} baud: "
               f"{t['byte_budget_per_period']} B per period ({t['line_load']:.0%} of the line)")
-        print(_step_line(budget))
+        print("\n".join(budget_lines(budget)))
         print(f"  I/O         {report['io']}")
         if report["io_note"]:
             print(f"  note        {report['io_note']}")
