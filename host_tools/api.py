@@ -141,13 +141,18 @@ def _overrun_fix(b: dict) -> str:
 
     need = b["total_cycles"] / b["share_max"]
     near = [n for n in tick.nearest(math.ceil(need) - 1) if n >= need] or [math.ceil(need)]
-    parts = b["io"]["parts"]
-    part = max(("read", "post", b["io"]["telemetry"]), key=parts.get)
+    parts = dict(b["io"]["parts"])
+    for k, v in b["io"]["interrupts"].items():
+        parts[k] = (v["count"] or 0) * v["cycles_each"]
+    part = max(("read", "post", b["io"]["telemetry"], *b["io"]["interrupts"]), key=parts.get)
     what = {"read": f"the sensors' {parts['read']:,} cycles (each ADC conversion ~{cycle_budget.IO_COSTS['read']['analog_conversion']:,}: "
                     "less oversampling)",
             "post": f"the actuators' {parts['post']:,} cycles",
             "frame": f"the telemetry frame's {parts['frame']:,} cycles (fewer fields)",
-            "params": f"the parameter frame's {parts['params']:,} cycles"}[part]
+            "params": f"the parameter frame's {parts['params']:,} cycles",
+            "encoder": f"the encoder's {parts.get('encoder', 0):,} cycles of interrupts at {b['encoder_rate'] or 0:,.0f} "
+                       "counts a second: fewer counts a unit, or a lower declared top speed",
+            }.get(part, f"the {part} interrupts' {parts[part]:,} cycles")
     return (f"raise h to {near[0] / cycle_budget.F_CPU * 1e3:.4g} ms or more, lighten the I/O ({what}) or the step "
             f"(the costliest block first), or pass --allow-overrun")
 

@@ -371,9 +371,10 @@ def board_budget(program: ir.StepProgram | None, io, frame_len: int, step_cycles
     estimate) and the firmware's I/O around it, against the period, and the worst case.
 
     {"step_cycles", "step_bound_cycles" (the step's bound, None without the program),
-     "io_cycles" (all the period holds besides the step, the interrupts included, around the
-     bound), "total_cycles" (step_cycles + io_cycles: what lnoc build holds against share_max of
-     the period), "worst_case_cycles" (step_bound_cycles + io_cycles: the period's bound),
+     "io_cycles" (all the period holds besides the step, the interrupts included),
+     "total_cycles" (step_cycles + io_cycles: what lnoc build holds against share_max of the
+     period), "worst_case_cycles" (step_bound_cycles and the I/O around it, whose window holds
+     more interrupts: the period's bound), "worst_case_io_cycles",
      "period_cycles", "share", "worst_case_share", "share_max", "fits", "io": io_budget's parts and
      interrupts, "encoder_rate": counts a second (or None) and "notes"}."""
     bound = None
@@ -387,16 +388,19 @@ def board_budget(program: ir.StepProgram | None, io, frame_len: int, step_cycles
     rate, why = encoder_edge_rate(io, input_ranges)
     if rate is None and why:
         notes.append(why)
-    window_step = bound if bound is not None else step_cycles
-    io_b = io_budget(io, window_step, frame_len, period_cycles, hardware_cycles, divider, baud, tunables, rate)
+    # the interrupts that fall into the window depend on its length: counted around each step
+    io_b = io_budget(io, step_cycles, frame_len, period_cycles, hardware_cycles, divider, baud, tunables, rate)
+    worst_step = bound if bound is not None else step_cycles
+    io_w = io_budget(io, worst_step, frame_len, period_cycles, hardware_cycles, divider, baud, tunables, rate)
     io_cycles = io_b["io_cycles"]
     total = step_cycles + io_cycles
-    worst = window_step + io_cycles
+    worst = worst_step + io_w["io_cycles"]
     limit = round(share_max * period_cycles)
     return {"step_cycles": round(step_cycles), "step_bound_cycles": None if bound is None else round(bound),
             "io_cycles": round(io_cycles) if math.isfinite(io_cycles) else None,
             "total_cycles": round(total) if math.isfinite(total) else None,
             "worst_case_cycles": round(worst) if math.isfinite(worst) else None,
+            "worst_case_io_cycles": round(io_w["io_cycles"]) if math.isfinite(io_w["io_cycles"]) else None,
             "period_cycles": period_cycles, "limit_cycles": limit,
             "share": round(total / period_cycles, 4) if math.isfinite(total) else None,
             "worst_case_share": round(worst / period_cycles, 4) if math.isfinite(worst) else None,

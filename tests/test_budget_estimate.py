@@ -139,9 +139,15 @@ def test_estimate_within_25_percent_of_the_bench(tmp_path, capsys):
     out = tmp_path / "bench.json"
     proc = subprocess.run([lnoc, "bench", *NAMES, "--json", "--steps", str(BENCH_STEPS), "--out", str(out)],
                           capture_output=True, text=True, timeout=1800)
-    assert proc.returncode == 0, proc.stderr[-3000:]
     doc = json.loads(out.read_text())
     measured = {r["example"]: r for r in doc["results"]}
+    # a step longer than its period (vessel, dc_motor_nn at 1 kHz) is the chip failing the model: exit 3,
+    # one line naming each
+    over = [n for n, r in measured.items() if r["step"]["max"] > r["period_cycles"]]
+    assert proc.returncode == (3 if over else 0), proc.stderr[-3000:]
+    if over:
+        line = [ln for ln in proc.stderr.splitlines() if ln.startswith("lnoc bench: a step overran")]
+        assert len(line) == 1 and all(f"{n} " in line[0] for n in over), proc.stderr[-3000:]
     not_fit = {r["example"] for r in doc["does_not_fit"]}
     assert set(measured) | not_fit == set(NAMES) and measured
     rows, bad = [], []

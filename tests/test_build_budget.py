@@ -105,7 +105,9 @@ def test_dc_motor_nn_refused_then_built_with_the_flag(capsys, dirs):
     # ~79,000 estimated (the expf branch of the sigmoid, the costlier); lnoc bench measures ~36,000 mean,
     # ~36,900 worst (every neuron takes the linear piece on this reference)
     assert b["cycles_estimate"] == pytest.approx(79_300, rel=0.1) and b["period_cycles"] == 16_000
-    assert b["share"] == pytest.approx(b["cycles_estimate"] / 16_000, abs=1e-4)
+    assert b["step_share"] == pytest.approx(b["cycles_estimate"] / 16_000, abs=1e-4)
+    # the period's share is the step's and its I/O's (board_budget adds the I/O once the step is allowed)
+    assert b["share"] == pytest.approx((b["cycles_estimate"] + b["io_cycles"]) / 16_000, abs=1e-4)
     assert b["costliest_block"]["name"] == "network"
     assert b["costliest_block"]["cycles"] == pytest.approx(67_600, rel=0.1)
     assert (bdir / "lnoc_fw.hex").exists()
@@ -119,7 +121,13 @@ def test_dc_motor_builds_within_the_period(capsys, dirs):
     b = json.loads(out)["budget"]
     assert b["source"] == "estimate" and b["fits"] is True and b["allowed_overrun"] is False
     assert b["cycles_estimate"] == pytest.approx(5_900, rel=0.1)  # lnoc bench: ~5,720 mean, ~5,860 worst
-    assert b["share"] == pytest.approx(0.37, abs=0.05) and b["period_cycles"] == 16_000
+    assert b["step_share"] == pytest.approx(0.37, abs=0.05) and b["period_cycles"] == 16_000
+    # the I/O around it: the encoder read, the H-bridge write, a 50-byte frame (~3,700), the loop, the
+    # interrupts (lnoc pil dc_motor: busy 11,399 at most, from the loop's first timestamp)
+    assert b["io_cycles"] == pytest.approx(5_900, rel=0.1)
+    assert b["total_cycles"] == b["step_cycles"] + b["io_cycles"] and b["share"] == pytest.approx(0.74, abs=0.05)
+    assert b["step_bound_cycles"] > b["step_cycles"]
+    assert b["worst_case_cycles"] == b["step_bound_cycles"] + b["worst_case_io_cycles"] >= b["total_cycles"]
     assert b["costliest_block"]["name"] == "aux"
     rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"))
     assert rc == 0 and "step " in out and "/ 16,000 cycles" in out and "estimated" in out
@@ -131,14 +139,19 @@ def test_other_fitting_examples_build(capsys, dirs, name):
     rc, out, err = _build(capsys, name, dirs(name))
     assert rc == 0, err
     warnings = [ln for ln in err.splitlines() if ln.startswith("lnoc build: warning")]
-    assert warnings == [], err
+    if name == "dc_motor_pid":
+        assert warnings == [], err
     if name == "vanderpol":
+        # the estimated step (9,512) and its I/O (~5,300) take 92 % of the period (lnoc pil vanderpol: busy
+        # 13,710 at most, 86 %), and its bound (16,110: 26 additions at 298 cycles) with the I/O is above it
+        assert len(warnings) == 2 and "the step and its I/O take 9" in warnings[0] and "little room" in warnings[0]
+        assert "the worst case, " in warnings[1] and "above the 16,000-cycle period" in warnings[1]
         # its 42-byte frame every 10 ms fits the line beside a step of 55 % of the period
         # (lnoc pil vanderpol --seconds 4: 0 of 399 frames dropped); one every 5 ms does not
         # (the UART is held during the step): the same PIL dropped 341 of 453, and lnoc build says so
         rc, out, err = _build(capsys, name, dirs(name), "--telemetry-period-ms", "5")
         assert rc == 0, err
-        warnings = [ln for ln in err.splitlines() if ln.startswith("lnoc build: warning")]
+        warnings = [ln for ln in err.splitlines() if ln.startswith("lnoc build: warning") and "frame every" in ln]
         assert len(warnings) == 1 and "42-byte frame every 5 ms does not fit" in warnings[0], err
         # the step's share of the period sets how much of the line is left beside it (9 ms at 55 %)
         assert int(warnings[0].split("--telemetry-period-ms ")[1].split(" ")[0]) in range(8, 12)
@@ -158,18 +171,25 @@ def _store(bdir, name, max_cycles, blocks):
 @needs_avr
 def test_a_measurement_of_the_same_code_decides_at_the_boundary(capsys, dirs):
     bdir = dirs("dc_motor")
-    assert _build(capsys, "dc_motor", bdir)[0] == 0  # generates bdir/gen
-    _store(bdir, "dc_motor", 15_201, {"law": 9_000, "aux": 5_000})  # 1 cycle over 95 % of 16,000
+    rc, out, err = _build(capsys, "dc_motor", bdir, "--json")  # generates bdir/gen
+    assert rc == 0, err
+    io = json.loads(out)["budget"]["io_cycles"]   # here the same for any step: its interrupts fall outside the step
+    _store(bdir, "dc_motor", 15_201, {"law": 9_000, "aux": 5_000})  # the step alone 1 cycle over 95 % of 16,000
     rc, out, err = _build(capsys, "dc_motor", bdir)
     assert rc == 2 and "15,201 cycles (the worst of 50 steps lnoc bench measured)" in err
-    assert "the costliest block is law with 9,000 cycles" in err and "95%" in err
-    _store(bdir, "dc_motor", 15_200, {"law": 9_000, "aux": 5_000})  # exactly at it: builds, near the limit
+    assert "the costliest block is law with 9,000 cycles" in err and "95%" in err and "its I/O" not in err
+    _store(bdir, "dc_motor", 15_200 - io + 1, {"law": 5_000, "aux": 3_000})  # with its I/O 1 cycle over
+    rc, out, err = _build(capsys, "dc_motor", bdir)
+    assert rc == 2 and f"{15_200 - io + 1:,} cycles (the worst of 50 steps lnoc bench measured) and its I/O {io:,}" in err
+    assert "15,201 cycles, but the period is 16,000 cycles" in err and "telemetry frame" in err
+    _store(bdir, "dc_motor", 15_200 - io, {"law": 5_000, "aux": 3_000})  # exactly at it: builds, near the limit
     rc, out, err = _build(capsys, "dc_motor", bdir, "--json")
     assert rc == 0, err
     b = json.loads(out)["budget"]
-    assert b["source"] == "measured" and b["cycles_max"] == 15_200 and b["share"] == 0.95
-    assert b["costliest_block"] == {"name": "law", "cycles": 9_000} and not b["allowed_overrun"]
-    assert "little room left for I/O and telemetry" in err
+    assert b["source"] == "measured" and b["cycles_max"] == 15_200 - io and b["share"] == 0.95
+    assert b["total_cycles"] == 15_200 and b["io_cycles"] == io
+    assert b["costliest_block"] == {"name": "law", "cycles": 5_000} and not b["allowed_overrun"]
+    assert "the step and its I/O take 95% of the period" in err and "little room left" in err
     # other code (a stale digest): the measurement is not this code's, the estimate decides
     (bdir / BENCH_STORE).write_text((bdir / BENCH_STORE).read_text().replace('"code_sha256": "', '"code_sha256": "0'))
     rc, out, err = _build(capsys, "dc_motor", bdir, "--json")
