@@ -153,7 +153,7 @@ def _overrun_fix(b: dict) -> str:
             "encoder": f"the encoder's {parts.get('encoder', 0):,} cycles of interrupts at {b['encoder_rate'] or 0:,.0f} "
                        "counts a second: fewer counts a unit, or a lower declared top speed",
             }.get(part, f"the {part} interrupts' {parts[part]:,} cycles")
-    return (f"raise h to {near[0] / cycle_budget.F_CPU * 1e3:.4g} ms or more, lighten the I/O ({what}) or the step "
+    return (f"raise h to {near[0] / cycle_budget.F_CPU * 1e3:.7g} ms or more, lighten the I/O ({what}) or the step "
             f"(the costliest block first), or pass --allow-overrun")
 
 

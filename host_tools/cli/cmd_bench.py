@@ -5,6 +5,7 @@ import json
 import pathlib
 import sys
 
+from host_tools.cli import EXIT_TOOL_FAILED
 from host_tools.cli.common import positive
 from lnoc_codegen.scaling import NEURONS, STATES
 
@@ -17,7 +18,8 @@ def register(subparsers) -> None:
         description="For each shipped example: generate, build the firmware's bench build (LNOC_BLOCK_HOOK "
                     "reads Timer1), replay a recorded closed-loop input sequence on the simulated ATmega328P "
                     "and report cycles per block (mean, max) and per step, CPU load at h, and flash/RAM of "
-                    "the replay build.  A benchmark, not a check: it fails only if a tool fails.")
+                    "the replay build.  A benchmark, not a check: exit 3 when a tool fails or when a "
+                    "replayed step took longer than its period (the model does not run at its h on the chip).")
     p.add_argument("examples", nargs="*", metavar="MODEL",
                    help="models to bench (shipped names, path/to/model.py[:function]; default: all shipped)")
     p.add_argument("--steps", type=positive(int), default=BENCH_STEPS,
@@ -170,7 +172,7 @@ def run(args) -> int:
     args.out.write_text(json.dumps(doc, indent=2))
     if args.json:
         print(json.dumps(doc, indent=2))
-        return 0
+        return overrun_exit(results)
     order = ["reference", "differentiator", "law", "saturation", "aux"]
     seen = {b for r in results for b in r["blocks"]}
     block_names = [b for b in order if b in seen] + sorted(seen - set(order))
@@ -189,7 +191,19 @@ def run(args) -> int:
     print(f"(cycles per block: mean over {args.steps} replayed steps; written to {args.out})")
     if args.vs == "casadi":
         _print_casadi(results)
-    return 0
+    return overrun_exit(results)
+
+
+def overrun_exit(results: list[dict]) -> int:
+    """0, or 3 with one line naming every model whose worst step overran its period (a benchmark
+    prints numbers; a step longer than h is the chip failing the model, as in lnoc pil)."""
+    over = [r for r in results if r["step"]["max"] > r["period_cycles"]]
+    if not over:
+        return 0
+    print("lnoc bench: a step overran its period: " + "; ".join(
+        f"{r['example']} {r['step']['max']:,} cycles > {r['period_cycles']:,} (h = {r['h_seconds'] * 1e3:g} ms)"
+        for r in over), file=sys.stderr)
+    return EXIT_TOOL_FAILED
 
 
 def _generator(args) -> int:

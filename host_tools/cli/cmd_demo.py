@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from host_tools.cli import EXIT_TOOL_FAILED
 from host_tools.cli.common import info, non_negative_int, positive, positive_float
 
 
@@ -48,6 +49,7 @@ def run(args) -> int:
 
         raise ModelError("--draws", f"{args.draws:,} draws in the demo", "give at most 10,000 (or lnoc sweep)")
     model = load(args.example)
+    args.board_failure = None
     args.out.mkdir(parents=True, exist_ok=True)
     section(f"codegen: {args.example}")
     args.model = model
@@ -87,6 +89,10 @@ def run(args) -> int:
     for label, path in files.items():
         print(f"  {label:<{width}}  {Path(path).resolve()}")
     sys.stdout.flush()
+    failure = getattr(args, "board_failure", None)   # the PIL stage's: overruns, a latched fault
+    if failure:
+        print(f"lnoc demo: board failed: {failure}", file=sys.stderr)
+        return EXIT_TOOL_FAILED
     return 0
 
 

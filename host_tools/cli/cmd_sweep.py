@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import itertools
 import math
+import sys
 
+from host_tools.cli import EXIT_TOOL_FAILED
 from host_tools.cli.common import add_json, info, non_negative_int, positive, positive_float, print_json
 from lnoc_codegen.errors import ModelError
 
@@ -175,7 +177,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from host_tools.sweep import study, summary
-    from host_tools.sweep.engine import run_sweep
+    from host_tools.sweep.engine import BOARD_FAILED, run_sweep
 
     _check(args)
     if args.nmpc and study.NAME not in args.targets:
@@ -221,6 +223,12 @@ def run(args) -> int:
         if nmpc:
             print(f"\nthe receding-horizon optimum on draws 0..{args.nmpc - 1} (host_tools/sweep/nmpc_draws.py)")
             print(table(nmpc, r.rows))
+    failed = [row for row in r.rows if str(row.get("error") or "").startswith(BOARD_FAILED)]
+    if failed:
+        first = failed[0]
+        print(f"lnoc sweep: board failed in {len(failed)} of {len(r.rows)} PIL runs (rows in {out}); the first, "
+              f"{first.get('key')}: {first['error'][len(BOARD_FAILED):]}", file=sys.stderr)
+        return EXIT_TOOL_FAILED
     if errors:
         info(f"{errors} runs raised: their rows in {out} have the error")
     return 1 if errors else 0

@@ -210,7 +210,9 @@ def demo_stage(args) -> dict:
         sys.stdout.flush()
         r = pil_run.run_pil(pil_model, seconds, fw=fw)
 
-    s = pil_run.summarise(r, sizes, compare.sil_mean_abs_error(pil_model, seconds))
+    s = pil_run.summarise(r, sizes, compare.sil_mean_abs_error(pil_model, seconds) if r.stats["steps"] else None)
+    if not s["ok"]:   # lnoc demo exits 3 naming it, after the results (host_tools/cli/cmd_demo.py)
+        args.board_failure = f"{fw.example}: {s['board_failure']}"
     c = s["cycles_per_step"]
     print(f"  cycles/step min {c['min']} mean {c['mean']:.0f} max {c['max']} of {r.stats['period_cycles']} "
           f"(CPU load {s['cpu_load']:.1%}); overruns {s['overruns']}")
@@ -219,8 +221,11 @@ def demo_stage(args) -> dict:
     tr = s["tracking"]
     unit = (fw.schema.field(fw.schema.meta["roles"]["tracking"][0][0]).unit
             if fw.schema.meta.get("roles", {}).get("tracking") else "")
-    print(f"  tracking max|e| {tr['max_abs_error']:.4f} mean|e| {tr['mean_abs_error']:.4f} {unit}; "
-          f"PIL/SIL mean|e| ratio {s['pil_vs_sil']['mean_abs_error_ratio']:.3f}")
+    if tr is not None and "pil_vs_sil" in s:
+        print(f"  tracking max|e| {tr['max_abs_error']:.4f} mean|e| {tr['mean_abs_error']:.4f} {unit}; "
+              f"PIL/SIL mean|e| ratio {s['pil_vs_sil']['mean_abs_error_ratio']:.3f}")
+    if not s["ok"]:
+        print(f"  BOARD FAILED {s['board_failure']}")
     js = out / f"pil_{fw.example}.json"
     if logged is not None:
         lg = logged.log

@@ -215,6 +215,9 @@ def _sil_measures(entry: _Entry, cell: Cell) -> dict:
             "diverged_at": "" if diverged_at is None else diverged_at}
 
 
+BOARD_FAILED = "board failed: "   # the start of a PIL row's error when the firmware overran or faulted
+
+
 def _pil_measures(entry: _Entry, cell: Cell) -> dict:
     """The PIL's measures, at the telemetry's samples (10 ms): no J_final, which needs every sample."""
     from host_tools.pil import run as pil_run
@@ -223,10 +226,13 @@ def _pil_measures(entry: _Entry, cell: Cell) -> dict:
         raise ModelError("target", "the PIL runs the nominal reference motor only", "give pil cells draw 0")
     with entry.lock:
         r = pil_run.run_pil(entry.fw.example, cell.seconds, fw=entry.fw)
-    tm = pil_run.summarise(r)["tracking"]
+    s = pil_run.summarise(r)
+    tm = s["tracking"] or {"mean_abs_error": math.nan}
     sat = float(np.mean(np.abs(r.frames.u) >= entry.model.saturation * (1 - 1e-6))) if entry.model.saturation else 0.0
+    # a board that failed (overruns, a latched fault) is the row's error: lnoc sweep exits 3 on it
+    failed = {} if s["ok"] else {"error": f"{BOARD_FAILED}{s['board_failure']}"}
     return {**{m: tm[m] for m in MEASURES if m in tm}, "J_final": "", "saturation_fraction": sat,
-            "diverged": int(not math.isfinite(tm["mean_abs_error"])), "diverged_at": ""}
+            "diverged": int(not math.isfinite(tm["mean_abs_error"])), "diverged_at": "", **failed}
 
 
 def _worker_name() -> str:
