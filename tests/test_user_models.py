@@ -104,14 +104,17 @@ def test_replay_host_and_avr_sim_agree(user_model, tmp_path, capsys):
 def test_build_and_bench(user_model, tmp_path, capsys, monkeypatch):
     which, path = user_model
     monkeypatch.chdir(tmp_path)
-    # the network's step (~37,000 cycles) does not fit 1 ms: lnoc build refuses it without the flag
-    extra = ["--allow-overrun"] if which == "network" else []
+    # the network's step (~37,000 cycles) does not fit 1 ms; nor does the motor's (~12,400 at worst) with
+    # its I/O (~6,100: the frame, the encoder, the H-bridge; lnoc pil my_motor.py: 3 overruns in 2 s):
+    # lnoc build refuses both without the flag
+    extra = ["--allow-overrun"] if which in ("network", "motor") else []
     code, r = run_json(capsys, "build", path, *extra)
     assert code == 0 and r["fits"]
-    assert r["budget"]["fits"] == (which != "network") and r["budget"]["allowed_overrun"] == (which == "network")
+    assert r["budget"]["fits"] == (which == "servo") and r["budget"]["allowed_overrun"] == (which != "servo")
     assert 1000 < r["flash_bytes"] <= r["flash_budget"]
     assert (tmp_path / "build" / "firmware").is_dir()
     code, b = run_json(capsys, "bench", path, "--steps", "50", "--out", tmp_path / "bench.json")
-    assert code == 0
     (res,) = b["results"]
+    assert code == (3 if res["step"]["max"] > res["period_cycles"] else 0)   # the network's step overran
+    assert (code == 3) == (which == "network")
     assert res["steps"] == 50 and 500 < res["step"]["mean"] < 200_000

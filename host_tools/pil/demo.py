@@ -130,7 +130,9 @@ def logged_pil(example: str = PIL_EXAMPLE, seconds: float = PIL_SECONDS, out_dir
     stats = _firmware_stats(summary["dumps"][0], period_cycles)
     r = pil_run.make_run(fw, seconds, fr, plant_log, stats, summary)
 
-    expected = [f["seq"] for f in StreamDecoder(fw.schema).feed(uart_bytes)]
+    # as the logger decodes the stream: a last frame complete but for its delimiter counts (finish())
+    decoder = StreamDecoder(fw.schema)
+    expected = [f["seq"] for f in decoder.feed(uart_bytes) + decoder.finish()]
     rows = csv.read_text().splitlines()[1:]
     matches = [int(row.split(",")[1]) for row in rows] == expected
 
