@@ -150,7 +150,8 @@ def test_a_firmware_built_by_lnoc_build_is_logged_without_schema(isolated, tmp_p
     from host_tools.pil import build
 
     path = user_models.write(tmp_path, "motor")
-    p = subprocess.run([sys.executable, "-m", "host_tools.cli", "build", str(path), "--json"], cwd=tmp_path,
+    # its step and I/O do not fit 1 ms (tests/test_user_models.py): built anyway, the logging is the point
+    p = subprocess.run([sys.executable, "-m", "host_tools.cli", "build", str(path), "--json", "--allow-overrun"], cwd=tmp_path,
                        env=isolated, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     elf = Path(json.loads(p.stdout)["elf"])

@@ -77,13 +77,21 @@ def run_network(args, model) -> int:
 
 
 def _print(args, summary: dict, formatter) -> int:
-    """The summary as JSON (--json) or as the formatter's lines."""
+    """The summary as JSON (--json) or as the formatter's lines; 3 (the board failed, one line on
+    stderr) when a board overran."""
+    over = summary.get("overruns_total", summary.get("overruns")) or 0
+    summary["ok"] = not over
     if args.json:
         from host_tools.cli.common import print_json
 
         print_json(summary)
     else:
         print("\n".join(formatter(summary)))
+    if over:
+        boards = [f"a{b['agent']} {b['overruns']}" for b in summary.get("boards", []) if b.get("overruns")]
+        print(f"lnoc pil: board failed: {summary['model']}: {over} overruns"
+              + (f" (by board: {', '.join(boards)})" if boards else ""), file=sys.stderr)
+        return EXIT_TOOL_FAILED
     return 0
 
 
