@@ -329,13 +329,13 @@ def io_budget(io, step_cycles: float, frame_len: int, period_cycles: int, hardwa
         "post": sum(_output_cycles(s) for s in io.outputs.values()),
         "frame": round(IO_COSTS["frame"]["fixed"] + IO_COSTS["frame"]["per_byte"] * frame_len),
         "params": IO_COSTS["params_poll"] if tunables else 0,
-        "loop": IO_COSTS["loop"],
+        "loop": IO_COSTS["loop_tunables"] if tunables else IO_COSTS["loop"],
     }
     telemetry = max(parts["frame"], parts["params"])
     base = parts["read"] + step_cycles + parts["post"] + telemetry + parts["loop"]
     byte = baud / 10 / F_CPU   # bytes a cycle, 8N1 (silicon; simavr's 11-bit frames are slower)
     # (rate a cycle, cycles each, the share of the window it can fall into, at most this many)
-    sources = {"tick divider": (1 / hardware_cycles if divider > 1 else 0.0, isr["timer2_compa"]["max"] + ISR_ENTRY, 1.0, None),
+    sources = {"tick divider": (1 / hardware_cycles if divider > 1 else 0.0, IO_COSTS["divider_match"] + ISR_ENTRY, 1.0, None),
                "encoder": ((edge_rate or 0.0) / F_CPU, isr.get("int0", {"max": 119})["max"] + ISR_ENTRY, 1.0, None),
                "uart tx": (byte, isr["usart_udre"]["max"] + ISR_ENTRY, "outside the step", UART_RING),
                "uart rx": (byte if tunables else 0.0, isr.get("usart_rx", {"max": 59})["max"] + ISR_ENTRY, 1.0, None)}

@@ -188,6 +188,8 @@ def format_single(s: dict) -> list[str]:
     lines = [f"{s['example']}: {s['seconds']:g} s of PIL in simavr ({s['sim_wall_seconds']:.1f} s wall), {s['steps']} steps",
              f"  cycles/step  min {c['min']}  mean {c['mean']:.0f}  max {c['max']}  of {s['period_cycles']}"
              f"  (CPU load {s['cpu_load']:.1%}, worst {s['cpu_load_worst']:.1%})",
+             f"  busiest      {s['busy_cycles_max']:,} of {s['period_cycles']:,} cycles "
+             f"({s['busy_cycles_max'] / s['period_cycles']:.0%}: a period's step, I/O and telemetry)",
              f"  overruns     {s['overruns']}"]
     plant = "its own sympy plant" if s.get("plant") == "symbolic" else f"the {s.get('plant')} plant"
     lines.append(f"  plant        {plant}; I/O: {s.get('io')}")

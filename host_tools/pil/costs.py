@@ -108,9 +108,14 @@ def calibrations() -> dict:
                           sp.Rational(1, 5) * sp.sin(2 * sp.pi * t)),
         "tunable": _model("cal_tunable", IoMap(inputs={"x": Analog(channel="A0")}, outputs={"u": uni}), 1e-3,
                           _lag(2.0), ref, tunable={"law.T": (0.05, 1.0)}),
-        # a long period: the tick's divider (compare matches that are not a tick)
+        # a long period: the tick's divider (compare matches that are not a tick), with and without the
+        # encoder (whose error rating makes the tick interrupt's prologue longer)
         "divider": _model("cal_divider", IoMap(inputs={"x": Analog(channel="A0")}, outputs={"u": uni}), 10e-3,
                           _lag(2.0), ref),
+        "divider_encoder": _model("cal_divider_encoder", IoMap(inputs={"x": Encoder(cpr=2000)},
+                                                               outputs={"u": HBridge(pwm="D6", direction=("D7", "D8"))}),
+                                  10e-3, Plant(states=[x], input=u, f=[0], g=[2.0], output=x, x0=[0.0]),
+                                  sp.Rational(1, 5) * sp.sin(2 * sp.pi * t)),
     }
 
 
@@ -159,8 +164,8 @@ def derive_io(cal: dict) -> dict:
     per_byte = (c1 - c0) / (b1 - b0) if b1 != b0 else 0.0
     fixed = max(c - per_byte * b for b, c in sizes)
     # the loop's own work in the busiest period: what the parts do not account for
-    rest = max(c["regions"]["busy"] - sum(c["regions"][k] for k in ("read", "step", "post", "frame", "params"))
-               for c in cal.values())   # interrupts off through the busy period: no interrupt in it
+    def rest(c):   # interrupts off through the busy period: no interrupt in it
+        return c["regions"]["busy"] - sum(c["regions"][k] for k in ("read", "step", "post", "frame", "params"))
     isr = {}
     for c in cal.values():
         for name, v in c["isr"].items():
@@ -172,7 +177,10 @@ def derive_io(cal: dict) -> dict:
         "post": {"unipolar": a1["maxima"]["post"], "hbridge_stall": enc["maxima"]["post"]},
         "frame": {"fixed": round(fixed + 0.5), "per_byte": round(per_byte, 2)},
         "params_poll": tun["maxima"]["params"],
-        "loop": rest,
+        "loop": max(rest(c) for k, c in cal.items() if k != "tunable"),
+        "loop_tunables": rest(tun),   # the acknowledgement's bookkeeping
+        # a compare match of the tick's divider that is not a tick: the interrupt returns at once
+        "divider_match": max(cal[k]["isr"]["timer2_compa"]["min"] for k in ("divider", "divider_encoder")),
         "isr": isr,
         "calibrations": cal,
     }
