@@ -35,7 +35,7 @@ program.  `tests/test_budget_estimate.py` checks it against `lnoc bench`.
 The same model at the float routines' maxima is the step's worst-case bound
 (`step_bound`): every +, -, x, / and libm call at the most cycles the chip took for
 it over its input range (lnoc_codegen/data/uno.json, measured by
-`python -m host_tools.pil.costs`: an addition that cancels 23 bits takes 298 cycles,
+the command in its "measured" section: an addition that cancels 23 bits takes 298 cycles,
 a typical one ~120), every Piecewise -- saturation, the box projection, the dead
 zone, the bad-input guard's comparisons -- in its costliest branch, every product by
 2^k on its slow path.  `io_budget` adds what the firmware does around the step in
@@ -47,7 +47,9 @@ from __future__ import annotations
 import math
 
 from lnoc_codegen import board, ir
+from lnoc_codegen.backends.c.interface import build as interface_of
 from lnoc_codegen.design import Finding
+from lnoc_codegen.telemetry.rig import rig_schema
 
 F_CPU = board.F_CPU  # Hz, the UNO's crystal
 
@@ -298,9 +300,6 @@ def encoder_edge_rate(io, input_ranges: dict | None = None) -> tuple[float | Non
 def frame_bytes(program: ir.StepProgram, io) -> int:
     """The telemetry frame's bytes on the wire for this controller and I/O map (what lnoc build's
     packer sends; lnoc_codegen.telemetry.rig_schema), without generating the code."""
-    from lnoc_codegen.backends.c.interface import build as interface_of
-    from lnoc_codegen.telemetry import rig_schema
-
     iface = interface_of(program.name, inputs=[i.name for i in program.inputs],
                          outputs=[o.name for o in program.outputs], state=[], h_seconds=float(program.h),
                          estimates=[e.name for e in program.estimates()], u=program.u_names,

@@ -13,7 +13,7 @@ the few below 16.4 ms that one Timer2 period reaches (1, 2, 4, 8, 16 ms among th
 A plan uses the fewest compare matches a period (each one an interrupt of ~40 cycles), each of
 them at least `hardware_period_min_cycles` long, and of those plans the smallest prescaler
 (1 ms stays what it was: prescaler 64, 250 counts, no divider).  The network boards
-(host_tools/pil/network) take the same planner with a shorter hardware period.
+take the same planner with a shorter hardware period.
 """
 from __future__ import annotations
 

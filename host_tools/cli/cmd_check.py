@@ -2,7 +2,7 @@
 (the step and its I/O in the period, the worst case)."""
 from __future__ import annotations
 
-from host_tools.cli.common import add_example, add_json, load_model, print_json
+from host_tools.cli.common import add_example, add_json, budget_lines, load_model, print_json
 from lnoc_codegen import tick
 from lnoc_codegen.model import LnocModel
 
@@ -19,7 +19,6 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from host_tools.api import check_budget
-    from host_tools.cli.cmd_build import budget_lines
     from lnoc_codegen import api
 
     model = load_model(args)

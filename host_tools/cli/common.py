@@ -100,3 +100,29 @@ def check_output_file(option: str, path, suffix: str | None = None):
     except OSError as exc:
         raise ModelError(option, f"cannot create {p.parent}: {exc.strerror}", "give a writable directory") from None
     return p
+
+
+def _step_line(b: dict) -> str:
+    if b["source"] is None:
+        return "  step        not checked (no model, no lnoc bench measurement)"
+    cycles = b.get("cycles_max", b.get("cycles_estimate"))
+    how = "measured max" if b["source"] == "measured" else "estimated"
+    cb = b["costliest_block"]
+    return (f"  step        {cycles:6,d} / {b['period_cycles']:,} cycles ({b.get('step_share', b['share']):.0%} of the "
+            f"period, {how}" + (f"; costliest {cb['name']} {cb['cycles']:,}" if cb else "") + ")")
+
+
+def budget_lines(b: dict) -> list[str]:
+    """The period's budget: the step, its I/O, their sum against the limit, the worst case."""
+    from lnoc_codegen.budget import io_phrase   # lazy: the CLI imports only the command it runs
+
+    lines = [_step_line(b)]
+    if b["source"] is None or "io_cycles" not in b:
+        return lines
+    lines.append(f"  I/O cycles  {b['io_cycles']:6,d} ({io_phrase(b)})")
+    lines.append(f"  budget      {b['total_cycles']:6,d} / {b['period_cycles']:,} cycles ({b['share']:.0%} of the "
+                 f"period, step and I/O; limit {b['share_max']:.0%})" + ("  OVERRUN ALLOWED" if b["allowed_overrun"] else ""))
+    if b.get("worst_case_cycles") is not None:
+        lines.append(f"  worst case  {b['worst_case_cycles']:6,d} cycles ({b['worst_case_share']:.0%}: the step's bound "
+                     f"{b['step_bound_cycles']:,}, every float routine at its slowest, and the I/O)")
+    return lines
