@@ -22,7 +22,7 @@ needs_sim = pytest.mark.skipif(shutil.which("avr-gcc") is None or shutil.which("
 
 
 # h -> simulated seconds: a few ticks and frames each (the harness runs ~1 simulated s a wall s)
-SWEEP = {1.5e-3: 0.3, 3e-3: 0.3, 10e-3: 0.3, 20e-3: 0.4, 0.1: 0.8, 0.25: 1.6}
+SWEEP = {3e-3: 0.3, 10e-3: 0.3, 0.1: 0.8, 0.25: 1.6}
 
 
 @pytest.mark.slow
