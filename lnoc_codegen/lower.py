@@ -10,6 +10,7 @@ counts it, so the counts describe the code that is emitted.
 """
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import dataclass, field
 
@@ -33,6 +34,7 @@ class LoweredBlock:
     lines: list[Line] = field(default_factory=list)
     layer: object = None  # the ir.LayerBlock when this block is a loop
     tables: dict = field(default_factory=dict)  # name -> values of the block's TableReads
+    large: bool = False  # lowered by linear_cse, printed in sympy's term order (LARGE_BLOCK_DOC)
 
 
 class TableRead(sp.Function):
@@ -302,6 +304,196 @@ def _unwrap(e):
     return sp.Add(*e.args) if isinstance(e, _Increment) else e
 
 
+LARGE_BLOCK = 400  # distinct subexpressions of a block above which it is lowered by linear_cse
+LARGE_BLOCK_DOC = """A block with more than LARGE_BLOCK = 400 distinct subexpressions (a state-feedback model from
+about 10 states on; the largest block of a shipped example, puma's network, has 301) is lowered by
+lnoc's own CSE (`linear_cse`), whose work grows with the block, and prints its terms in sympy's internal
+order; sympy's CSE, whose pairwise search of the products' arguments grows faster than the block (0.9 s
+of the 30-state chain's 3,000-node auxiliary block), and its lexicographic term order (a sort per sum)
+stay for the smaller blocks, so the C of every shipped example is what it was."""
+
+
+def dag_size(exprs) -> int:
+    """The number of distinct non-atomic subexpressions of exprs (each counted once)."""
+    seen: set = set()
+    stack = list(exprs)
+    while stack:
+        e = stack.pop()
+        if e.is_Atom or e in seen:
+            continue
+        seen.add(e)
+        stack.extend(e.args)
+    return len(seen)
+
+
+def _postorder(exprs) -> tuple[list, set]:
+    """The distinct non-atomic subexpressions of exprs, each after its arguments, in the order a
+    left-to-right walk of exprs first completes them; and the names of the symbols they read."""
+    order, seen, names = [], set(), set()
+    stack = [(e, False) for e in reversed(exprs)]
+    while stack:
+        e, done = stack.pop()
+        if done:
+            order.append(e)
+            continue
+        if e.is_Atom:
+            if e.is_Symbol:
+                names.add(e.name)
+            continue
+        if e in seen:
+            continue
+        seen.add(e)
+        stack.append((e, True))
+        stack.extend((a, False) for a in reversed(e.args))
+    return order, names
+
+
+class _Pairs:
+    """The products' factors as integer ids, and the pairs of factors the products share:
+    `take` replaces the most shared pair by a new factor (its product) in every product that
+    has both, until no pair is in two products."""
+
+    def __init__(self):
+        self.ids: dict = {}         # factor expression -> id
+        self.exprs: list = []       # id -> factor expression, or (a, b) for a pair's product
+        self.muls: list = []        # product index -> its factor ids (a list, in order)
+        self.count: dict = {}       # pair -> number of products that have it
+        self.holders: dict = {}     # pair -> indices of the products that have it
+        self.first: dict = {}       # pair -> the order in which it was first seen (for ties)
+        self.heap: list = []
+
+    def factor(self, expr) -> int:
+        i = self.ids.get(expr)
+        if i is None:
+            i = self.ids[expr] = len(self.exprs)
+            self.exprs.append(expr)
+        return i
+
+    def add(self, factors: list) -> None:
+        k = len(self.muls)
+        self.muls.append(factors)
+        self._count(k, +1)
+
+    def _count(self, k: int, delta: int) -> None:
+        fs = self.muls[k]
+        for x in range(len(fs)):
+            for y in range(x + 1, len(fs)):
+                pair = (fs[x], fs[y]) if fs[x] < fs[y] else (fs[y], fs[x])
+                n = self.count.get(pair, 0) + delta
+                self.count[pair] = n
+                if delta > 0:
+                    self.holders.setdefault(pair, set()).add(k)
+                    self.first.setdefault(pair, len(self.first))
+                    if n >= 2:
+                        heapq.heappush(self.heap, (-n, self.first[pair], pair))
+                else:
+                    self.holders[pair].discard(k)
+
+    def take(self) -> bool:
+        """Replace the most shared pair (the first seen of equals); False when none is shared."""
+        while self.heap:
+            n, _, pair = heapq.heappop(self.heap)
+            if -n != self.count[pair]:
+                if self.count[pair] >= 2:
+                    heapq.heappush(self.heap, (-self.count[pair], self.first[pair], pair))
+                continue
+            new = len(self.exprs)
+            self.exprs.append(pair)
+            for k in sorted(self.holders[pair]):
+                self._count(k, -1)
+                self.muls[k] = [f for f in self.muls[k] if f not in pair] + [new]
+                self._count(k, +1)
+            return True
+        return False
+
+
+def linear_cse(exprs: list, symbols) -> tuple[list, list]:
+    """Common-subexpression elimination in time about linear in the size of the block, with the
+    result of sympy.cse: (replacements [(symbol, expr)], the reduced exprs).  Two steps, as
+    sympy's: first the pairs of factors that products share become one factor (the most shared
+    pair first: c e_i of a learning row's c e_i p_j, c x_j of every row's h W_ij x_j; a
+    coefficient's sign stays with its product, so -c a and c a b share c a), then every
+    subexpression used twice or more is a temporary, numbered in the order a left-to-right walk
+    completes it.  Sums share only whole subexpressions (sympy also pairs their terms)."""
+    order, taken = _postorder(exprs)
+    symbols = (sym for sym in symbols if sym.name not in taken)   # as sympy.cse: no name the block reads
+    pairs = _Pairs()
+    mul_index, signs = {}, {}
+    for e in order:
+        if not e.is_Mul:
+            continue
+        c, rest = e.as_coeff_Mul()
+        factors = list(sp.Mul.make_args(rest)) if rest is not sp.S.One else []
+        if c.is_Number and abs(c) != 1:
+            factors.insert(0, abs(c))
+        mul_index[e] = len(pairs.muls)
+        signs[e] = -1 if (c.is_Number and c < 0) else 1
+        pairs.add([pairs.factor(f) for f in factors])
+    own = [list(fs) for fs in pairs.muls]   # each product's factors before the pairs are taken
+    while pairs.take():
+        pass
+
+    def children(node):
+        """The arguments the rebuilt node reads: factor ids of a product, expressions otherwise."""
+        if isinstance(node, int):
+            defn = pairs.exprs[node]
+            return list(defn) if isinstance(defn, tuple) else [defn]
+        if node in mul_index:
+            return list(pairs.muls[mul_index[node]])
+        return list(node.args)
+
+    def key(node):
+        """A factor id of a product's own factor is that expression; of a pair, the id."""
+        if isinstance(node, int) and not isinstance(pairs.exprs[node], tuple):
+            return pairs.exprs[node]
+        return node
+
+    uses: dict = {}
+    for e in exprs:
+        uses[e] = uses.get(e, 0) + 1
+    for node in order + list(range(len(pairs.exprs))):
+        if isinstance(node, int) and not isinstance(pairs.exprs[node], tuple):
+            continue
+        for a in children(node):
+            a = key(a)
+            if isinstance(a, sp.Basic) and a.is_Atom:
+                continue
+            uses[a] = uses.get(a, 0) + 1
+
+    replacements, memo = [], {}
+
+    def rebuild(node):
+        node = key(node)
+        if not isinstance(node, int) and node.is_Atom:
+            return node
+        if node in memo:
+            return memo[node]
+        if isinstance(node, int):            # a pair's product
+            out = sp.Mul(*[rebuild(a) for a in pairs.exprs[node]])
+        elif node in mul_index:
+            k = mul_index[node]
+            args = [rebuild(a) for a in pairs.muls[k]]
+            if pairs.muls[k] == own[k] and all(x is pairs.exprs[f] for x, f in zip(args, own[k])):
+                out = node   # nothing of it changed
+            else:
+                out = sp.Mul(*([sp.S.NegativeOne] if signs[node] < 0 else []), *args)
+        else:
+            args = [rebuild(a) for a in node.args]
+            out = node if all(x is y for x, y in zip(args, node.args)) else node.func(*args)
+        if uses.get(node, 0) >= 2 and not out.is_Atom and not (out.is_Mul and len(out.args) == 2
+                                                                   and out.args[0] is sp.S.NegativeOne
+                                                                   and out.args[1].is_Atom):
+            sym = next(symbols)
+            replacements.append((sym, out))
+            out = sym
+        memo[node] = out
+        return out
+
+    for e in order:   # children first, so a temporary is numbered as a walk completes it
+        rebuild(e)
+    return replacements, [rebuild(e) for e in exprs]
+
+
 def lowered(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
     """`lower(program, cse)`, once per program and content: the budget estimate, the FLOP
     counts and the C backend of one command read the same lowering (lowering a 30-state model
@@ -330,9 +522,14 @@ def lower(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
         lb = LoweredBlock(b.name, b.doc)
         temps = {}
         if cse and exprs:
-            exprs = _wrap_increments(exprs, [None] * len(b.assigns) + [s for s, _ in b.updates])
-            found, exprs = sp.cse(exprs, symbols=sp.numbered_symbols(f"{b.name}_t", real=True), order="none")
-            exprs = [_unwrap(e) for e in exprs]
+            names = sp.numbered_symbols(f"{b.name}_t", real=True)
+            lb.large = dag_size(exprs) > LARGE_BLOCK
+            if lb.large:   # linear_cse pairs no terms of sums: the learning updates need no wrapping
+                found, exprs = linear_cse(exprs, names)
+            else:
+                exprs = _wrap_increments(exprs, [None] * len(b.assigns) + [s for s, _ in b.updates])
+                found, exprs = sp.cse(exprs, symbols=names, order="none")
+                exprs = [_unwrap(e) for e in exprs]
             temps = dict(found)
         placed: set = set()
 

@@ -44,6 +44,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
     names = {i.symbol: f"in->{i.name}" for i in program.inputs}
     names.update({s.symbol: f"state->{s.name}" for s in program.states})
     printer = LnocCPrinter(names)
+    internal = LnocCPrinter(names, order="none")   # the lines of a large block (lower.LARGE_BLOCK_DOC)
     blocks = lowered(program, cse=config.cse)
 
     used = set()
@@ -62,20 +63,22 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
                                 "raw": _layer_forward(lb.layer, printer, program.name)})
             continue
         sincos = []
+        lp = internal if lb.large else printer
         printer.paired.clear()   # a pair is computed in its own block: another block prints sin and cos
+        internal.paired.clear()
         for k, (arg, sin_e, cos_e) in enumerate(_sincos_pairs(lb)):
             var = f"{lb.name}_sc{k}"
-            printer.paired.update({sin_e: f"{var}.s", cos_e: f"{var}.c"})
-            sincos.append({"name": var, "arg": printer._print(arg)})
+            lp.paired.update({sin_e: f"{var}.s", cos_e: f"{var}.c"})
+            sincos.append({"name": var, "arg": lp._print(arg)})
         lines = []
         for line in lb.lines:
-            name = printer._print(line.target)
+            name = lp._print(line.target)
             unused = line.kind != "next" and line.target not in used and line.target not in output_syms
             # a comparison CSE took out is a truth value: uint8_t, not a float to convert and test
             # (not a Symbol, which sympy also counts as Boolean)
             ctype = "uint8_t" if isinstance(line.expr, (sp.core.relational.Relational,
                                                         sp.logic.boolalg.BooleanFunction)) else "LNOC_REAL"
-            lines.append({"name": name, "expr": printer._print(line.expr), "kind": line.kind, "unused": unused,
+            lines.append({"name": name, "expr": lp._print(line.expr), "kind": line.kind, "unused": unused,
                           "ctype": ctype})
         code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": lines, "sincos": sincos})
 

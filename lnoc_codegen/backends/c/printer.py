@@ -77,8 +77,11 @@ def power_of_two_exponent(value: float) -> int | None:
 
 
 class LnocCPrinter(C99CodePrinter):
-    def __init__(self, names: dict[sp.Symbol, str]):
-        super().__init__({"strict": False})
+    """order: sympy's term order; "none" prints sums and products in sympy's internal order of
+    their arguments, without the lexicographic sort of each sum (lower.LARGE_BLOCK_DOC)."""
+
+    def __init__(self, names: dict[sp.Symbol, str], order: str | None = None):
+        super().__init__({"strict": False, "order": order})
         self._names = names
         self.paired: dict = {}  # sin(a) / cos(a) -> the field of a shared lnoc_sincos_t
 
