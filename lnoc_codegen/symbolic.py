@@ -12,10 +12,31 @@ from lnoc_codegen.model import t
 
 
 def lie(expr, vector, states):
-    """L_v expr = (d expr / dx) v."""
+    """L_v expr = (d expr / dx) v, expanded."""
     # only the states expr has: a zero derivative times a long v costs a product and adds nothing
     has = expr.free_symbols
-    return sp.expand(sp.Add(*[sp.diff(expr, x) * v for x, v in zip(states, vector) if x in has]))
+    parts = [(sp.diff(expr, x), sp.sympify(v)) for x, v in zip(states, vector) if x in has]
+    terms = [(_monomials(d), _monomials(v)) for d, v in parts]
+    if all(a is not None and b is not None for a, b in terms):
+        # polynomials with exact coefficients (the estimated model W phi of a state-feedback
+        # model with phi = x): expanding is multiplying out, term by term; sympy's expand
+        # walks every product of the sum again, 0.2 s for the 30-state chain's 900 terms
+        return sp.Add(*[a * b for ds, vs in terms for a in ds for b in vs])
+    return sp.expand(sp.Add(*[d * v for d, v in parts]))
+
+
+def _monomials(expr):
+    """The terms of expr when it is an expanded polynomial with exact coefficients (a sum of
+    products of integers or rationals, symbols and their positive integer powers), else None;
+    such a product of two sums is what sp.expand makes of it (any other expression is left to
+    sp.expand: a float coefficient would sum like terms in another order)."""
+    terms = sp.Add.make_args(expr)
+    for term in terms:
+        for f in sp.Mul.make_args(term):
+            if not (f.is_Rational or f.is_Symbol or (f.is_Pow and f.base.is_Symbol and f.exp.is_Integer
+                                                     and f.exp > 0)):
+                return None
+    return terms
 
 
 def relative_degree(f, g, h, states, max_degree: int = 6):
