@@ -10,6 +10,7 @@ counts it, so the counts describe the code that is emitted.
 """
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 from dataclasses import dataclass, field
@@ -129,6 +130,12 @@ def _factors(term) -> tuple:
     return c, out
 
 
+def _as_is(term, c, factors) -> bool:
+    """Whether _product(c, factors) rebuilds `term` itself (no power unrolled into factors, no
+    coefficient 1.0 dropped)."""
+    return (c == 1) == (c is sp.S.One) and len(factors) == len(sp.Mul.make_args(term)) - (c is not sp.S.One)
+
+
 def _product(c, factors):
     args = ([] if c == 1 else [c]) + list(factors)
     if not args:
@@ -151,11 +158,14 @@ def factor_common(expr):
         expr = expr.func(*args, evaluate=False) if (expr.is_Add or expr.is_Mul) else expr.func(*args)
     if not expr.is_Add or len(expr.args) < 2:
         return expr
-    return _factor_sum([_factors(t) for t in expr.args])
+    terms = [_factors(t) for t in expr.args]
+    as_is = all(_as_is(t, c, fs) for t, (c, fs) in zip(expr.args, terms))
+    return _factor_sum(terms, expr if as_is else None)
 
 
-def _factor_sum(terms):
-    """terms: [(coefficient, [factors])] of a sum; the factored sum."""
+def _factor_sum(terms, unchanged=None):
+    """terms: [(coefficient, [factors])] of a sum; the factored sum.  unchanged: the sum itself,
+    returned when no factor is shared (rather than the same sum built again)."""
     sets = [set(fs) for _, fs in terms]
     counts: dict = {}
     for fset in sets:
@@ -163,6 +173,8 @@ def _factor_sum(terms):
             counts[f] = counts.get(f, 0) + 1
     top = max(counts.values(), default=0)
     if top < 2:
+        if unchanged is not None:
+            return unchanged
         return sp.Add(*[_product(c, fs) for c, fs in terms], evaluate=False)
     # the most shared factor; of several, the shortest printed, then the last in print order
     # (printed only among those: printing every candidate at every level was most of the time)
@@ -407,6 +419,31 @@ class _Pairs:
         return False
 
 
+_CANONICAL = functools.cmp_to_key(sp.Basic.compare)   # the order of Mul.flatten's factors
+
+
+def _mul(args):
+    """sp.Mul(*args) for numbers and distinct symbols, built in their canonical order without
+    Mul.flatten's general work (most products a large block rebuilds are such); anything else
+    through sp.Mul."""
+    coeff, symbols = sp.S.One, []
+    for a in args:
+        if a.is_Number:
+            coeff = coeff * a
+        elif a.is_Symbol and a.is_commutative:
+            symbols.append(a)
+        else:
+            return sp.Mul(*args)
+    if coeff.is_zero or not coeff.is_finite or len(set(symbols)) != len(symbols):
+        return sp.Mul(*args)
+    symbols.sort(key=_CANONICAL)
+    if coeff is not sp.S.One:
+        symbols.insert(0, coeff)
+    if len(symbols) < 2:
+        return symbols[0] if symbols else coeff
+    return sp.Mul._from_args(symbols, True)
+
+
 def linear_cse(exprs: list, symbols) -> tuple[list, list]:
     """Common-subexpression elimination in time about linear in the size of the block, with the
     result of sympy.cse: (replacements [(symbol, expr)], the reduced exprs).  Two steps, as
@@ -469,14 +506,14 @@ def linear_cse(exprs: list, symbols) -> tuple[list, list]:
         if node in memo:
             return memo[node]
         if isinstance(node, int):            # a pair's product
-            out = sp.Mul(*[rebuild(a) for a in pairs.exprs[node]])
+            out = _mul([rebuild(a) for a in pairs.exprs[node]])
         elif node in mul_index:
             k = mul_index[node]
             args = [rebuild(a) for a in pairs.muls[k]]
             if pairs.muls[k] == own[k] and all(x is pairs.exprs[f] for x, f in zip(args, own[k])):
                 out = node   # nothing of it changed
             else:
-                out = sp.Mul(*([sp.S.NegativeOne] if signs[node] < 0 else []), *args)
+                out = _mul(([sp.S.NegativeOne] if signs[node] < 0 else []) + args)
         else:
             args = [rebuild(a) for a in node.args]
             out = node if all(x is y for x, y in zip(args, node.args)) else node.func(*args)
