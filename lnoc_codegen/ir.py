@@ -335,6 +335,11 @@ def dump_text(expr) -> str:
     of the dump of a model with hundreds of estimates)."""
     if expr.is_Symbol:
         return expr.name
+    if expr.is_Float:   # one text per value and precision: the dump repeats a few coefficients
+        key = (expr._mpf_, expr._prec)
+        if key not in _FLOAT_TEXT:
+            _FLOAT_TEXT[key] = sp.sstr(expr)
+        return _FLOAT_TEXT[key]
     if expr.is_Atom:
         return sp.sstr(expr)
     if expr.is_Add:
@@ -342,7 +347,7 @@ def dump_text(expr) -> str:
         return text.replace(" + -", " - ")
     if expr.is_Mul:
         args, sign = list(expr.args), ""
-        if args[0].is_Number and args[0] < 0:
+        if _negative(args[0]):
             sign, args = "-", ([-args[0]] if args[0] != -1 else []) + args[1:]
         return sign + "*".join(_dump_factor(a) for a in args)
     if expr.is_Pow:
@@ -350,9 +355,22 @@ def dump_text(expr) -> str:
     return str(expr)   # functions, Piecewise, comparisons: sympy's own text
 
 
+_FLOAT_TEXT: dict = {}
+
+
+def _negative(expr) -> bool:
+    """A number below zero (expr < 0 without sympy's comparison: the sign of the Float's or the
+    Rational's own value)."""
+    if expr.is_Float:
+        return float(expr) < 0
+    if expr.is_Rational:
+        return expr.p < 0
+    return bool(expr.is_Number and expr < 0)
+
+
 def _dump_factor(expr) -> str:
     text = dump_text(expr)
-    negative = expr.is_Number and expr < 0 or expr.is_Mul and text.startswith("-")
+    negative = _negative(expr) or expr.is_Mul and text.startswith("-")
     return f"({text})" if expr.is_Add or negative or (expr.is_Rational and not expr.is_Integer) else text
 
 

@@ -199,16 +199,24 @@ def fast_comparison(expr) -> tuple[sp.Expr, str, float, int] | None:
     return lhs, COMPARISONS[op], float(rhs), bits
 
 
-def _needs_fabs(expr) -> bool:
+def _needs_fabs(expr, memo: dict | None = None) -> bool:
     """Whether the printed expression calls LNOC_FABS: an Abs outside the |x|-vs-constant
-    fast paths (whose double build calls fabs itself)."""
+    fast paths (whose double build calls fabs itself).  memo: the answers for subexpressions
+    already seen (a shared subexpression is looked at once)."""
+    memo = {} if memo is None else memo
+    if expr.is_Atom:
+        return False
+    if expr in memo:
+        return memo[expr]
     if isinstance(expr, sp.Abs):
-        return True
-    if isinstance(expr, sp.core.relational.Relational):
-        fast = fast_comparison(expr)
-        if fast is not None and fast[1].startswith("ABS_"):
-            return _needs_fabs(fast[0])
-    return any(_needs_fabs(a) for a in expr.args)
+        found = True
+    elif isinstance(expr, sp.core.relational.Relational) and (fast := fast_comparison(expr)) is not None \
+            and fast[1].startswith("ABS_"):
+        found = _needs_fabs(fast[0], memo)
+    else:
+        found = any(_needs_fabs(a, memo) for a in expr.args)
+    memo[expr] = found
+    return found
 
 
 def _is_constant(expr) -> bool:
@@ -217,17 +225,23 @@ def _is_constant(expr) -> bool:
 
 
 def function_names(exprs) -> set[str]:
-    """The libm functions (by C macro) that a set of expressions needs."""
-    used = set()
-    for e in exprs:
-        for f in e.atoms(sp.Function):
-            if f.func.__name__ in FUNCTIONS:
-                used.add(f.func.__name__)
-        for p in e.atoms(sp.Pow):
-            if abs(p.exp) == sp.S.Half:
+    """The libm functions (by C macro) that a set of expressions needs (one walk over their
+    distinct subexpressions)."""
+    used, seen, memo = set(), set(), {}
+    stack = list(exprs)
+    while stack:
+        e = stack.pop()
+        if e.is_Atom or e in seen:
+            continue
+        seen.add(e)
+        if isinstance(e, sp.Function) and e.func.__name__ in FUNCTIONS:
+            used.add(e.func.__name__)
+        elif isinstance(e, sp.Pow):
+            if abs(e.exp) == sp.S.Half:
                 used.add("sqrt")
-            elif not (p.exp.is_Integer and -4 <= int(p.exp) <= 4):
+            elif not (e.exp.is_Integer and -4 <= int(e.exp) <= 4):
                 used.add("pow")
-        if _needs_fabs(e):
-            used.add("fabs")
+        stack.extend(e.args)
+    if any(_needs_fabs(e, memo) for e in exprs):
+        used.add("fabs")
     return used
