@@ -109,7 +109,8 @@ def _finite_on_grid(expr, horizon: float = 3600.0) -> None:
         if not math.isfinite(val.real) or abs(val.imag) > 1e-12:
             raise ReferenceError_(f"{expr} is not finite and real")
         return
-    grid = np.unique(np.concatenate([np.linspace(0.0, 20.0, 20001), np.linspace(20.0, horizon, 20001)]))
+    # the two grids share only t = 20 (np.unique of the two gives this array, and imports numpy.ma)
+    grid = np.concatenate([np.linspace(0.0, 20.0, 20001), np.linspace(20.0, horizon, 20001)[1:]])
     suspects = []
     for den in (sp.fraction(sp.together(expr))[1],):
         if den.has(t):
@@ -117,7 +118,9 @@ def _finite_on_grid(expr, horizon: float = 3600.0) -> None:
                 suspects += [float(r) for r in sp.solve(den, t) if r.is_real and r >= 0]
             except (NotImplementedError, TypeError, ValueError):
                 pass
-    fn = sp.lambdify(t, expr, modules=["numpy"])
+    # the module itself, not "numpy": lambdify runs `from numpy import *` for the name, which
+    # imports numpy.testing, numpy.f2py, numpy.ma, ... (0.2 s of every generation); the same code
+    fn = sp.lambdify(t, expr, modules=[np])
     with np.errstate(all="ignore"):
         vals = np.broadcast_to(np.asarray(fn(grid.astype(complex)), dtype=complex), grid.shape)
     bad = ~np.isfinite(vals) | (np.abs(vals.imag) > 1e-9 * np.maximum(1.0, np.abs(vals.real)))
