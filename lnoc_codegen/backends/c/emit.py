@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+import os
 
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,9 +36,38 @@ class Emitted:
 @functools.lru_cache(maxsize=None)
 def _env() -> jinja2.Environment:
     """One environment a process: it keeps the compiled templates (compiling them is most of an
-    emit's time; jinja2 recompiles a template whose file changed)."""
+    emit's time; jinja2 recompiles a template whose file changed), and a process finds them
+    compiled by the one before in the bytecode cache (`_bytecode_cache`)."""
     return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
-                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
+                              bytecode_cache=_bytecode_cache())
+
+
+class _TemplateCache(jinja2.FileSystemBytecodeCache):
+    """jinja2's cache of compiled templates, which a directory that cannot be written to only
+    turns off (the template is compiled as without a cache)."""
+
+    def dump_bytecode(self, bucket) -> None:
+        try:
+            super().dump_bytecode(bucket)
+        except OSError:
+            pass
+
+
+def _bytecode_cache() -> jinja2.BytecodeCache | None:
+    """The compiled templates in $XDG_CACHE_HOME/lnoc/templates (~/.cache/lnoc/templates), as
+    Python keeps compiled modules: compiling the four templates took 0.1 s of every `lnoc
+    generate`.  jinja2 keys each by the template's name and checks its source's checksum and the
+    Python version, so an edited template is compiled again.  LNOC_TEMPLATE_CACHE=0: none."""
+    if os.environ.get("LNOC_TEMPLATE_CACHE") == "0":
+        return None
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    directory = os.path.join(base, "lnoc", "templates")
+    try:
+        os.makedirs(directory, exist_ok=True)
+    except OSError:
+        return None
+    return _TemplateCache(directory) if os.access(directory, os.W_OK | os.R_OK) else None
 
 
 def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> Emitted:
