@@ -10,7 +10,6 @@ counts it, so the counts describe the code that is emitted.
 """
 from __future__ import annotations
 
-import functools
 import heapq
 import math
 from dataclasses import dataclass, field
@@ -19,6 +18,7 @@ import sympy as sp
 
 from lnoc_codegen import ir
 from lnoc_codegen.pyref import MODULES
+from lnoc_codegen.symbolic import product
 
 
 @dataclass
@@ -419,31 +419,6 @@ class _Pairs:
         return False
 
 
-_CANONICAL = functools.cmp_to_key(sp.Basic.compare)   # the order of Mul.flatten's factors
-
-
-def _mul(args):
-    """sp.Mul(*args) for numbers and distinct symbols, built in their canonical order without
-    Mul.flatten's general work (most products a large block rebuilds are such); anything else
-    through sp.Mul."""
-    coeff, symbols = sp.S.One, []
-    for a in args:
-        if a.is_Number:
-            coeff = coeff * a
-        elif a.is_Symbol and a.is_commutative:
-            symbols.append(a)
-        else:
-            return sp.Mul(*args)
-    if coeff.is_zero or not coeff.is_finite or len(set(symbols)) != len(symbols):
-        return sp.Mul(*args)
-    symbols.sort(key=_CANONICAL)
-    if coeff is not sp.S.One:
-        symbols.insert(0, coeff)
-    if len(symbols) < 2:
-        return symbols[0] if symbols else coeff
-    return sp.Mul._from_args(symbols, True)
-
-
 def linear_cse(exprs: list, symbols) -> tuple[list, list]:
     """Common-subexpression elimination in time about linear in the size of the block, with the
     result of sympy.cse: (replacements [(symbol, expr)], the reduced exprs).  Two steps, as
@@ -506,14 +481,14 @@ def linear_cse(exprs: list, symbols) -> tuple[list, list]:
         if node in memo:
             return memo[node]
         if isinstance(node, int):            # a pair's product
-            out = _mul([rebuild(a) for a in pairs.exprs[node]])
+            out = product([rebuild(a) for a in pairs.exprs[node]])
         elif node in mul_index:
             k = mul_index[node]
             args = [rebuild(a) for a in pairs.muls[k]]
             if pairs.muls[k] == own[k] and all(x is pairs.exprs[f] for x, f in zip(args, own[k])):
                 out = node   # nothing of it changed
             else:
-                out = _mul(([sp.S.NegativeOne] if signs[node] < 0 else []) + args)
+                out = product(([sp.S.NegativeOne] if signs[node] < 0 else []) + args)
         else:
             args = [rebuild(a) for a in node.args]
             out = node if all(x is y for x, y in zip(args, node.args)) else node.func(*args)

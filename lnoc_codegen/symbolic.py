@@ -3,12 +3,39 @@ the reference and its derivatives on a wrapped phase.  Pure sympy, no numbers
 baked in beyond what the model gives."""
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import sympy as sp
 
 from lnoc_codegen.model import t
+
+
+_CANONICAL = functools.cmp_to_key(sp.Basic.compare)   # the order of Mul.flatten's factors
+
+
+def product(args):
+    """sp.Mul(*args): a product of numbers and distinct symbols is built in the canonical order
+    of its factors without Mul.flatten's general work (a new Float coefficient, whose
+    assumptions sympy deduces when flatten asks for them, and the sort); anything else through
+    sp.Mul.  The same expression either way."""
+    coeff, symbols = sp.S.One, []
+    for a in args:
+        if a.is_Number:
+            coeff = coeff * a
+        elif a.is_Symbol and a.is_commutative:
+            symbols.append(a)
+        else:
+            return sp.Mul(*args)
+    if coeff.is_zero or not coeff.is_finite or len(set(symbols)) != len(symbols):
+        return sp.Mul(*args)
+    symbols.sort(key=_CANONICAL)
+    if coeff is not sp.S.One:
+        symbols.insert(0, coeff)
+    if len(symbols) < 2:
+        return symbols[0] if symbols else coeff
+    return sp.Mul._from_args(symbols, True)
 
 
 def lie(expr, vector, states):
@@ -21,7 +48,7 @@ def lie(expr, vector, states):
         # polynomials with exact coefficients (the estimated model W phi of a state-feedback
         # model with phi = x): expanding is multiplying out, term by term; sympy's expand
         # walks every product of the sum again, 0.2 s for the 30-state chain's 900 terms
-        return sp.Add(*[a * b for ds, vs in terms for a in ds for b in vs])
+        return sp.Add(*[product(sp.Mul.make_args(a) + sp.Mul.make_args(b)) for ds, vs in terms for a in ds for b in vs])
     return sp.expand(sp.Add(*[d * v for d, v in parts]))
 
 

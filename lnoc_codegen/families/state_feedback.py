@@ -24,7 +24,7 @@ from lnoc_codegen.blocks.common import real
 from lnoc_codegen.families.common import finish
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.model import LnocLaw, LnocModel, StateAux
-from lnoc_codegen.symbolic import ReferenceError_, lie, reference_derivatives_multi, relative_degrees
+from lnoc_codegen.symbolic import ReferenceError_, lie, product, reference_derivatives_multi, relative_degrees
 from lnoc_codegen.validate import Facts, check_units, common, number, numbers, validate_robust
 
 
@@ -190,9 +190,9 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
     phi_g = sp.Matrix([[sp.sympify(e) for e in row] for row in a.phi_g])
     # f^ = Wf phi_f and g^ = Wg phi_g, each entry one Add of its products (sympy's matrix product
     # gives the same sums through its domain arithmetic, several times slower for 30 x 30)
-    fhat = [sp.Add(*[sp.sympify(w) * f for w, f in zip(row, phi_f)]) for row in Wf]
-    ghat = [[sp.Add(*[sp.sympify(row[k]) * phi_g[k, c] for k in range(phi_g.rows)]) for c in range(m)]
-            for row in Wg]
+    fhat = [sp.Add(*[product((sp.sympify(w),) + sp.Mul.make_args(f)) for w, f in zip(row, phi_f)]) for row in Wf]
+    ghat = [[sp.Add(*[product((sp.sympify(row[k]),) + sp.Mul.make_args(phi_g[k, c])) for k in range(phi_g.rows)])
+             for c in range(m)] for row in Wg]
     lies = [[sp.sympify(h) for h in p.outputs]]
     for _ in range(rho):
         lies.append([lie(e, fhat, xs) for e in lies[-1]])
