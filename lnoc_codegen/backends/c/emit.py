@@ -108,7 +108,8 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
             # (not a Symbol, which sympy also counts as Boolean)
             ctype = "uint8_t" if isinstance(line.expr, (sp.core.relational.Relational,
                                                         sp.logic.boolalg.BooleanFunction)) else "LNOC_REAL"
-            lines.append({"name": name, "expr": lp._print(line.expr), "kind": line.kind, "unused": unused,
+            text = lp.print_plain(line.expr) if lb.large else lp._print(line.expr)
+            lines.append({"name": name, "expr": text, "kind": line.kind, "unused": unused,
                           "ctype": ctype})
         code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": lines, "sincos": sincos})
 

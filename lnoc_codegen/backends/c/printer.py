@@ -85,6 +85,40 @@ class LnocCPrinter(C99CodePrinter):
         self._names = names
         self.paired: dict = {}  # sin(a) / cos(a) -> the field of a shared lnoc_sincos_t
 
+    def print_plain(self, expr) -> str:
+        """What _print gives with order="none", on a fast path for the sums and products of
+        symbols and float or integer numbers that most lines of a large block are (the same
+        rules as StrPrinter._print_Add, CodePrinter._print_Mul and _scaled_head, without their
+        general work: the precedence of every argument twice, a new product for a negative
+        one); anything else through _print."""
+        if self.order != "none":
+            raise ValueError("print_plain prints in sympy's internal order: LnocCPrinter(names, order='none')")
+        if expr.is_Symbol:
+            return self._print_Symbol(expr)
+        if expr.is_Add and all(a.is_Symbol or _plain_number(a) or _plain_product(a) for a in expr.args):
+            out = []
+            for term in expr.args:
+                text = self._print_Symbol(term) if term.is_Symbol else (
+                    literal(float(term)) if term.is_Number else self._plain_product(term))
+                out += ["-", text[1:]] if text.startswith("-") else ["+", text]
+            return ("" if out[0] == "+" else "-") + " ".join(out[1:])
+        if _plain_product(expr):
+            return self._plain_product(expr)
+        return self._print(expr)
+
+    def _plain_product(self, expr) -> str:
+        """A product of symbols with a float or integer coefficient first, as _print_Mul prints it."""
+        c = expr.args[0] if expr.args[0].is_Number else sp.S.One
+        names = [self._print_Symbol(a) for a in expr.args[1 if c is not sp.S.One else 0:]]
+        value = float(c)
+        sign = "-" if value < 0 else ""
+        head = [] if c is sp.S.One or c is sp.S.NegativeOne else [literal(abs(value))]   # 1.0 is printed
+        text = sign + "*".join(head + names)
+        k = power_of_two_exponent(value) if head else None
+        if k is not None and len(names) >= 1:   # _scaled_head: c*x prints as LNOC_MUL2K(c, x, k)
+            text = f"LNOC_MUL2K({literal(value)}, {names[0]}, {k})" + "".join(f"*{n}" for n in names[1:])
+        return text
+
     def _print_Symbol(self, expr):
         return self._names.get(expr, expr.name)
 
@@ -181,6 +215,20 @@ class LnocCPrinter(C99CodePrinter):
         sign = "-" if c < 0 else ""
         plain = f"{sign}{self.parenthesize(magnitude, prec)}*{self.parenthesize(first, prec)}"
         return plain, f"LNOC_MUL2K({literal(float(c))}, {self._print(first)}, {k})"
+
+
+def _plain_number(expr) -> bool:
+    """A finite float or an integer (a literal the printer writes as it is, never in parentheses)."""
+    return (expr.is_Float or expr.is_Integer) and expr.is_finite is not False and math.isfinite(float(expr))
+
+
+def _plain_product(expr) -> bool:
+    """A product of symbols (distinct, as sympy keeps them), with a plain number first or none."""
+    if not expr.is_Mul:
+        return False
+    args = expr.args
+    rest = args[1:] if args[0].is_Number else args
+    return (not args[0].is_Number or _plain_number(args[0])) and len(rest) >= 1 and all(a.is_Symbol for a in rest)
 
 
 def fast_comparison(expr) -> tuple[sp.Expr, str, float, int] | None:
