@@ -20,15 +20,19 @@ def product(args):
     of its factors without Mul.flatten's general work (a new Float coefficient, whose
     assumptions sympy deduces when flatten asks for them, and the sort); anything else through
     sp.Mul.  The same expression either way."""
-    coeff, symbols = sp.S.One, []
+    numbers, symbols = [], []
     for a in args:
         if a.is_Number:
-            coeff = coeff * a
+            numbers.append(a)
         elif a.is_Symbol and a.is_commutative:
             symbols.append(a)
         else:
             return sp.Mul(*args)
-    if coeff.is_zero or not coeff.is_finite or len(set(symbols)) != len(symbols):
+    # one number is the coefficient itself (flatten's 1 * c is c again, as a new object whose
+    # assumptions would be deduced anew); a zero, inf or nan coefficient is sp.Mul's case
+    coeff = numbers[0] if len(numbers) == 1 else functools.reduce(lambda a, b: a * b, numbers, sp.S.One)
+    plain = (coeff.is_Float and float(coeff) != 0 and math.isfinite(float(coeff))) or (coeff.is_Rational and coeff.p)
+    if not plain or len(set(symbols)) != len(symbols):
         return sp.Mul(*args)
     symbols.sort(key=_CANONICAL)
     if coeff is not sp.S.One:
