@@ -46,6 +46,7 @@ import sympy as sp
 from lnoc_codegen import ir
 from lnoc_codegen.blocks.common import num, real
 from lnoc_codegen.blocks.sliding_aux import NONE, Modifications, dead_zone, robust_updates
+from lnoc_codegen.symbolic import product
 
 SCHEMES = ("implicit", "euler")
 
@@ -113,13 +114,16 @@ def build(spec: StateAuxSpec, *, x, dx, xprev, phi_f, psi, Wf, Wg, learnt: set) 
             block.rates += [(w, kg_e * p) for w, p in learnt_g]
         else:
             G = num(Kf[i]) * _squares(learnt_f, squares) + num(Kg[i]) * _squares(learnt_g, squares)
-            en = block.assign(real(f"aux_en{i}"), (e + hh * drift) / (1 + num(h * Kx[i]) + num(h * h) * G))
+            # h drift as sympy distributes it (h W_ij p_j for every term), each product built by
+            # symbolic.product: the same sum, without a new float coefficient a term
+            h_drift = sp.Add(*[product((hh,) + sp.Mul.make_args(t)) for t in sp.Add.make_args(drift)])
+            en = block.assign(real(f"aux_en{i}"), (e + h_drift) / (1 + num(h * Kx[i]) + num(h * h) * G))
             block.updates.append((dx[i], en))
             # -h k e+ once a row, and each W + (-h k e+) p as one Add of one product (the same
             # expression as W - h k e+ p, which builds and negates a product more an element)
             kf_en, kg_en = -(num(h * Kf[i]) * en), -(num(h * Kg[i]) * en)
-            block.updates += [(w, sp.Add(w, sp.Mul(kf_en, p))) for w, p in learnt_f]
-            block.updates += [(w, sp.Add(w, sp.Mul(kg_en, p))) for w, p in learnt_g]
+            block.updates += [(w, sp.Add(w, product(sp.Mul.make_args(kf_en) + (p,)))) for w, p in learnt_f]
+            block.updates += [(w, sp.Add(w, product(sp.Mul.make_args(kg_en) + (p,)))) for w, p in learnt_g]
     return block
 
 
@@ -138,7 +142,8 @@ def _row(block: ir.Block, i: int, x, dx, xprev, phi_f, psi, Wf, Wg, learnt: set)
     step = block.assign(real(f"aux_dxm{i}"), xprev[i] - x[i])
     e = block.assign(real(f"aux_e{i}"), dx[i] + step)
     # one Add of all terms (a Python sum re-sorts the growing Add at every term: n^2 a row)
-    drift = sp.Add(*[w * p for w, p in zip(Wf[i], phi_f)], *[w * p for w, p in zip(Wg[i], psi)])
+    drift = sp.Add(*[product((w,) + sp.Mul.make_args(p)) for w, p in zip(Wf[i], phi_f)],
+                   *[product((w,) + sp.Mul.make_args(p)) for w, p in zip(Wg[i], psi)])
     learnt_f = [(w, p) for w, p in zip(Wf[i], phi_f) if w in learnt]
     learnt_g = [(w, p) for w, p in zip(Wg[i], psi) if w in learnt]
     block.updates.append((xprev[i], x[i]))
