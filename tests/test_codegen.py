@@ -67,6 +67,15 @@ def test_header_contract(generated):
     assert bare == [], bare
 
 
+def test_every_block_of_a_golden_example_is_lowered_by_sympys_cse(generated):
+    """The golden files are sympy's CSE and term order: no block of a shipped example is above
+    lower.LARGE_BLOCK (mutation caught: LARGE_BLOCK = 60 moves vessel's aux to linear_cse)."""
+    from lnoc_codegen.lower import lowered
+
+    _, gen = generated
+    assert not [lb.name for lb in lowered(gen.program) if lb.large]
+
+
 def test_only_needed_libm_functions(generated):
     model, gen = generated
     c = gen.c_file.read_text()

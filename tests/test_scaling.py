@@ -70,3 +70,112 @@ def test_bench_generator_refuses_options_of_the_chip_bench():
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--steps" in lines[0] and "--generator" in lines[0]
+
+
+# -- the large-block path (lower.LARGE_BLOCK_DOC) -------------------------------------------
+
+def _block_exprs(block):
+    return [e for _, e in block.assigns] + [e for _, e in block.updates]
+
+
+@pytest.fixture(scope="module")
+def chain10():
+    return compose(chain(n=10))
+
+
+def test_a_block_is_large_above_the_threshold_and_no_shipped_block_is(chain10):
+    """chain10's auxiliary block (404 distinct subexpressions) is the first chain block above
+    LARGE_BLOCK; the largest shipped block (puma_repetitive's network, 301) stays below,
+    so their C is sympy's (the golden examples: test_codegen)."""
+    sizes = {b.name: lower.dag_size(_block_exprs(b)) for b in chain10.blocks}
+    assert sizes["aux"] > lower.LARGE_BLOCK >= sizes["law"]
+    assert [lb.name for lb in lower.lowered(chain10) if lb.large] == ["aux"]
+    puma = compose(load("puma_repetitive"))
+    assert max(lower.dag_size(_block_exprs(b)) for b in puma.blocks) == 301 <= lower.LARGE_BLOCK
+
+
+@pytest.mark.parametrize("ref", ["chain10", "vessel", "example1", "dc_motor", "ch4_sim", "jaco2_circle"])
+def test_linear_cse_gives_back_every_expression_and_each_temporary_is_shared(ref, chain10):
+    """The temporaries substituted back (last first) give the block's expressions themselves,
+    and each temporary is read at least twice (mutations caught: a product's sign dropped, a
+    temporary made of a subexpression used once)."""
+    program = chain10 if ref == "chain10" else compose(load(ref))
+    for block in program.blocks:
+        exprs = _block_exprs(block)
+        if not exprs:
+            continue
+        found, reduced = lower.linear_cse(exprs, sp.numbered_symbols("cse_t", real=True))
+        uses = {sym: 0 for sym, _ in found}
+        for e in list(reduced) + [e for _, e in found]:
+            for node in sp.preorder_traversal(e):
+                if node in uses:
+                    uses[node] += 1
+        assert all(n >= 2 for n in uses.values()), (ref, block.name, [s for s, n in uses.items() if n < 2])
+        back = dict(found)
+        for sym, _ in reversed(found):
+            reduced = [e.xreplace({sym: back[sym]}) for e in reduced]
+            back = {s: e.xreplace({sym: back[sym]}) for s, e in back.items()}
+        assert reduced == exprs, (ref, block.name)
+
+
+def test_linear_cse_shares_as_much_as_sympys_cse_on_the_chain(monkeypatch):
+    """The FLOPs of the 10- and 20-state chains lowered by linear_cse equal those of sympy's CSE
+    (769 and 2,719: the same products shared; mutation caught: without the pairs of factors the
+    later passes share them otherwise, 768 and 2,717, share_scaled_factors then taking seconds)."""
+    ours = {n: api.flops(chain(n=n))["total"] for n in (10, 20)}
+    monkeypatch.setattr(lower, "LARGE_BLOCK", 10**9)
+    theirs = {n: api.flops(chain(n=n))["total"] for n in (10, 20)}
+    assert ours == theirs == {10: 769, 20: 2719}
+
+
+def test_linear_cse_names_temporaries_the_block_does_not_read_and_in_walk_order():
+    x, y, z, t0 = sp.symbols("x y z t0", real=True)
+    exprs = [3.0 * x * y + t0, 3.0 * x * y * z, sp.sin(z + x) * (z + x)]
+    found, reduced = lower.linear_cse(exprs, sp.numbered_symbols("t", real=True))
+    assert [str(s) for s, _ in found] == ["t1", "t2"]          # t0 is the block's own symbol
+    assert found[0][1] == 3.0 * x * y and found[1][1] == x + z
+    assert reduced == [sp.Symbol("t1", real=True) + t0, sp.Symbol("t1", real=True) * z,
+                       sp.sin(sp.Symbol("t2", real=True)) * sp.Symbol("t2", real=True)]
+
+
+def test_a_large_block_prints_in_sympys_internal_order(chain10):
+    """print_plain gives what sympy's printer gives with order="none" (the lines of chain10 and
+    1,500 seeded sums and products; mutation caught: 1.0 x printed as x)."""
+    import random
+
+    from lnoc_codegen.backends.c.printer import LnocCPrinter
+
+    names = {i.symbol: f"in->{i.name}" for i in chain10.inputs} | {s.symbol: f"state->{s.name}" for s in chain10.states}
+    printer = LnocCPrinter(names, order="none")
+    exprs = [ln.expr for lb in lower.lowered(chain10) for ln in lb.lines]
+    rng = random.Random(11)
+    syms = list(sp.symbols("a b x1 x10 W_0_1 aux_t3", real=True))
+    nums = [sp.S.One, sp.S.NegativeOne, sp.Integer(2), sp.Integer(-3), sp.Float(0.03), sp.Float(-0.5), sp.Float(-2.0),
+            sp.Float(1.0), sp.Float(-1.0), sp.Float(0.25), sp.Rational(1, 3), sp.Float(-1024.0)]
+    for _ in range(1500):
+        terms = [sp.Mul(*rng.sample(syms, rng.randint(0, 3)), rng.choice(nums)) for _ in range(rng.randint(1, 4))]
+        exprs.append(sp.Add(*terms))
+    assert [printer.print_plain(e) for e in exprs] == [printer._print(e) for e in exprs]
+    with pytest.raises(ValueError, match="order='none'"):
+        LnocCPrinter(names).print_plain(exprs[0])
+
+
+@pytest.mark.parametrize("ref", ["lnoc_codegen.scaling:chain10", "vessel", "dc_motor", "ch4_sim"])
+def test_the_large_block_path_equals_the_python_reference(ref, tmp_path, monkeypatch):
+    """Every block lowered by linear_cse and printed in sympy's internal order (LARGE_BLOCK = 0;
+    chain10 as it is): the C double build within 1e-9 of each signal's peak of the Python
+    reference over a 0.3 s closed loop (mutation caught: a temporary's product built without
+    its coefficient)."""
+    from host_tools.sil.build import generate
+    from host_tools.sil.run import max_rel_error, replay, run_closed_loop
+
+    if ref != "lnoc_codegen.scaling:chain10":
+        monkeypatch.setattr(lower, "LARGE_BLOCK", 0)
+    model = load(ref)
+    gen = generate(model, tmp_path / "gen")
+    assert any(lb.large for lb in lower.lowered(gen.program))
+    traj = run_closed_loop(model, 0.3, gen=gen)
+    ref_o, ref_s = replay(gen, traj.inputs, "py")
+    dbl_o, dbl_s = replay(gen, traj.inputs, "double")
+    err, which = max_rel_error({**dbl_o, **dbl_s}, {**ref_o, **ref_s})
+    assert err <= 1e-9, (err, which)
