@@ -3,9 +3,11 @@ lowering per program, the learning updates' sums kept out of sympy's CSE without
 code, and `lnoc bench --generator` (a benchmark: it prints times, no test here compares one)."""
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
+import jinja2
 import pytest
 import sympy as sp
 
@@ -179,3 +181,72 @@ def test_the_large_block_path_equals_the_python_reference(ref, tmp_path, monkeyp
     dbl_o, dbl_s = replay(gen, traj.inputs, "double")
     err, which = max_rel_error({**dbl_o, **dbl_s}, {**ref_o, **ref_s})
     assert err <= 1e-9, (err, which)
+
+
+# -- the other fast paths: each gives what the general path gives ------------------------------
+
+def test_factor_common_returns_a_sum_without_shared_factors_as_the_general_path_builds_it():
+    """factor_common hands back a sum that shares no factor as it is only when building it again
+    would give it: a power of 2..4 is still unrolled, a 1.0 coefficient still dropped (mutation
+    caught: every such sum returned as it is)."""
+    x, y, z = sp.symbols("x y z", real=True)
+    for expr in (x + 2.5 * y, x ** 2 + y, sp.Float(1.0) * x + y * z, -x * y + z ** 5 + 3, x * sp.sin(y) - z):
+        general = lower._factor_sum([lower._factors(t) for t in expr.args])
+        assert sp.srepr(lower.factor_common(expr)) == sp.srepr(general), expr
+
+
+def test_the_dump_text_keeps_each_floats_precision_and_sign():
+    """dump_text's text of a Float is remembered per value and precision (mutation caught: by
+    value alone, which prints 0.5 at 30 digits as at 15), a negative number's sign is its value's."""
+    from lnoc_codegen.ir import dump_text
+
+    x = sp.Symbol("x", real=True)
+    assert dump_text(sp.Float(0.5, 15) * x) == "0.500000000000000*x"
+    assert dump_text(sp.Float(0.5, 30) * x) == "0.500000000000000000000000000000*x"
+    assert dump_text(sp.Float(-2.5, 17) * x) == "-2.5000000000000000*x" and dump_text(-x) == "-x"
+    assert dump_text(sp.Mul(x, sp.Float(-2.5, 17), evaluate=False)) == "x*(-2.5000000000000000)"
+    assert dump_text(x ** sp.Rational(-1, 2)) == "x**(-1/2)"
+
+
+def test_function_names_in_one_walk():
+    from lnoc_codegen.backends.c.printer import function_names
+
+    x, y = sp.symbols("x y", real=True)
+    shared = sp.Abs(x) + 1
+    assert function_names([sp.sqrt(x) + sp.sin(shared), shared * y, x ** 5]) == {"sqrt", "sin", "fabs", "pow"}
+    assert function_names([sp.Piecewise((1.0, sp.Abs(x) < 2.0), (0.0, True)), y ** 3]) == set()   # |x| < c: no fabs
+
+
+def test_compiled_templates_are_kept_between_processes(tmp_path):
+    """A second `lnoc generate` finds the templates compiled by the first in
+    $XDG_CACHE_HOME/lnoc/templates and compiles none (mutation caught: no bytecode cache)."""
+    code = ("import jinja2, sys; n = []; c = jinja2.Environment.compile\n"
+            "jinja2.Environment.compile = lambda self, *a, **k: n.append(1) or c(self, *a, **k)\n"
+            "from lnoc_codegen import api\n"
+            f"api.generate(api.load('example1'), {str(tmp_path / 'gen')!r}); print(len(n))")
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    env.pop("LNOC_TEMPLATE_CACHE", None)
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
+            for _ in range(2)]
+    assert [int(r) for r in runs] == [4, 0]
+    assert len(list((tmp_path / "cache" / "lnoc" / "templates").iterdir())) == 4
+
+
+def test_the_template_cache_turns_off_rather_than_failing(tmp_path, monkeypatch):
+    import lnoc_codegen.backends.c.emit   # noqa: F401 (the module: the package exports its emit function)
+
+    emit_module = sys.modules["lnoc_codegen.backends.c.emit"]
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setenv("LNOC_TEMPLATE_CACHE", "0")
+    assert emit_module._bytecode_cache() is None
+    monkeypatch.delenv("LNOC_TEMPLATE_CACHE")
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "file"))           # a directory cannot be made here
+    assert emit_module._bytecode_cache() is None
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    cache = emit_module._bytecode_cache()
+    assert cache is not None
+    (tmp_path / "cache" / "lnoc" / "templates").rmdir()                      # gone before the write
+    bucket = jinja2.bccache.Bucket(jinja2.Environment(), "t", "checksum")
+    bucket.code = compile("x = 1", "t", "exec")
+    cache.dump_bytecode(bucket)                                              # no error: no cache

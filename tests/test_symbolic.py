@@ -1,4 +1,6 @@
 import math
+import subprocess
+import sys
 
 import sympy as sp
 
@@ -56,3 +58,68 @@ def test_phase_quantisation_drift_is_bounded():
     k = 3_600_000
     drift = abs(inc * k * 2 * math.pi / ir.TURN - 0.5 * k * 1e-3)
     assert drift < 3e-3
+
+
+# -- the generator's fast symbolic paths (issue 23 item 6): the same expressions as sympy's ----
+
+def _random_polynomial(rng, syms):
+    coeffs = [1, -1, 2, sp.Rational(1, 3), -3, sp.Rational(-5, 7)]
+    terms = []
+    for _ in range(rng.randint(1, 5)):
+        term = sp.sympify(rng.choice(coeffs))
+        for _ in range(rng.randint(0, 3)):
+            term *= rng.choice(syms) ** rng.choice([1, 1, 2, 3])
+        terms.append(term)
+    return sp.Add(*terms)
+
+
+def test_lie_derivatives_multiplied_out_equal_sympys_expand():
+    """symbolic.lie multiplies exact polynomials out itself: 100 seeded random polynomials give
+    sp.expand's expression (srepr equal); a derivative with sin or a float coefficient goes through
+    sp.expand (mutation caught: a product term left out)."""
+    import random
+
+    from lnoc_codegen.symbolic import lie
+
+    rng = random.Random(3)
+    xs, ws = list(sp.symbols("x1:6", real=True)), list(sp.symbols("w1:8", real=True))
+
+    def expanded(expr, vector):
+        return sp.expand(sp.Add(*[sp.diff(expr, x) * v for x, v in zip(xs, vector) if x in expr.free_symbols]))
+
+    for _ in range(100):
+        expr, vector = _random_polynomial(rng, xs + ws), [_random_polynomial(rng, xs + ws) for _ in xs]
+        assert sp.srepr(lie(expr, vector, xs)) == sp.srepr(expanded(expr, vector))
+    x1, x2 = xs[:2]
+    for expr, vector in ((sp.sin(x1) * x2, [x2, 0.5 * x1 + 1]), (0.25 * x1 ** 2, [x2 * (x1 + 1), 0])):
+        assert sp.srepr(lie(expr, vector, xs[:2])) == sp.srepr(expanded(expr, vector + [0, 0, 0]))
+
+
+def test_product_is_sympys_mul():
+    """symbolic.product builds sp.Mul(*args) (3,000 seeded cases: numbers, zero, floats, symbols
+    of any name order, repeated symbols and powers fall back to sp.Mul; mutation caught: the
+    factors left unsorted)."""
+    import random
+
+    from lnoc_codegen.symbolic import product
+
+    rng = random.Random(5)
+    syms = list(sp.symbols("a b c x1 x2 x10 W_0_1 W_0_10 aux_t3 aux_t10", real=True)) + [sp.Symbol("z")]
+    others = [sp.S.One, sp.S.NegativeOne, sp.Integer(2), sp.Float(0.03), sp.Float(-0.5), sp.Rational(1, 3),
+              sp.Float(1.0), sp.S.Zero, syms[0] ** 2, syms[1] + syms[2]]
+    for _ in range(3000):
+        args = rng.sample(syms, rng.randint(0, 4)) + rng.sample(others, rng.randint(0, 2))
+        rng.shuffle(args)
+        got, want = product(args), sp.Mul(*args)
+        assert got == want and sp.srepr(got) == sp.srepr(want), args
+
+
+def test_generating_a_model_imports_no_numpy_module_it_does_not_use(tmp_path):
+    """`lnoc_codegen.generate` in a fresh process imports neither numpy.testing nor numpy.f2py
+    nor numpy.ma (lambdify's `from numpy import *` for the name "numpy" imported them, and
+    np.unique numpy.ma: 0.2 s of every generation; mutations caught: either put back)."""
+    code = ("import sys; from lnoc_codegen import api; from lnoc_codegen.scaling import chain; "
+            f"api.generate(chain(n=5), {str(tmp_path)!r}); "
+            "print(sorted(m for m in ('numpy.testing', 'numpy.f2py', 'numpy.ma') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
