@@ -141,8 +141,11 @@ def test_linear_cse_names_temporaries_the_block_does_not_read_and_in_walk_order(
 
 
 def test_a_large_block_prints_in_sympys_internal_order(chain10):
-    """print_plain gives what sympy's printer gives with order="none" (the lines of chain10 and
-    1,500 seeded sums and products; mutation caught: 1.0 x printed as x)."""
+    """print_plain gives what sympy's printer gives with order="none" (the lines of chain10,
+    1,500 seeded sums and products, and 600 seeded nested sums, products, powers and functions
+    of them, with negative floats below the smallest double; mutations caught: 1.0 x printed as
+    x, the sign of -3.8e-445 taken from its double's comparison, a sum inside a product not
+    parenthesized)."""
     import random
 
     from lnoc_codegen.backends.c.printer import LnocCPrinter
@@ -157,6 +160,25 @@ def test_a_large_block_prints_in_sympys_internal_order(chain10):
     for _ in range(1500):
         terms = [sp.Mul(*rng.sample(syms, rng.randint(0, 3)), rng.choice(nums)) for _ in range(rng.randint(1, 4))]
         exprs.append(sp.Add(*terms))
+    nums += [sp.Float("-3.8e-445"), sp.Float("2e-400"), sp.Rational(-2, 5), sp.Float(4.0), sp.Integer(0)]
+
+    def nested(depth):
+        kind = rng.random()
+        if depth == 0 or kind < 0.25:
+            return rng.choice(syms) if rng.random() < 0.7 else rng.choice(nums)
+        if kind < 0.5:
+            return sp.Add(*[nested(depth - 1) for _ in range(rng.randint(2, 4))])
+        if kind < 0.8:
+            return sp.Mul(*[nested(depth - 1) for _ in range(rng.randint(2, 4))])
+        if kind < 0.9:
+            return sp.Pow(nested(depth - 1), rng.choice([2, 3, -1, sp.S.Half]))
+        return rng.choice([sp.sin, sp.exp, sp.tanh])(nested(depth - 1))
+    a, b = syms[:2]
+    exprs += [sp.Float("-3.8e-445") * a * (b + 2), -2 * a * (a + b) ** 2, 4.0 * a * sp.sin(b) * (1 - b)]
+    for _ in range(600):
+        e = nested(3)
+        if e.is_finite is not False and not e.has(sp.zoo, sp.nan):
+            exprs.append(e)
     assert [printer.print_plain(e) for e in exprs] == [printer._print(e) for e in exprs]
     with pytest.raises(ValueError, match="order='none'"):
         LnocCPrinter(names).print_plain(exprs[0])

@@ -19,7 +19,7 @@ from fractions import Fraction
 import sympy as sp
 from sympy.core.mul import _keep_coeff
 from sympy.printing.c import C99CodePrinter
-from sympy.printing.precedence import precedence
+from sympy.printing.precedence import PRECEDENCE, precedence
 
 FUNCTIONS = {"sin": "LNOC_SIN", "cos": "LNOC_COS", "exp": "LNOC_EXP", "tanh": "LNOC_TANH",
              "log": "LNOC_LOG", "atan2": "LNOC_ATAN2", "sqrt": "LNOC_SQRT", "copysign": "LNOC_COPYSIGN"}
@@ -86,37 +86,68 @@ class LnocCPrinter(C99CodePrinter):
         self.paired: dict = {}  # sin(a) / cos(a) -> the field of a shared lnoc_sincos_t
 
     def print_plain(self, expr) -> str:
-        """What _print gives with order="none", on a fast path for the sums and products of
-        symbols and float or integer numbers that most lines of a large block are (the same
-        rules as StrPrinter._print_Add, CodePrinter._print_Mul and _scaled_head, without their
-        general work: the precedence of every argument twice, a new product for a negative
-        one); anything else through _print."""
+        """What _print gives with order="none", on a fast path for the symbols, float and integer
+        numbers, sums and products (of these and of anything else) that a large block's lines are
+        made of: the rules of StrPrinter._print_Add, CodePrinter._print_Mul and _scaled_head,
+        without their general work (sympy asks the precedence of every argument twice, and a
+        product's answer negates the product; a negative product is built again without its
+        sign).  A power, a function or a product with a denominator is printed by _print."""
         if self.order != "none":
             raise ValueError("print_plain prints in sympy's internal order: LnocCPrinter(names, order='none')")
         if expr.is_Symbol:
             return self._print_Symbol(expr)
-        if expr.is_Add and all(a.is_Symbol or _plain_number(a) or _plain_product(a) for a in expr.args):
+        if _plain_number(expr):
+            return literal(float(expr))
+        if expr.is_Add:
             out = []
             for term in expr.args:
-                text = self._print_Symbol(term) if term.is_Symbol else (
-                    literal(float(term)) if term.is_Number else self._plain_product(term))
-                out += ["-", text[1:]] if text.startswith("-") else ["+", text]
+                text = self.print_plain(term)
+                sign, text = ("-", text[1:]) if text.startswith("-") and not term.is_Add else ("+", text)
+                out += [sign, f"({text})" if term.is_Add or self._plain_precedence(term) < PRECEDENCE["Add"] else text]
             return ("" if out[0] == "+" else "-") + " ".join(out[1:])
-        if _plain_product(expr):
+        if expr.is_Mul and _plain_factors(expr):
             return self._plain_product(expr)
         return self._print(expr)
 
+    def _plain_precedence(self, expr) -> int:
+        """sympy's precedence(expr), without negating a product to find its sign."""
+        if expr.is_Symbol:
+            return PRECEDENCE["Atom"]
+        if _plain_number(expr):
+            return PRECEDENCE["Add"] if _negative(expr) else PRECEDENCE["Atom"]
+        if expr.is_Add:
+            return PRECEDENCE["Add"]
+        if expr.is_Mul and _plain_factors(expr):
+            return PRECEDENCE["Add"] if expr.args[0].is_Number and _negative(expr.args[0]) else PRECEDENCE["Mul"]
+        return precedence(expr)
+
+    def _plain_parenthesize(self, expr, level) -> str:
+        text = self.print_plain(expr)
+        return f"({text})" if self._plain_precedence(expr) <= level else text
+
     def _plain_product(self, expr) -> str:
-        """A product of symbols with a float or integer coefficient first, as _print_Mul prints it."""
+        """A product (_plain_factors) as _print_Mul prints it: the sign of a negative coefficient
+        in front, the coefficient's magnitude unless it is 1 (1.0 is printed), the factors
+        parenthesized below their precedence, c*x as LNOC_MUL2K(c, x, k) when c is +-2^k."""
         c = expr.args[0] if expr.args[0].is_Number else sp.S.One
-        names = [self._print_Symbol(a) for a in expr.args[1 if c is not sp.S.One else 0:]]
+        rest = list(expr.args[1:] if c is not sp.S.One else expr.args)
         value = float(c)
-        sign = "-" if value < 0 else ""
-        head = [] if c is sp.S.One or c is sp.S.NegativeOne else [literal(abs(value))]   # 1.0 is printed
-        text = sign + "*".join(head + names)
-        k = power_of_two_exponent(value) if head else None
-        if k is not None and len(names) >= 1:   # _scaled_head: c*x prints as LNOC_MUL2K(c, x, k)
-            text = f"LNOC_MUL2K({literal(value)}, {names[0]}, {k})" + "".join(f"*{n}" for n in names[1:])
+        negative = _negative(c)
+        prec = PRECEDENCE["Add"] if negative else PRECEDENCE["Mul"]
+        sign = "-" if negative else ""
+        magnitude = -c if negative else c
+        items = ([] if magnitude is sp.S.One else [magnitude]) + rest
+        if len(items) == 1 and sign:
+            parts = [self._plain_parenthesize(items[0], 0.5 * (PRECEDENCE["Pow"] + PRECEDENCE["Mul"]))]
+        else:
+            parts = [self._plain_parenthesize(x, prec) for x in items]
+        text = sign + "*".join(parts)
+        k = power_of_two_exponent(value) if c.is_Number else None
+        if k is not None and magnitude is not sp.S.One:   # _scaled_head
+            head = f"{sign}{parts[0]}*{self._plain_parenthesize(rest[0], prec)}"
+            tail = text[len(head):]
+            if text.startswith(head) and tail[:1] in ("", "*", "/"):
+                text = f"LNOC_MUL2K({literal(value)}, {self.print_plain(rest[0])}, {k}){tail}"
         return text
 
     def _print_Symbol(self, expr):
@@ -222,13 +253,24 @@ def _plain_number(expr) -> bool:
     return (expr.is_Float or expr.is_Integer) and expr.is_finite is not False and math.isfinite(float(expr))
 
 
-def _plain_product(expr) -> bool:
-    """A product of symbols (distinct, as sympy keeps them), with a plain number first or none."""
-    if not expr.is_Mul:
-        return False
+def _negative(number) -> bool:
+    """A plain number below zero, as sympy's comparison finds it, without the comparison: the
+    sign of its double (a negative Float below the smallest double is -0.0, still negative)."""
+    return math.copysign(1.0, float(number)) < 0
+
+
+def _plain_factors(expr) -> bool:
+    """A product print_plain prints itself: a plain number first or none, then factors that are no
+    numbers, no powers with a negative exponent (a denominator), no functions (whose precedence
+    sympy looks up), and not one lone product (which _keep_coeff would merge)."""
     args = expr.args
     rest = args[1:] if args[0].is_Number else args
-    return (not args[0].is_Number or _plain_number(args[0])) and len(rest) >= 1 and all(a.is_Symbol for a in rest)
+    if args[0].is_Number and not _plain_number(args[0]):
+        return False
+    if not rest or (len(rest) == 1 and rest[0].is_Mul):
+        return False
+    return not any(a.is_Number or isinstance(a, sp.Function) or (a.is_Pow and a.exp.is_Rational and a.exp.is_negative)
+                   for a in rest)
 
 
 def fast_comparison(expr) -> tuple[sp.Expr, str, float, int] | None:
