@@ -6,7 +6,7 @@ import pathlib
 import sys
 
 from host_tools.cli import EXIT_TOOL_FAILED
-from host_tools.cli.common import positive
+from host_tools.cli.common import positive, shipped_help
 from lnoc_codegen.scaling import NEURONS, STATES
 
 BENCH_STEPS = 500
@@ -21,7 +21,7 @@ def register(subparsers) -> None:
                     "the replay build.  A benchmark, not a check: exit 3 when a tool fails or when a "
                     "replayed step took longer than its period (the model does not run at its h on the chip).")
     p.add_argument("examples", nargs="*", metavar="MODEL",
-                   help="models to bench (shipped names, path/to/model.py[:function]; default: all shipped)")
+                   help=f"models to bench: {shipped_help('bench')}, path/to/model.py[:function] (default: the shipped examples)")
     p.add_argument("--steps", type=positive(int), default=BENCH_STEPS,
                    help=f"steps replayed per example (default {BENCH_STEPS})")
     p.add_argument("--out", type=pathlib.Path, default=None,

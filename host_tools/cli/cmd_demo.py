@@ -11,13 +11,13 @@ import sys
 from pathlib import Path
 
 from host_tools.cli import EXIT_TOOL_FAILED
-from host_tools.cli.common import info, non_negative_int, positive, positive_float
+from host_tools.cli.common import info, shipped_help, non_negative_int, positive, positive_float
 
 
 def register(sub) -> None:
     p = sub.add_parser("demo", help="run the DC-motor pipeline end to end and print the reports")
     p.add_argument("--example", default="dc_motor", metavar="MODEL",
-                   help="model to run: a shipped example or path/to/model.py[:function] (default dc_motor)")
+                   help=f"model to run: {shipped_help('demo')} or path/to/model.py[:function] (default dc_motor)")
     p.add_argument("--seconds", type=positive_float, default=None,
                    help="simulated seconds of the SIL (default: the model's scenario)")
     p.add_argument("--out", type=Path, default=Path("build/demo"), help="where results go (default build/demo)")

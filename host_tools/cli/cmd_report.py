@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import sys
 
-from host_tools.cli.common import positive_float
+from host_tools.cli.common import positive_float, shipped_help
 
 
 def register(subparsers) -> None:
@@ -16,7 +16,7 @@ def register(subparsers) -> None:
     p.add_argument("--plot", metavar="RUN.png", help="write the panels of Figs. 3.11/3.14 to this PNG")
     p.add_argument("--json", action="store_true", help="print the measures as JSON on stdout instead of a table")
     p.add_argument("--model", metavar="MODEL",
-                   help="take T, Q, u_max and the tick period from this model (a shipped name or path/to/model.py): "
+                   help=f"take T, Q, u_max and the tick period from this model ({shipped_help('report')} or path/to/model.py): "
                         "the law's T and Q (or its scenario's performance), its saturation and h")
     p.add_argument("--T", dest="T", type=positive_float, default=None,
                    help="window T of the performance index (3.3), seconds (default: the model's, else 0.001)")

@@ -19,7 +19,7 @@ import math
 import sys
 
 from host_tools.cli import EXIT_TOOL_FAILED
-from host_tools.cli.common import add_json, info, non_negative_int, positive, positive_float, print_json
+from host_tools.cli.common import add_json, shipped_help, info, non_negative_int, positive, positive_float, print_json
 from lnoc_codegen.errors import ModelError
 
 
@@ -28,7 +28,8 @@ def register(sub) -> None:
 
     p = sub.add_parser("sweep", help="a grid of closed-loop runs on a Dask cluster: distributions per controller")
     p.add_argument("targets", nargs="+", metavar="STUDY|MODEL",
-                   help=f"{STUDY} (the DC-motor robustness study) or one or more model references")
+                   help=f"{STUDY} (the DC-motor robustness study) or one or more models: {shipped_help('sweep')} or "
+                        "path/to/model.py[:function]")
     p.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2,...",
                    help="sweep a model field over values (repeatable: the cartesian product), e.g. "
                         "--grid law.T=0.001,0.01 --grid derivatives.1.C=100,1000; commas inside [...] stay in a value")

@@ -6,15 +6,32 @@ import json
 import math
 import sys
 
-from lnoc_codegen.examples import NAMES
+from host_tools.cli import SYSTEM_COMMANDS
+from lnoc_codegen.examples import NAMES, SYSTEM_NAMES
 
-MODEL_HELP = (f"the model: a shipped example ({', '.join(NAMES)}), path/to/model.py (a file defining "
-              "build(seed=0, **overrides)), path/to/model.py:function or package.module:function")
+MODEL_FILE_HELP = ("path/to/model.py (a file defining build(seed=0, **overrides)), path/to/model.py:function or "
+                   "package.module:function")
+
+
+def shipped_help(command: str) -> str:
+    """The shipped models a command takes, from the registry (lnoc_codegen.examples), for every
+    command's help: the one-plant examples, and the multi-agent and manipulator models either as
+    taken or as refused with the commands that take them."""
+    systems = ", ".join(SYSTEM_NAMES)
+    if command in SYSTEM_COMMANDS:
+        return f"a shipped example ({', '.join(NAMES)}) or consensus or manipulator model ({systems})"
+    return (f"a shipped example ({', '.join(NAMES)}; not the consensus and manipulator models {systems}, "
+            f"which lnoc {', '.join(SYSTEM_COMMANDS)} take)")
+
+
+def model_help(command: str) -> str:
+    return f"the model: {shipped_help(command)}, {MODEL_FILE_HELP}"
 
 
 def add_example(parser: argparse.ArgumentParser, seed: bool = True, nargs=None) -> None:
     """The model reference, --seed and --set (the name `example` is kept for the scripts that read args)."""
-    parser.add_argument("example", metavar="MODEL", help=MODEL_HELP, **({"nargs": nargs} if nargs else {}))
+    parser.add_argument("example", metavar="MODEL", help=model_help(parser.prog.split()[-1]),
+                        **({"nargs": nargs} if nargs else {}))
     if seed:
         parser.add_argument("--seed", type=non_negative_int, default=0,
                             help="seed of the random initial estimates (integer >= 0, default 0)")
