@@ -37,7 +37,34 @@ def test_every_package_directory_is_listed():
     assert found <= listed, f"add to [tool.setuptools] packages in pyproject.toml: {sorted(found - listed)}"
     assert tool["package-dir"]["host_tools.firmware"] == "firmware"
     for pkg in listed - {"host_tools.firmware"}:
-        assert (ROOT / pkg.replace(".", "/") / "__init__.py").is_file(), pkg
+        d = _package_path(pkg)
+        assert (d / "__init__.py").is_file() or pkg in tool["package-data"], pkg
+
+
+def _package_path(pkg: str) -> pathlib.Path:
+    if pkg == "host_tools.firmware" or pkg.startswith("host_tools.firmware."):
+        return ROOT / "firmware" / "/".join(pkg.split(".")[2:])
+    return ROOT / pkg.replace(".", "/")
+
+
+def test_every_data_directory_is_a_listed_package():
+    """Every directory of the source tree that holds files (templates, C sources, the board's
+    JSON) is a listed package with package-data, so setuptools warns about none ("Package
+    'host_tools.firmware.agent' is absent from the packages configuration", issue 26)."""
+    tool = _pyproject()["tool"]["setuptools"]
+    listed = set(tool["packages"])
+    dirs = {}
+    for top, name in ((ROOT / "lnoc_codegen", "lnoc_codegen"), (ROOT / "host_tools", "host_tools"),
+                      (ROOT / "firmware", "host_tools.firmware")):
+        for d in [top, *(p for p in top.rglob("*") if p.is_dir())]:
+            if "__pycache__" in d.parts or not any(f.is_file() for f in d.iterdir()):
+                continue
+            rel = d.relative_to(top).parts
+            dirs[".".join((name, *rel))] = d
+    missing = sorted(set(dirs) - listed)
+    assert not missing, f"add to [tool.setuptools] packages (and its files to package-data) in pyproject.toml: {missing}"
+    for pkg in listed:
+        assert _package_path(pkg).is_dir(), pkg
 
 
 def _env() -> dict:
