@@ -147,7 +147,7 @@ def test_every_agent_C_equals_the_reference(model, gen):
     run = sil.simulate(model, 3.0, "double", gen=gen, record_inputs=300)
     eq = sil.equivalence(model, gen, run["inputs"])
     assert len(eq["agents"]) == 10 and eq["ok"]
-    assert eq["double_vs_py_max"] <= 1e-9 and eq["float_vs_py_max"] <= 1e-3
+    assert eq["c_double_vs_ref_double_max_rel"] <= 1e-9 and eq["c_float_vs_ref_double_max_rel"] <= 1e-3
 
 
 def test_nominal_protocol_reaches_consensus_below_1e_3():
@@ -300,7 +300,7 @@ def test_a_users_consensus_model_file_goes_through_sil_and_pil(tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     p = json.loads(proc.stdout)
-    assert len(p["boards"]) == 4 and p["overruns_total"] == 0
+    assert len(p["boards"]) == 4 and p["overruns"] == 0
     assert abs(p["pil_vs_sil_spread_ratio"] - 1) < 0.05
 
 

@@ -79,8 +79,9 @@ def run_network(args, model) -> int:
 def _print(args, summary: dict, formatter) -> int:
     """The summary as JSON (--json) or as the formatter's lines; 3 (the board failed, one line on
     stderr) when a board overran."""
-    over = summary.get("overruns_total", summary.get("overruns")) or 0
+    over = summary["overruns"] or 0
     summary["ok"] = not over
+    summary.setdefault("example", args.example)   # the MODEL argument, as a single board's summary has it
     if args.json:
         from host_tools.cli.common import print_json
 
@@ -113,7 +114,7 @@ def format_network(s: dict) -> list[str]:
     at = "".join(f"{t} s {v:.4g}; " for t, v in sp["at"].items())
     lines.append(f"  spread max_i x_i - min_i x_i: initial {sp['initial']:.4g}; {at}final ({sp['final_t']:g} s) "
                  f"{sp['final']:.4g}; consensus value {s['consensus_value']:.4g}")
-    lines.append(f"  overruns, all boards: {s['overruns_total']}")
+    lines.append(f"  overruns, all boards: {s['overruns']}")
     if "sil" in s:
         sil = s["sil"]
         lines.append(f"  SIL (C float) final spread: links at once {sil['delay0']['spread_final']:.4g}, a period late "

@@ -168,11 +168,18 @@ def equivalence(model, gen, inputs: list[list[dict]]) -> dict:
         f, fw = max_rel_error(runs["float"], runs["py"])
         agents.append({"agent": g.program.name, "steps": len(ins), "double_vs_py": d, "double_worst": dw,
                        "float_vs_py": f, "float_worst": fw})
-    dmax = max(a["double_vs_py"] for a in agents)
-    fmax = max(a["float_vs_py"] for a in agents)
+    dworst = max(agents, key=lambda a: a["double_vs_py"])
+    fworst = max(agents, key=lambda a: a["float_vs_py"])
+    dmax, fmax = dworst["double_vs_py"], fworst["float_vs_py"]
     ok = dmax <= DOUBLE_TOLERANCE and fmax <= FLOAT_TOLERANCE
-    return {"ok": ok, "double_vs_py_max": dmax, "float_vs_py_max": fmax, "double_tolerance": DOUBLE_TOLERANCE,
-            "float_tolerance": FLOAT_TOLERANCE, "agents": agents,
+    # the keys of the single-plant report (host_tools/sil/equivalence.py; docs/json/sil.schema.json);
+    # double_vs_py_max and float_vs_py_max are the same numbers under their old names, kept one
+    # release (deprecated in the schema)
+    return {"ok": ok, "steps": max(a["steps"] for a in agents),
+            "c_double_vs_ref_double_max_rel": dmax, "c_double_worst_signal": f"{dworst['agent']}.{dworst['double_worst']}",
+            "c_float_vs_ref_double_max_rel": fmax, "c_float_worst_signal": f"{fworst['agent']}.{fworst['float_worst']}",
+            "double_tolerance": DOUBLE_TOLERANCE, "float_tolerance": FLOAT_TOLERANCE, "agents": agents,
+            "double_vs_py_max": dmax, "float_vs_py_max": fmax,
             "verdict": (f"every agent: C double vs Python {dmax:.2e} <= {DOUBLE_TOLERANCE:g}, C float {fmax:.2e} <= "
                         f"{FLOAT_TOLERANCE:g}" if ok else
                         f"FAILED: C double vs Python {dmax:.2e} (<= {DOUBLE_TOLERANCE:g}), C float {fmax:.2e} "

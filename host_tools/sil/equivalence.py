@@ -43,6 +43,7 @@ from lnoc_codegen.model import LnocLaw
 from lnoc_codegen.symbolic import law_weights
 
 EPS32 = 2.0**-24
+DOUBLE_TOLERANCE = 1e-9   # C double against the Python reference (module docstring)
 FIXED_FLOAT_TOLERANCE = 1e-3
 
 
@@ -151,8 +152,8 @@ def equivalence(model, gen, inputs: list[dict]) -> dict:
     # recording allows (a non-Lipschitz differentiator near e = 0, an adaptive loop)
     # C double drifts from Python double (1e-16 apart per operation) beyond 1e-9 only where
     # the replay amplifies rounding; then each step must still be within 1e-9
-    d_step = resynchronised(gen, ins, ref_s, "double")[0] if d_err > 1e-9 else None
-    if d_err > 1e-9 and (d_step > 1e-9 or sensitivity <= FIXED_FLOAT_TOLERANCE):
+    d_step = resynchronised(gen, ins, ref_s, "double")[0] if d_err > DOUBLE_TOLERANCE else None
+    if d_err > DOUBLE_TOLERANCE and (d_step > DOUBLE_TOLERANCE or sensitivity <= FIXED_FLOAT_TOLERANCE):
         verdict = "FAILED: C double differs from the reference"
     elif step_err > tolerance:
         verdict = "FAILED: C float differs from the reference within one step beyond the tolerance"
@@ -171,6 +172,7 @@ def equivalence(model, gen, inputs: list[dict]) -> dict:
         "c_double_every_step_max_rel": d_step,
         "c_float_vs_ref_double_max_rel": f_err,
         "c_float_worst_signal": f_sig,
+        "double_tolerance": DOUBLE_TOLERANCE,
         "float_tolerance_derived": derived,
         "float_tolerance": tolerance,
         "c_float_per_signal": per_signal,

@@ -198,7 +198,9 @@ def summarise(r: NetRun, sil: dict | None = None) -> dict:
     out = {"model": r.model.name, "seconds": r.seconds, "loss": r.loss, "corrupt": r.corrupt, "seed": r.seed,
            "sim_wall_seconds": r.wall_seconds, "network": r.schedule, "period_cycles": r.schedule["period_cycles"],
            "boards": boards,
-           "overruns_total": sum(b["overruns"] for b in boards),
+           # overruns: the single board's spelling (docs/json/pil.schema.json); overruns_total, the
+           # same number, is deprecated and kept one release
+           "overruns": sum(b["overruns"] for b in boards), "overruns_total": sum(b["overruns"] for b in boards),
            "spread": {"initial": float(spread[0]), "final": float(spread[-1]), "final_t": len(spread) * h,
                       "at": {f"{t:g}": float(spread[int(round(t / h)) - 1]) for t in (1, 2, 5, 10, 20, 30)
                              if 0 < int(round(t / h)) <= len(spread)}},
