@@ -80,7 +80,8 @@ def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int
     from lnoc_codegen.backends import uno
 
     io, io_note = uno.resolve_io(fw_model, hdr.interface)
-    frame_len = frames.schema_for(hdr, io=io).wire_len
+    schema = frames.schema_for(hdr, io=io)
+    frame_len = schema.wire_len
     budget = board_budget(budget, fw_model, hdr, io, frame_len, baud, allow_overrun)
     uart = build.check_uart(frame_len, build.frame_period_ms(telemetry_period_ms, hdr.h_seconds), baud)
     uart.update(line_share(uart, budget))
@@ -93,7 +94,7 @@ def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int
             "static_ram_bytes": sizes["static_ram_bytes"], "stack_bytes": sizes["stack_bytes"],
             "sram_budget": build.SRAM_BUDGET, "stack_path": sizes["main_path"],
             "stack_isr_path": sizes["isr_path"], "stack_is_lower_bound": sizes["lower_bound"],
-            "telemetry": uart, "budget": budget, "io": io.describe(), "io_note": io_note,
+            "telemetry": uart, "budget": budget, "io": io.describe({f.name: f.unit for f in schema.fields}), "io_note": io_note,
             "fits": not problems, "problems": problems}
 
 

@@ -190,13 +190,21 @@ def learning_margin(program, inputs: list[dict], outputs: dict) -> list[dict]:
 
 
 def learning_advice(margins: list[dict], scheme: str) -> list[Finding]:
+    """Where the sampled learning loop's gain passes its explicit-Euler bound: a warning advising
+    scheme='implicit' under scheme='euler'; under 'implicit' (backward Euler, unconditionally
+    stable: docs/discretisation.md) an information that says so, with no advice to follow."""
     found = []
     for m in margins:
         if m["max_ratio"] >= 1.0:
-            found.append(Finding("warning" if scheme == "euler" else "info", f"learning loop {m['loop']}",
-                                 f"h K ||phi||^2 reaches {m['max_ratio']:.3g} x its damping {m['damping']:g} "
-                                 f"({100 * m['fraction_over']:.1f} % of the run): explicit Euler is unstable there; "
-                                 f"use scheme='implicit'"))
+            where = (f"h K ||phi||^2 reaches {m['max_ratio']:.3g} x its damping {m['damping']:g} "
+                     f"({100 * m['fraction_over']:.1f} % of the run)")
+            if scheme == "euler":
+                found.append(Finding("warning", f"learning loop {m['loop']}",
+                                     f"{where}: explicit Euler is unstable there; use scheme='implicit'"))
+            else:
+                found.append(Finding("info", f"learning loop {m['loop']}",
+                                     f"{where}: explicit Euler would be unstable there; the {scheme} scheme this "
+                                     f"model uses has no such bound (docs/discretisation.md)"))
     return found
 
 

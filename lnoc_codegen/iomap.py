@@ -160,17 +160,23 @@ class IoMap:
     def prescaler(self) -> int:
         return PWM_FREQUENCIES[min(PWM_FREQUENCIES, key=lambda f: abs(f - self.pwm_hz))]
 
-    def describe(self) -> str:
+    def describe(self, units: dict | None = None) -> str:
+        """The map in one line; `units` (signal name -> unit, e.g. the telemetry frame's) puts each
+        signal's unit on its numbers: "T <- ADC A0 (25 degC per V + 0 degC, x4)"."""
+        def u(name: str) -> str:
+            unit = (units or {}).get(name) or ""
+            return f" {unit}" if unit not in ("", "1") else ""
+
         def one(name, s):
             if s.kind == "encoder":
-                return f"{name} <- encoder {'/'.join(s.pins)} ({s.cpr} counts/rev, {s.scale:.6g} per count)"
+                return f"{name} <- encoder {'/'.join(s.pins)} ({s.cpr} counts/rev, {s.scale:.6g}{u(name)} per count)"
             if s.kind == "analog":
-                return f"{name} <- ADC {s.channel} ({s.gain:g} per V + {s.offset:g}, x{s.oversample})"
+                return f"{name} <- ADC {s.channel} ({s.gain:g}{u(name)} per V + {s.offset:g}{u(name)}, x{s.oversample})"
             if s.kind == "digital":
-                return f"{name} <- pin {s.pin} ({s.low:g}/{s.high:g})"
+                return f"{name} <- pin {s.pin} ({s.low:g}/{s.high:g}{u(name)})"
             if s.kind == "hbridge":
                 return f"{name} -> H-bridge PWM {s.pwm}, direction {'/'.join(s.direction)} ({s.v_supply:g} V)"
-            return f"{name} -> PWM {s.pin} (0..{s.full_scale:g})"
+            return f"{name} -> PWM {s.pin} (0..{s.full_scale:g}{u(name)})"
         return "; ".join([one(n, s) for n, s in self.inputs.items()] + [one(n, s) for n, s in self.outputs.items()])
 
 

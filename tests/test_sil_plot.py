@@ -86,3 +86,14 @@ def test_cli_plot_and_json_together(tmp_path, capsys):
     assert list(out["variants"]) == list(VARIANTS)
     assert "runs" not in out
     assert matplotlib.image.imread(png).shape[:2] == (900, 810)  # 9 x 10 in at 90 dpi
+
+
+def test_a_model_free_controller_has_no_empty_estimates_panel():
+    # dc_motor_nn learns its network's weights, no named estimate (r["estimates"] == {});
+    # mutation: the fourth axis drawn anyway (issue 26: "the estimates panel is empty")
+    r, traj = sil_report("dc_motor_nn", 0.2, variants=False)
+    assert r["estimates"] == {}
+    fig = sil_figure(traj, r)
+    assert [a.get_ylabel() for a in fig.axes] == ["theta [rad]", "|e| [rad]", "u [V]"]
+    assert fig.axes[-1].get_xlabel() == "t [s]"
+    assert all(a.lines for a in fig.axes)

@@ -63,6 +63,12 @@ class FirmwareBuild:
     io: object = None          # the validated lnoc_codegen.iomap.IoMap the adapter was made from
     io_note: str | None = None # set when the I/O map is the default rig (the model has none)
 
+    def io_line(self) -> str | None:
+        """The I/O map in one line, each number with its signal's unit (the frame's)."""
+        if self.io is None:
+            return None
+        return self.io.describe({f.name: f.unit for f in self.schema.fields} if self.schema is not None else None)
+
     @property
     def replay_elf(self) -> pathlib.Path:
         return self.build_dir / "replay.elf"

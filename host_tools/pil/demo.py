@@ -190,7 +190,7 @@ def demo_stage(args) -> dict:
 
     if fw.io_note:
         print(f"  {fw.io_note}")
-    print(f"  I/O: {fw.io.describe()}")
+    print(f"  I/O: {fw.io_line()}")
     seconds = getattr(args, "seconds", None)
     if seconds is None:
         from host_tools.scenario import scenario_of

@@ -340,7 +340,7 @@ def summarise(r: PilRun, sizes: dict | None = None, sil_mean_abs_error: float | 
         "example": r.fw.example,
         "seconds": r.seconds,
         "plant": r.harness.get("plant"),
-        "io": r.fw.io.describe() if r.fw.io is not None else None,
+        "io": r.fw.io_line(),
         "units": _units(r.fw),
         "steps": st["steps"],
         "cycles_per_step": {"min": st["cycles_min"], "mean": round(st["cycles_mean"], 1), "max": st["cycles_max"]},

@@ -433,7 +433,8 @@ def sil_figure(traj, r: SilReport):
     order, one colour each): the output against the reference, |e| on a log axis and the applied
     input u overlaid, then the estimates of the main column (traj).  The axes carry the units
     the plant declares (plant.units, through the program's signals); the estimates' axis has
-    none, since a model declares no unit for its learnt parameters."""
+    none, since a model declares no unit for its learnt parameters.  A controller that learns no
+    named estimate (model-free: its network's weights) has no estimates panel: three axes."""
     from matplotlib.figure import Figure
 
     line_styles = ("-", ":", "-.")  # several outputs (or inputs): one line style each
@@ -441,8 +442,9 @@ def sil_figure(traj, r: SilReport):
     program = next(iter(r.runs.values()))[1]
     units = program.meta.get("units", {})
     y_names = program.meta["y"]
-    fig = Figure(figsize=(9, 10))
-    ax = fig.subplots(4, 1, sharex=True)
+    estimates = list(r["estimates"])
+    fig = Figure(figsize=(9, 10 if estimates else 7.5))
+    ax = fig.subplots(4 if estimates else 3, 1, sharex=True)
     for i, name in enumerate(traj.ref0_names):
         ax[0].plot(traj.t, traj.outputs[name], "k--", lw=1,
                    label=f"reference {y_names[i]}" if len(y_names) > 1 else "reference")
@@ -460,15 +462,15 @@ def sil_figure(traj, r: SilReport):
     ax[0].set_ylabel(", ".join(_with_unit(n, units.get(n, "")) for n in y_names))
     ax[1].set_ylabel(_with_unit("|e|", y_units.pop() if len(y_units) == 1 else ""))
     ax[2].set_ylabel(", ".join(_with_unit(n, units.get(n, "")) for n in program.u_names))
-    for name in r["estimates"]:
-        ax[3].plot(traj.t, traj.states[name], label=name)
-    ax[3].set_ylabel(f"estimates ({next(iter(r.runs))})")
+    if estimates:
+        for name in estimates:
+            ax[3].plot(traj.t, traj.states[name], label=name)
+        ax[3].set_ylabel(f"estimates ({next(iter(r.runs))})")
+        ax[3].legend(fontsize=8, loc="best")
     ax[0].legend(fontsize=8, loc="best")
     if len(program.u_names) > 1:
         ax[2].legend(fontsize=8, loc="best")
-    if r["estimates"]:
-        ax[3].legend(fontsize=8, loc="best")
-    ax[3].set_xlabel("t [s]")
+    ax[-1].set_xlabel("t [s]")
     fig.suptitle(f"SIL {r['example']}")
     fig.tight_layout()
     return fig
