@@ -31,7 +31,9 @@ class Scenario:
     target, s (0 <= latency < h).  sensor_noise: std of Gaussian noise on every
     measured signal.  seconds, final_window: run length and the final window of
     the tracking measures.  performance: (T, Q) of J(t) (3.3) when the law is not
-    LNOC.  true_values: estimate name -> true value, to compare the estimates with."""
+    LNOC.  true_values: estimate name -> true value, to compare the estimates with.
+
+    sensor_noise: in each signal's unit.  seconds: s.  final_window: s."""
 
     plant: Any = None
     substeps: int = 10

@@ -62,7 +62,12 @@ class Encoder:
     max_rate: the fastest the measured value moves, in its units per second (a shaft's top speed
     in rad/s): every count is an interrupt, so the cycle budget counts max_rate / units_per_count
     of them a second (lnoc_codegen/budget.py; without it, a declared input range of the measured
-    rate, else one a period)."""
+    rate, else one a period).
+
+    cpr: the edges, not the lines: a 260-line (260 pulses per revolution) encoder gives 1040.
+    units_per_count: what one count is worth, in the signal's unit (default 2 pi / cpr, rad).
+    offset: added to count x units_per_count, in the signal's unit.
+    pins: (A, B), fixed to D2/D3 (the two external interrupts)."""
 
     cpr: int = 1040
     units_per_count: Optional[float] = None
@@ -80,7 +85,13 @@ class Encoder:
 @dataclass(frozen=True)
 class Analog:
     """ADC channel A0..A5 (10 bits against vref, AVcc): value = gain volts + offset,
-    the mean of `oversample` conversions (each ~1,700 CPU cycles at the ADC's 125 kHz clock)."""
+    the mean of `oversample` conversions (each ~1,700 CPU cycles at the ADC's 125 kHz clock).
+
+    channel: "A0" .. "A5".
+    gain: the signal's units per volt at the pin.  offset: the signal's value at 0 V, in its unit.
+    vref: the ADC's reference, V (AVcc, 5 V on the UNO).
+    oversample: conversions averaged per sample (1..64).
+    rate_name: the telemetry name of the differentiator's estimate of this signal's rate."""
 
     channel: str = "A0"
     gain: float = 1.0
@@ -98,7 +109,11 @@ class Analog:
 
 @dataclass(frozen=True)
 class DigitalIn:
-    """A digital pin: value = high when the pin reads 1, else low."""
+    """A digital pin: value = high when the pin reads 1, else low.
+
+    pin: D2..D13 or A0..A5.  low, high: the values for a 0 and a 1, in the signal's unit.
+    pullup: enable the pin's internal pull-up.
+    rate_name: the telemetry name of the differentiator's estimate of this signal's rate."""
 
     pin: str = "D4"
     low: float = 0.0
@@ -112,7 +127,10 @@ class DigitalIn:
 class HBridge:
     """PWM magnitude on D6 or D5 (8-bit, duty = |u| / v_supply) and two direction pins:
     u > 0: direction[0] high, direction[1] low; u < 0 the reverse; off: both low, PWM low.
-    limits: (lo, hi) the firmware clamps u to (default +-v_supply); safe: the value on a fault."""
+    limits: (lo, hi) the firmware clamps u to (default +-v_supply); safe: the value on a fault.
+
+    pwm: the PWM pin, "D6" or "D5" (Timer0).  direction: the two direction pins.
+    v_supply: the bridge's supply, V: |u| = v_supply is 100 % duty."""
 
     pwm: str = "D6"
     direction: tuple = ("D7", "D8")
@@ -128,7 +146,10 @@ class HBridge:
 @dataclass(frozen=True)
 class UnipolarPWM:
     """PWM on D6 or D5, duty = u / full_scale for 0 <= u <= full_scale (a pump, a heater).
-    limits default (0, full_scale); safe: the value on a fault (default 0)."""
+    limits default (0, full_scale); safe: the value on a fault (default 0).
+
+    pin: "D6" or "D5" (Timer0).  full_scale: the u of 100 % duty, in u's unit.
+    limits: (lo, hi) the firmware clamps u to, within [0, full_scale]."""
 
     pin: str = "D6"
     full_scale: float = 12.0
@@ -149,7 +170,9 @@ class IoMap:
     """inputs: controller input name -> Encoder | Analog | DigitalIn;
     outputs: controller output name (u, or u_0, u_1 ...) -> HBridge | UnipolarPWM;
     pwm_hz: Timer0's fast-PWM frequency (16 MHz / (256 prescaler)): 62500, 7812.5,
-    976.5625 (the default, as analogWrite on D5/D6), 244.140625 or 61.03515625."""
+    976.5625 (the default, as analogWrite on D5/D6), 244.140625 or 61.03515625.
+
+    doc: free text (not part of the hash)."""
 
     inputs: dict = field(default_factory=dict)
     outputs: dict = field(default_factory=dict)

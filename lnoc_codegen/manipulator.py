@@ -52,6 +52,14 @@ class ManipulatorModel(SystemModel):
     plant_params: simulation only: name -> value or expression in t of a parameter of the
         true arm that changes while it runs (Remark 7: a tool change, a welding rod that wears).
     seconds, final_window: what the SIL runs and where it measures the tracking error.
+
+    name: the model's name (its controller's C prefix).  h: the sampling period, s.
+    zeta: the gain of the position error e+ = (1 - zeta h) e (Remark 2), 1/s.
+    k_limit: the gain of the joint-limit conversion above, 1/s.
+    scheme: "iteration" (default) or "euler", as above.  iterations: sweeps of the projection
+    iteration per step.  relax: its relaxation, in (0, 2).  delta: its regularisation.
+    excitation: "output" or "null", as above.  adaptive: False for the nominal PNN (6.8).
+    doc: free text.  source: set by the loader (where the model came from).
     """
 
     family = "projection"

@@ -55,7 +55,15 @@ class Plant:
     or input (its symbol or name) -> unit string, e.g. {theta: "rad", u: "V"}.
     An output that is a plain state carries that state's unit; another output is
     named by the model's output name ("y"; "y_0", "y_1", ... for several), e.g.
-    {"y": "m"}.  References carry the output's unit, their derivatives unit/s^j."""
+    {"y": "m"}.  References carry the output's unit, their derivatives unit/s^j.
+
+    states: the state symbols x (sympy), in the order of f and x0.
+    input: the input symbol u, or a list of m input symbols.
+    f: n expressions in the states, the drift f(x) of (3.1).
+    g: the input gain g(x): n entries (one input) or n rows of m entries.
+    output: y = h(x), an expression in the states, or a list of m.
+    x0: the plant's initial state (what the SIL simulates; the controller does not see it).
+    doc: free text, printed in the generated C's header."""
 
     states: Sequence[sp.Symbol]
     input: Any
@@ -87,7 +95,10 @@ class Plant:
 @strict
 @dataclass
 class Measured:
-    """An output derivative that a sensor gives; `expr` is in the plant's states (for simulation)."""
+    """An output derivative that a sensor gives; `expr` is in the plant's states (for simulation).
+
+    expr: the derivative's expression in the plant's states, e.g. omega for theta' (the SIL
+    simulates the sensor with it; on the chip it is a controller input like y)."""
 
     expr: Any
 
@@ -102,7 +113,10 @@ class Setpoint:
     continuous).  The prefilter is discretised exactly (zero-order hold on r): its step response
     at the samples is the continuous one.  bandwidth: omega in rad/s; its 10-90 % rise time is
     printed by `lnoc check` (lnoc_codegen.blocks.prefilter.rise_time).  value: r at start (the
-    prefilter starts at rest there)."""
+    prefilter starts at rest there).
+
+    lo, hi: the range the setpoint may be set to at run time, in y's unit (a value outside is
+    refused on the chip)."""
 
     value: float
     bandwidth: float
@@ -117,7 +131,10 @@ class Differentiator:
 
     scheme: "implicit" (default; backward Euler solved in closed form) or
     "euler" (explicit, as in the thesis).
-    """
+
+    C: the Lipschitz bound of the differentiated signal's top derivative, in y's unit/s^(j+1)
+    for derivative j (the robust differentiator follows |y^(j+1)| <= C; lnoc check warns when
+    the reference's needs more: C > 3 |y_d''|max / 1.1 is its rule)."""
 
     C: float
     scheme: str = "implicit"
@@ -171,7 +188,12 @@ class SlidingModeAux:
     learnt (the others are known and kept).
     scheme: "euler" (as in the thesis) or "implicit".
     robust: optional Robust(...) modifications of the learning laws (beyond the thesis).
-    """
+
+    alpha: for order 1 (a plant of relative degree rho = 1, or order=1 as the DC motor) it is
+    [1]: the sliding variable is the error itself and there is nothing to choose.
+    lam: lambda > 0, the damping of the s-dynamics (3.10), 1/s: s' = -lambda s + ...
+    K1, K2: the learning gains of W1 and W2 (one per basis function).
+    yhat0: the auxiliary system's initial output derivatives (default: zero)."""
 
     phi1: Sequence[Any]
     phi2: Sequence[Any]
@@ -204,7 +226,9 @@ class StateAux:
     scheme: "implicit" (default: backward Euler of each row, one division)
     or "euler" (the thesis's section 2.4.4).
     robust: optional Robust(...) modifications of the learning laws (beyond the thesis).
-    """
+
+    Wf_0, Wg_0: the initial estimates Wf^(0) (n x N_f) and Wg^(0) (n x N_g).
+    xhat0: the initial state estimate x^(0) (default: the plant's x0)."""
 
     phi_f: Sequence[Any]
     phi_g: Sequence[Sequence[Any]]
@@ -235,7 +259,19 @@ class SigmoidNetworkAux:
     "bipolar" = (1 - e^(-3s)) / (1 + e^(-3s)) as in section 4.5, or "linear".
     robust: optional Robust(...) modifications of the learning laws (beyond the thesis;
     box on net_wo / net_wpo, sigma, e_mod, dead_zone; no ball).
-    """
+
+    sharpness: c_j, the slope of neuron j's sigmoid: it moves from 0.12 to 0.88 over
+    w_ij . z - b_j in [-2/c_j, 2/c_j], so a larger c_j makes a narrower, steeper neuron.
+    bias: b_j, the neuron's centre: sigma_j = 1/2 where w_ij . z = b_j (in the units of z).
+    wo_0, wpo_0: the initial output weights of F (w_o) and of F' (w'_o), one per neuron.
+    lam: lambda > 0 of the s-dynamics, 1/s, as in SlidingModeAux.
+    gamma: the learning gain of both output layers.
+    alpha: the sliding polynomial's coefficients [alpha_0 .. alpha_(rho-1)], alpha_(rho-1) = 1
+    ([1] for rho = 1).
+    d0: the floor the projection keeps F' (the input gain's estimate) above, > 0 (same sign as
+    the true gain).
+    yhat0: the auxiliary system's initial output derivatives (default zero).
+    scheme: of the learning: "implicit" (default, backward Euler in s) or "euler"."""
 
     inputs: Sequence[Any]
     w_in: Sequence[Sequence[float]]
@@ -265,7 +301,14 @@ class LnocLaw:
     regularisation: "tikhonov" (default) solves (M^T Q M + nu I) u = M^T Q E v^T / kappa,
     which never divides by zero for nu > 0; "shift" is Remark 1 literally
     (nu I + M in place of M), which still divides by zero at M = -nu I.
-    """
+
+    T: the horizon of (3.3), s; it sets the law's gains, v_j / kappa ~ T^(j - rho): a larger T
+    is gentler; under sampling it needs T > T_min, which lnoc check prints for the model's h.
+    Q: the weight of the tracking error in (3.3), a scalar or one per output.
+    nu: the Tikhonov weight: u = M n / (M^2 + nu / Q) with M the input gain's estimate
+    W2^ phi2; it does not interact with T (the factor M^2 / (M^2 + nu / Q) is the same at every
+    T) and matters only where |M| nears sqrt(nu / Q), e.g. an estimate crossing zero.
+    R: the control weight of (2.4) (state feedback), a scalar or one per input."""
 
     T: float
     Q: Any = 1.0  # scalar or per-output diagonal
@@ -277,7 +320,10 @@ class LnocLaw:
 @strict
 @dataclass
 class Pid:
-    """u = Kp e + Ki int(e) + Kd e', e = y_d - y (the baseline of section 3.6)."""
+    """u = Kp e + Ki int(e) + Kd e', e = y_d - y (the baseline of section 3.6).
+
+    Kp: proportional gain, u's unit per y's unit.  Ki: integral gain, per second.
+    Kd: derivative gain, seconds (on the differentiator's e')."""
 
     Kp: float
     Ki: float
@@ -297,6 +343,43 @@ class SystemModel:
 @strict
 @dataclass
 class LnocModel:
+    """One plant under one controller: what a model file's build() returns (docs/tutorial.md,
+    docs/families.md).  The family is the auxiliary system's class (aux).
+
+    name: the C prefix of the generated controller (name_step, name_state), a C identifier.
+    h: the sampling period, s (the board's control tick must make it: lnoc check names the
+    nearest periods it can).
+    plant: the Plant (3.1).
+    relative_degree: rho, how often y must be differentiated before u appears (1 for a first-order
+    plant such as a heater, 2 for a motor's angle).
+    reference: y_d(t), a sympy expression in lnoc_codegen.model.t (a list of m for several
+    outputs), or a Setpoint taken at run time.
+    law: LnocLaw (the near-optimal law (3.13)) or Pid (the baseline).
+    aux: the auxiliary system, which names the family: SlidingModeAux (chapter 3, output
+    feedback), StateAux (chapter 2, every state measured) or SigmoidNetworkAux (chapter 4,
+    model-free); None: nothing learnt (the Pid baseline).
+    derivatives: order j -> Measured (a sensor gives y^(j)) or Differentiator (estimated from
+    y), for j = 1 .. rho - 1 (state feedback: {} -- every state is a controller input).
+    state_map: plant state -> its expression in Y = (y, dy1, ...) (output feedback), so the
+    basis functions written in the states can run on the controller's signals.
+    saturation: |u| <= saturation, in u's unit (None: none).
+    output_name: the controller's name of y in the generated C and telemetry ("y").
+    doc: free text, printed in the generated C's header.
+    true_values, sil_plant, sil_substeps, sil_latency, sensor_noise, performance, sil_seconds,
+    final_window: deprecated (a DeprecationWarning): the scenario's, given as SCENARIO = dict(...)
+    beside build() (host_tools/scenario.py, below).
+    input_ranges: input name (or its symbol) -> (lower, upper), in the input's unit: an input
+    outside it (or NaN, inf) does not enter the state; the step holds, outputs u = 0 and sets
+    the bad_input status bit (docs/generated-c.md).  None: the finite check only.
+    io: the IoMap: how the controller's inputs and outputs meet the UNO (docs/io-map.md).  Its
+    keys are the controller's input names: y's name for output feedback (theta, T, ...); for
+    state feedback the state names, every state wired to a sensor.  None: the thesis's DC-motor
+    rig for a one-input, one-output controller.  Not part of the hash.
+    tunable: field -> (lo, hi), the parameters that can change while the controller runs
+    ("law.T", "law.Q", "law.nu", "saturation"; docs/tuning.md).  None: nothing is tunable.
+    source: set by the loader (where the model came from); not part of the hash.
+    """
+
     name: str
     h: float
     plant: Plant

@@ -31,7 +31,10 @@ PROTOCOLS = ("adaptive", "nominal")
 @dataclass
 class Graph:
     """An undirected communication graph on n agents: edges (i, j), 0-based, each once;
-    weights a_ij > 0 per edge (default 1).  L = D - A, the Laplacian of section 5.1."""
+    weights a_ij > 0 per edge (default 1).  L = D - A, the Laplacian of section 5.1.
+
+    n: the number of agents.  edges: the pairs (i, j), 0-based, each once.
+    weights: a_ij > 0 per edge (default 1 each).  doc: free text."""
 
     n: int
     edges: Sequence[tuple]
@@ -60,7 +63,11 @@ class Graph:
 @dataclass
 class Agent:
     """One agent: its state symbols [x, x', .., x^(sigma-1)], the basis phi (drift) and
-    varphi (input gain) in those symbols, the true omega and b, and x(0)."""
+    varphi (input gain) in those symbols, the true omega and b, and x(0).
+
+    states: [x, x', .., x^(sigma-1)], sympy symbols.  phi: the drift's basis functions;
+    varphi: the input gain's.  omega, b: their true weights (the simulated agent's).
+    x0: the agent's initial state.  doc: free text."""
 
     states: Sequence[sp.Symbol]
     phi: Sequence
@@ -91,7 +98,11 @@ class ConsensusAux:
     of the learning, stable for any gain; blocks/sliding_aux.py) or "euler" (the thesis).
     b_box: (lo, hi) with 0 < lo, a box every element of b^_i is projected onto after each
     step (beyond the thesis: section 5.1's g_i > 0 as prior knowledge, so that the law's
-    division by b^_i . varphi_i never meets zero; docs/consensus.md); None: none (the thesis)."""
+    division by b^_i . varphi_i never meets zero; docs/consensus.md); None: none (the thesis).
+
+    gamma: the damping of the s-dynamics (5.10), 1/s.  nu: the sliding polynomial's coefficients.
+    K1, K2: the learning gains of omega^ and b^.  omega_0, b_0: the initial estimates, one list per agent.
+    scheme: "implicit" (default) or "euler"."""
 
     gamma: float
     nu: Sequence[float]
@@ -112,7 +123,13 @@ class ConsensusModel(SystemModel):
     """n agents, their graph, the protocol (T of (5.2), zeta of Q = zeta I) and, for the
     adaptive protocol, the auxiliary system.  saturation: |u_i| <= saturation (None: none).
     nu_reg: the law divides by b^ . varphi; with nu_reg > 0 it uses M / (M^2 + nu_reg)
-    instead (Remark 1 of chapter 3, Tikhonov), which never divides by zero."""
+    instead (Remark 1 of chapter 3, Tikhonov), which never divides by zero.
+
+    name: the model's name (the agents' controllers are name_a1 .. name_an).  h: the sampling
+    period, s.  agents: the Agent list.  graph: the Graph.  T: the window of J (5.2), s.
+    zeta: the weight Q = zeta I.  protocol: "adaptive" (5.13) or "nominal" (5.5, the true omega, b).
+    aux: the ConsensusAux of the adaptive protocol.  epsilon: chi_1 = n epsilon of Theorem 1
+    (any epsilon > 0).  doc: free text.  source: set by the loader (where the model came from)."""
 
     family = "consensus"
 
