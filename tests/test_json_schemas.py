@@ -18,9 +18,22 @@ SCHEMAS = ROOT / "docs" / "json"
 # one model per family: sliding mode, state feedback, model-free, projection, consensus
 FAMILIES = {"sliding_mode": "dc_motor", "state_feedback": "vessel", "model_free": "dc_motor_nn",
             "projection": "puma_repetitive", "consensus": "consensus10"}
-# the one-plant models with an I/O map (lnoc build takes them); dc_motor_nn's step (494 % of its
-# 1 ms period) is built with --allow-overrun: its JSON is what is tested here
-BUILDABLE = {"dc_motor": [], "dc_motor_nn": ["--allow-overrun"]}
+# the one-plant models with an I/O map (lnoc build takes them): sliding mode, model-free, and the
+# state-feedback cart of docs/families.md (no shipped state-feedback example has an I/O map);
+# dc_motor_nn's step (494 % of its 1 ms period) is built with --allow-overrun: its JSON is under test
+BUILDABLE = {"dc_motor": [], "dc_motor_nn": ["--allow-overrun"], "cart.py": []}
+FAMILIES_DOC = ROOT / "docs" / "families.md"
+
+
+def _model_ref(name: str, tmp_path: pathlib.Path) -> str:
+    """A shipped name as it is; a file of docs/families.md written to tmp_path."""
+    if not name.endswith(".py"):
+        return name
+    from test_tutorial import steps
+
+    (body,) = [b for kind, n, b in steps(FAMILIES_DOC.read_text()) if kind == "file" and n == name]
+    (tmp_path / name).write_text(body)
+    return str(tmp_path / name)
 
 
 def _validator(command: str):
@@ -86,7 +99,8 @@ def test_build_log_and_report_json(name, capsys, tmp_path):
     report on the CSV it wrote: each against its schema."""
     from lnoc_codegen.telemetry import Schema, encode_frame
 
-    b = _json_of(capsys, ["build", name, "--build-dir", str(tmp_path / "fw"), *BUILDABLE[name], "--json"])
+    ref = _model_ref(name, tmp_path)
+    b = _json_of(capsys, ["build", ref, "--build-dir", str(tmp_path / "fw"), *BUILDABLE[name], "--json"])
     _validate("build", b)
     (schema_path,) = pathlib.Path(b["elf"]).parent.glob("gen/*_telemetry.json")
     s = Schema.load(schema_path)
@@ -100,7 +114,7 @@ def test_build_log_and_report_json(name, capsys, tmp_path):
                             "--schema", str(schema_path), "--json", "--quiet"])
     _validate("log", log)
     assert log["frames"] == 40
-    _validate("report", _json_of(capsys, ["report", str(tmp_path / "run.csv"), "--model", name, "--json"]))
+    _validate("report", _json_of(capsys, ["report", str(tmp_path / "run.csv"), "--model", ref, "--json"]))
 
 
 @pytest.mark.slow
