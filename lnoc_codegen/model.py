@@ -367,7 +367,7 @@ class LnocModel:
     doc: free text, printed in the generated C's header.
     true_values, sil_plant, sil_substeps, sil_latency, sensor_noise, performance, sil_seconds,
     final_window: deprecated (a DeprecationWarning): the scenario's, given as SCENARIO = dict(...)
-    beside build() (host_tools/scenario.py, below).
+    beside build() (the Scenario, below; docs/tutorial.md).
     input_ranges: input name (or its symbol) -> (lower, upper), in the input's unit: an input
     outside it (or NaN, inf) does not enter the state; the step holds, outputs u = 0 and sets
     the bad_input status bit (docs/generated-c.md).  None: the finite check only.
