@@ -31,7 +31,7 @@ if [ -n "$missing" ]; then
   APT="$SUDO apt-get -qq -o DPkg::Lock::Timeout=$wait_s"
   # the package lists are fetched only when one of the missing packages has no candidate yet
   for p in $missing; do
-    if ! apt-cache policy "$p" 2>/dev/null | grep -q "Candidate: [^(]"; then
+    if ! apt-cache policy "$p" 2>/dev/null | grep "Candidate: [^(]" >/dev/null; then  # all read: no SIGPIPE under pipefail
       $APT update
       break
     fi
