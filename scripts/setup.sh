@@ -51,11 +51,13 @@ fi
 stamp=.venv/.lnoc-installed
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   echo "setup: installing the lnoc package into .venv" >&2
-  .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip >/dev/null
+  # -qq: pip's errors only (a pip configuration's index or find-links that is missing on this
+  # machine makes one WARNING line per package, ~50 for lnoc's dependencies)
+  .venv/bin/python -m pip install -qq --disable-pip-version-check --upgrade pip >/dev/null
   # setuptools notes "Editable installation ... be careful with folders named as your package" for
   # every editable install whose package-dir maps a package elsewhere (host_tools.firmware =
   # firmware/); it is information, not a fault of the project, so it is not shown
   PYTHONWARNINGS="ignore:Editable installation" \
-    .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[test]"
+    .venv/bin/python -m pip install -qq --disable-pip-version-check -e ".[test]"
   touch "$stamp"
 fi
