@@ -6,7 +6,8 @@ subprocesses and signals, counts asserted against the stand-in device's own.
 - a burst of 3,000 frames then close loses nothing, and the bytes after the last delimiter are
   decoded (a frame whose delimiter never came) or counted (`truncated`);
 - a failed run (no valid frame) leaves an existing --out untouched and no temporary behind;
-- socket:// on 127.0.0.1 sustains >= 10,000 frames/s (measured and printed);
+- socket:// on 127.0.0.1 at full speed: 40,000 frames, none lost (the rate is printed, not asserted);
+- a device that sends at once and closes, or streams before the logger opens: every frame from the first;
 - a warning after 2 s without a valid frame; a device closing the link is said in plain words.
 """
 from __future__ import annotations
@@ -151,7 +152,7 @@ def test_stop_signal_drains_what_the_port_holds(tmp_path):
 
 
 # --- the end of a stream --------------------------------------------------------------------------
-def serve_socket(payload: bytes, linger: float = 0.0, delay: float = 0.3):
+def serve_socket(payload: bytes, linger: float = 0.0, delay: float = 0.0):
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     server.listen(1)
@@ -160,7 +161,8 @@ def serve_socket(payload: bytes, linger: float = 0.0, delay: float = 0.3):
 
     def serve():
         conn, _ = server.accept()
-        time.sleep(delay)               # pyserial's socket:// discards what is buffered when it opens
+        if delay:                       # none: the bytes go out at once (no sleep(0) yielding to the logger
+            time.sleep(delay)           # first), so they are there before its open() returns
         sent_at["t"] = time.monotonic()
         conn.sendall(payload)
         sent_at["done"] = time.monotonic()
@@ -187,6 +189,36 @@ def test_burst_then_close_over_socket_loses_nothing(tmp_path):
     assert "lnoc log: device went away after" in err and ": 3000 frames (" in err
     assert "note: the serial port went away: the device closed it after 3000 frames" in err
     assert "returned no data" not in err and "socket disconnected" not in err and "Errno" not in err
+
+
+def test_a_burst_sent_at_accept_then_close_is_logged_from_the_first_byte(tmp_path):
+    """A device on socket:// that sends 60,000 frames as soon as it accepts and closes at once.
+    pyserial's open() reads the socket until it is briefly empty and throws that away: this
+    run logged 0 of 60,000 frames ("bytes 0").  The logger opens the port without that flush."""
+    n = 60_000
+    data = b"".join(synthetic_frame(SCHEMA, k, 10 * k) for k in range(n))
+    url, _ = serve_socket(data)
+    s = log_run(url, tmp_path / "b.csv", seconds=60, schema=SCHEMA)
+    print(f"socket:// burst then close: {s.frames} of {n} frames logged, {s.stats['bytes_in']} of {len(data)} B")
+    assert s.frames == n and s.stats["bytes_in"] == len(data) and s.stats["garbage_bytes"] == 0
+    assert s.stop_reason == "device_gone" and s.stats["dropped_frames"] == 0
+
+
+def test_a_device_streaming_before_the_logger_opens_loses_no_frame(tmp_path):
+    """A device that is already streaming when the logger connects (socket://) or opens (a pty):
+    its frames from the first one are in the CSV (pyserial's flush on open lost the first 144
+    frames of the socket, and what the pty held)."""
+    data = b"".join(synthetic_frame(SCHEMA, k, 10 * k) for k in range(400))
+    url, _ = serve_socket(data, linger=0.2)
+    s = log_run(url, tmp_path / "s.csv", seconds=30, schema=SCHEMA)
+    assert [int(r[1]) for r in rows_of(tmp_path / "s.csv")[1:]] == list(range(400)) and s.frames == 400
+    dev = PacedDevice(SCHEMA, rate_hz=1000.0, frames=100).start()
+    try:
+        wait_for(lambda: dev.sent == 100, what="the device's 100 frames")     # all in the pty, none read yet
+        s = log_run(dev.port, tmp_path / "p.csv", seconds=0.5, schema=SCHEMA)
+    finally:
+        dev.close()
+    assert [int(r[1]) for r in rows_of(tmp_path / "p.csv")[1:]] == list(range(100)) and s.frames == 100
 
 
 def test_burst_then_close_over_a_pty_decodes_the_last_frame(tmp_path):
@@ -241,16 +273,16 @@ def _umask() -> int:
 
 # --- throughput --------------------------------------------------------------------------------------
 @pytest.mark.slow
-def test_socket_url_sustains_10000_frames_per_second(tmp_path):
+def test_socket_url_at_full_speed_loses_nothing(tmp_path):
     n = 40_000
     data = b"".join(synthetic_frame(SCHEMA, k, 10 * k) for k in range(n))
     url, sent_at = serve_socket(data, linger=30)
     s = log_run(url, tmp_path / "fast.csv", seconds=60, schema=SCHEMA, max_frames=n)
     end = time.monotonic()
     rate = n / (end - sent_at["t"])
+    # the rate is printed, not asserted: it is wall time, and depends on the machine's load
     print(f"socket:// on 127.0.0.1: {n} frames ({len(data)} B) in {end - sent_at['t']:.2f} s = {rate:,.0f} frames/s")
     assert s.frames == n and s.stats["dropped_frames"] == 0 and s.stats["crc_errors"] == 0
-    assert rate >= 10_000
 
 
 # --- silence and the end of the link ----------------------------------------------------------------

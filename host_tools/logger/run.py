@@ -463,12 +463,50 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
     return summary
 
 
-def open_port(port_url: str, baud: int = 115200, timeout: float = READ_WAIT_S):
+def open_keeping_input(port_url: str, baud: int = 115200, timeout: float = READ_WAIT_S, exclusive: bool = False):
+    """A pyserial port opened without discarding what has already arrived.  pyserial's open()
+    flushes the input (a device path: tcflush; socket://: recv until the socket is briefly
+    empty, so a device that sends a burst and closes at once is logged as 0 bytes, and a
+    streaming one loses its first frames); here every byte from the first one is the caller's.
+    `exclusive`: an advisory lock on a device path (flock, as pyserial's exclusive=True), held
+    until close; a second holder gets serial.SerialException (EWOULDBLOCK)."""
+    import serial
+
+    ser = serial.serial_for_url(port_url, baudrate=baud, timeout=timeout, do_not_open=True)
+    if exclusive and hasattr(ser, "exclusive"):
+        try:
+            ser.exclusive = True
+        except (ValueError, AttributeError):      # a URL kind without locks (socket://, loop://)
+            pass
+    # instance attributes over the class's flush methods, for the open() call only
+    ser.reset_input_buffer = ser._reset_input_buffer = lambda: None
+    try:
+        ser.open()
+    finally:
+        for name in ("reset_input_buffer", "_reset_input_buffer"):
+            ser.__dict__.pop(name, None)
+    return ser
+
+
+HELD_BY_ANOTHER = "another program has the port"
+
+
+def port_held(exc: BaseException) -> bool:
+    """The open failed because another program holds the port's lock."""
+    return getattr(exc, "errno", None) in (errno.EAGAIN, errno.EWOULDBLOCK) or "exclusively lock" in str(exc)
+
+
+def open_port(port_url: str, baud: int = 115200, timeout: float = READ_WAIT_S, exclusive: bool = True):
+    """The port, locked against a second lnoc log or lnoc tune on the same device (their reads
+    would take each other's bytes); ToolError saying so when another program holds it."""
     import serial
 
     try:
-        return serial.serial_for_url(port_url, baudrate=baud, timeout=timeout)
+        return open_keeping_input(port_url, baud, timeout, exclusive=exclusive)
     except (serial.SerialException, OSError, ValueError) as exc:
+        if port_held(exc):
+            raise ToolError(f"--port {port_url}: {HELD_BY_ANOTHER} (another lnoc log or lnoc tune holds its lock). "
+                            f"Fix: stop that program first, or wait until it has finished") from exc
         raise ToolError(f"--port {port_url}: cannot open the serial port ({exc}). Fix: check the device path or "
                         f"URL (e.g. /dev/ttyACM0, loop://, socket://host:port) and that nothing else holds it") from exc
 
