@@ -2,7 +2,8 @@
 subprocesses and signals, counts asserted against the stand-in device's own.
 
 - SIGTERM / SIGINT mid-run: every frame the device wrote is in the CSV, summary printed, exit 0;
-  SIGKILL: at most one frame period (one frame at 100 frames/s) is missing, and no half row;
+  SIGKILL once the logger has read everything: nothing missing (rows reach the OS after every
+  read), and no half row;
 - a burst of 3,000 frames then close loses nothing, and the bytes after the last delimiter are
   decoded (a frame whose delimiter never came) or counted (`truncated`);
 - a failed run (no valid frame) leaves an existing --out untouched and no temporary behind;
@@ -81,8 +82,14 @@ def wait_drained(slave_fd: int, quiet_s: float = 0.1, timeout: float = 10.0) -> 
 # --- signals: SIGTERM / SIGINT / SIGKILL mid-run, against the device's own count -----------------
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL], ids=lambda s: s.name)
-def test_signal_mid_run_loses_at_most_one_frame_period(sig, tmp_path, registry_env):
-    dev = PacedDevice(SCHEMA, rate_hz=100.0)              # 100 frames/s: one frame period = one frame
+def test_signal_mid_run_loses_nothing_the_logger_read(sig, tmp_path, registry_env):
+    """Every frame the device wrote is in the CSV, from the first one (the port is opened
+    without a flush: the frames written before the logger opened it are there too).  SIGTERM /
+    SIGINT: the logger drains the port, closes the files, exit 0.  SIGKILL, sent once the
+    logger has read every byte and its rows have reached the OS (they are handed to it after
+    every read, not at close): nothing lost, no half row.  No figure here depends on the
+    machine's load: the SIGKILL waits for the rows instead of racing them."""
+    dev = PacedDevice(SCHEMA, rate_hz=100.0)
     out = tmp_path / "run.csv"
     # SIGINT at its default in the child (a shell's background job would inherit it ignored)
     proc = subprocess.Popen(LNOC + ["log", "--port", dev.port, "--out", str(out)], env=registry_env,
@@ -94,6 +101,8 @@ def test_signal_mid_run_loses_at_most_one_frame_period(sig, tmp_path, registry_e
         wait_for(out.exists, what="the CSV's first row")
         time.sleep(1.0)
         sent = dev.stop()                                  # the device's own count; nothing written after
+        if sig == signal.SIGKILL:
+            wait_for(lambda: len(rows_of(out)) - 1 == sent, what="every row in the OS before SIGKILL")
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=20)
     finally:
@@ -104,19 +113,14 @@ def test_signal_mid_run_loses_at_most_one_frame_period(sig, tmp_path, registry_e
     rows = rows_of(out)[1:]
     assert text.endswith("\n") and all(len(r) == len(rows_of(out)[0]) for r in rows)   # no half row
     seqs = [int(r[1]) for r in rows]
-    # frames sent before the logger had opened the port are not its to lose (pyserial flushes the
-    # input when it opens): count from the first frame logged
-    first = seqs[0]
-    assert seqs == list(range(first, first + len(rows)))   # in order, none missing in between
-    lost = sent - first - len(rows)
-    print(f"{sig.name}: device sent {sent - first} frames from the first logged, CSV has {len(rows)}, "
-          f"lost {lost}; exit {proc.returncode}")
+    assert seqs == list(range(sent)), (seqs[:3], len(seqs), sent)     # from the first frame, none missing
+    print(f"{sig.name}: device sent {sent} frames, CSV has {len(rows)}; exit {proc.returncode}")
     if sig == signal.SIGKILL:
-        assert 0 <= lost <= 1 and proc.returncode == -signal.SIGKILL
+        assert proc.returncode == -signal.SIGKILL
     else:
         word = "terminated (SIGTERM)" if sig == signal.SIGTERM else "interrupted (Ctrl-C)"
-        assert lost == 0 and proc.returncode == 0
-        assert f"lnoc log: {word} after" in err and f"{sent - first} frames" in err, err
+        assert proc.returncode == 0
+        assert f"lnoc log: {word} after" in err and f"{sent} frames" in err, err
 
 
 def test_stop_signal_drains_what_the_port_holds(tmp_path):
