@@ -17,6 +17,9 @@ import math
 import struct
 import time
 
+import serial  # pyserial
+
+from host_tools.logger.run import HELD_BY_ANOTHER, port_held
 from lnoc_codegen.errors import ModelError, ToolError
 from lnoc_codegen.telemetry import StreamDecoder
 from lnoc_codegen.telemetry.cobs import encode as cobs_encode
@@ -73,28 +76,58 @@ def encode_param_frame(schema_id: int, request: int, values: dict[int, float]) -
     return cobs_encode(body) + b"\x00"
 
 
+def open_locked(port: str, baud: int, wait_s: float):
+    """The port, opened with its lock (host_tools.logger.run.open_port's), waiting up to `wait_s`
+    while another lnoc tune or lnoc log holds it: concurrent tunes run one after the other, each
+    reading the device's state after the one before it.  The input is flushed on open (pyserial's
+    default): what counts is the state now, not frames from before the lock was taken."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            return serial.serial_for_url(port, baudrate=baud, timeout=0.02, exclusive=True)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            if not port_held(exc):
+                raise ToolError(f"--port {port}: cannot open the serial port ({exc}). Fix: check the device path or "
+                                f"URL (e.g. /dev/ttyACM0, socket://host:port)") from exc
+            if time.monotonic() >= deadline:
+                raise ToolError(f"--port {port}: {HELD_BY_ANOTHER} (its lock was still held after {wait_s:g} s: "
+                                f"an lnoc log or another lnoc tune). Fix: stop that program, or tune when it has "
+                                f"finished") from exc
+        time.sleep(0.02)
+
+
+def _read(ser, port: str) -> bytes:
+    try:
+        return ser.read(256)
+    except (serial.SerialException, OSError) as exc:
+        if "returned no data" in str(exc):   # readable, then empty: another reader took the bytes
+            raise ToolError(f"--port {port}: {HELD_BY_ANOTHER} (it reads the bytes this tune waits for). Fix: "
+                            f"stop the other program (a serial monitor, a logger without the lock) and tune "
+                            f"again") from exc
+        raise ToolError(f"--port {port}: reading the port failed ({exc}). Fix: check the cable and that the "
+                        f"device is running") from exc
+
+
 def tune(port: str, assignments, baud: int = 115200, timeout: float = ACK_TIMEOUT_S, schema=None,
          request: int | None = None) -> dict:
     """Send the assignments to the device on `port` (a pyserial URL or path) and wait for the
     acknowledgement in telemetry; returns the new revision and the frames seen.  The schema is
-    found by the frames' id (the registry) unless given."""
-    import serial
-
+    found by the frames' id (the registry) unless given.  The port is held with its lock for
+    the whole exchange (waiting up to `timeout` for another holder), so the revision returned
+    is the one the device applied for this frame."""
     from host_tools.logger.registry import Resolver
 
-    try:
-        ser = serial.serial_for_url(port, baudrate=baud, timeout=0.02)
-    except (serial.SerialException, OSError) as exc:
-        raise ToolError(f"--port {port}: cannot open ({exc})") from exc
+    ser = open_locked(port, baud, timeout)
     try:
         dec = StreamDecoder(schema) if schema is not None else StreamDecoder(resolver=Resolver())
         deadline = time.monotonic() + timeout
         first = None
         while first is None:                       # a frame first: the device's schema and revision
-            for f in dec.feed(ser.read(256)):
+            for f in dec.feed(_read(ser, port)):
                 first = f
-            if time.monotonic() > deadline:
-                raise ToolError(f"--port {port}: no telemetry frame within {timeout:g} s (is the device running?)")
+            if first is None and time.monotonic() > deadline:
+                raise ToolError(f"--port {port}: no telemetry frame within {timeout:g} s. Fix: check that the "
+                                f"device is running and sending telemetry, and --baud")
         schema = dec.last_schema
         values = parse_assignments(schema, assignments)
         req = (int(first.get("param_req", 0)) + 1) & 0xFF if request is None else request & 0xFF
@@ -105,7 +138,7 @@ def tune(port: str, assignments, baud: int = 115200, timeout: float = ACK_TIMEOU
         t_sent = time.monotonic()
         deadline = t_sent + timeout
         while True:
-            for f in dec.feed(ser.read(256)):
+            for f in dec.feed(_read(ser, port)):
                 if int(f["param_rev"]) != rev0 and int(f["param_req"]) == req:
                     return {"revision": int(f["param_rev"]), "request": req, "tick": int(f["tick"]),
                             "values": {next(t["path"] for t in tunables_of(schema) if t["id"] == i): v
@@ -114,8 +147,11 @@ def tune(port: str, assignments, baud: int = 115200, timeout: float = ACK_TIMEOU
                 rej = {k: int(v) for k, v in f.items() if k.startswith("param_rej_")}
                 grew = [k[len("param_rej_"):] for k in rej if rej[k] > rejects0.get(k, 0)]
                 if grew:
-                    raise ToolError(f"--port {port}: the device refused the parameters ({', '.join(grew)})")
+                    raise ToolError(f"--port {port}: the device refused the parameters ({', '.join(grew)}); "
+                                    f"nothing was applied (revision still {rev0})")
             if time.monotonic() > deadline:
-                raise ToolError(f"--port {port}: no acknowledgement within {timeout:g} s (revision still {rev0})")
+                raise ToolError(f"--port {port}: no acknowledgement within {timeout:g} s (revision still {rev0} in "
+                                f"the telemetry). Fix: a longer --timeout, or check that the device reads its "
+                                f"receive line")
     finally:
         ser.close()

@@ -7,9 +7,13 @@ of the unmodified firmware in simavr (firmware/params.c, host_tools/tune.py, doc
 - 1,000 malformed frames (each reason) during the run: every one refused and counted by reason,
   0 overruns, the controller unchanged;
 - `lnoc tune --port` against the PIL on a pty (real time): the printed revision; an unknown
-  field, a bad value, a device without tunables, no acknowledgement: one line, exit non-zero."""
+  field, a bad value, a device without tunables, no acknowledgement: one line, exit non-zero;
+- four `lnoc tune` at once on the same pty: run one after the other (the port's lock), every
+  exit code matches what the board applied (its own counter, read from its RAM at the end);
+  a held port is refused with "another program has the port"; --baud 0 is refused."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import time
@@ -179,3 +183,80 @@ def test_no_acknowledgement_is_an_error(tmp_path):
             tune(dev.port, ["law.T=0.02"], schema=schema, timeout=0.5)
     finally:
         dev.stop()
+
+
+def _pil_on_a_pty(fw, link, seconds):
+    """The PIL harness serving UART0 on the pty `link` in real time, dumping the parameter
+    receiver's counters (firmware/params.h) when it ends."""
+    from host_tools.pil import build
+
+    harness = build.build_harness(model=fw.model, io=fw.io)
+    addr, size = build.symbol_address(fw.elf, "lnoc_params")
+    proc = subprocess.Popen([str(harness), "--elf", str(fw.elf), "--seconds", str(seconds), "--pty", str(link),
+                             "--period-cycles", "16000", "--dump", f"{addr},{size}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for _ in range(1000):
+        if link.exists():
+            break
+        time.sleep(0.01)
+    return proc
+
+
+def _applied(proc) -> dict:
+    from host_tools.pil.run import parse_params
+
+    out, _ = proc.communicate(timeout=60)
+    return parse_params(bytes.fromhex(json.loads(out.strip().splitlines()[-1])["dumps"][0]))
+
+
+@pytest.mark.slow
+def test_four_tunes_at_once_each_exit_code_is_what_the_board_applied(tuned, tmp_path):
+    """Before the port's lock, four tunes read each other's bytes: the board applied 1 and three
+    exited 3 with `error:: device reports readiness to read ...`.  Now they run one after the
+    other: 4 applied, 4 exits 0, revisions 1..4 each printed once."""
+    _, _, _, fw = tuned
+    link = tmp_path / "uart0"
+    proc = _pil_on_a_pty(fw, link, 5)
+    try:
+        tunes = [subprocess.Popen([sys.executable, "-m", "host_tools.cli", "tune", "--port", str(link),
+                                   f"law.T=0.0{k + 1}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for k in range(4)]
+        done = [(t.wait(60), *t.communicate()) for t in tunes]
+    finally:
+        board = _applied(proc)
+    codes = [rc for rc, _, _ in done]
+    revisions = sorted(int(out.split()[1]) for rc, out, _ in done if rc == 0)
+    assert board["revision"] == codes.count(0) == 4, (board, done)
+    assert revisions == [1, 2, 3, 4] and sum(board["rejected"].values()) == 0
+
+
+@pytest.mark.slow
+def test_a_held_port_is_refused_with_the_reason(tuned, tmp_path, capsys):
+    from host_tools.cli import main
+    from host_tools.logger.run import open_port
+
+    _, _, _, fw = tuned
+    link = tmp_path / "uart0"
+    proc = _pil_on_a_pty(fw, link, 3)
+    try:
+        held = open_port(str(link))                         # as a running `lnoc log` holds it
+        try:
+            assert main(["tune", "--port", str(link), "law.T=0.02", "--timeout", "0.3"]) == 3
+        finally:
+            held.close()
+    finally:
+        board = _applied(proc)
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "another program has the port" in err and "::" not in err, err
+    assert "permissions" not in err
+    assert board["revision"] == 0                           # and nothing was sent
+
+
+def test_bad_tune_options_are_refused(capsys):
+    from host_tools.cli import main
+
+    for argv in (["--baud", "0"], ["--baud", "-9600"], ["--baud", "x"], ["--timeout", "0"], ["--timeout", "nan"]):
+        with pytest.raises(SystemExit) as exc:
+            main(["tune", "--port", "loop://", *argv, "law.T=0.02"])
+        assert exc.value.code == 2
+        assert argv[0] in capsys.readouterr().err

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from host_tools.cli.common import positive_float
+from host_tools.cli.common import positive, positive_float, stdout
 
 
 def register(sub) -> None:
@@ -17,7 +17,7 @@ def register(sub) -> None:
                     "acknowledgement comes within --timeout.")
     p.add_argument("assignments", nargs="+", metavar="FIELD=VALUE", help="e.g. law.T=0.02 saturation=5")
     p.add_argument("--port", required=True, help="serial port or pyserial URL (a PIL pty link works too)")
-    p.add_argument("--baud", type=int, default=115200, help="baud rate (default 115200)")
+    p.add_argument("--baud", type=positive(int), default=115200, help="baud rate, an integer > 0 (default 115200)")
     p.add_argument("--timeout", type=positive_float, default=2.0, help="seconds to wait for the acknowledgement")
     p.add_argument("--json", action="store_true", help="print the acknowledgement as JSON")
     p.set_defaults(func=run)
@@ -28,7 +28,7 @@ def run(args) -> int:
 
     r = tune(args.port, args.assignments, baud=args.baud, timeout=args.timeout)
     if args.json:
-        print(json.dumps(r, indent=2))
+        print(json.dumps(r, indent=2), file=stdout())
     else:
         values = ", ".join(f"{k}={v:g}" for k, v in r["values"].items())
         print(f"revision {r['revision']} (request {r['request']}) at tick {r['tick']}: {values}; "
