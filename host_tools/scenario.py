@@ -19,7 +19,8 @@ import dataclasses
 import math
 from typing import Any
 
-from lnoc_codegen.errors import ModelError
+from lnoc_codegen.errors import LnocError, ModelError
+from lnoc_codegen.loader import exit_error, user_frame
 
 
 @dataclasses.dataclass
@@ -68,7 +69,15 @@ def scenario_of(model, **changes) -> Scenario:
     if source is not None:
         fn = getattr(source.module, "scenario", None)
         if callable(fn) and not isinstance(fn, type):
-            spec = fn(model)
+            try:
+                spec = fn(model)
+            except LnocError:
+                raise
+            except SystemExit as exc:
+                raise exit_error(source.ref, "scenario(model)", exc, source.path) from None
+            except Exception as exc:  # noqa: BLE001 - the user's code: report its own line
+                raise ModelError("scenario", f"scenario(model) raised {user_frame(exc, source.path)}",
+                                 "correct the model file") from None
         else:
             spec = getattr(source.module, "SCENARIO", None)
     legacy = model.legacy_scenario()
@@ -111,6 +120,10 @@ def validate_scenario(sc: Scenario, model) -> None:
     number("sensor_noise", 0.0)
     number("seconds", 0.0, 1e7, strict_low=True)
     number("final_window", 0.0, strict_low=True)
+    check_seconds(model, sc.seconds, "scenario.seconds")
+    if sc.final_window > sc.seconds:
+        raise ModelError("scenario.final_window", f"{sc.final_window:g} s is longer than the run ({sc.seconds:g} s)",
+                         f"give final_window <= {sc.seconds:g}, or a longer run")
     if isinstance(sc.plant, str) and sc.plant not in PLANTS:
         raise ModelError("scenario.plant", f"unknown plant {sc.plant!r}",
                          f"use one of {', '.join(PLANTS)}, None (the model's own plant), or a factory")
@@ -120,3 +133,26 @@ def validate_scenario(sc: Scenario, model) -> None:
         raise ModelError("scenario.performance", f"{sc.performance!r} is not (T, Q)", "give (T, Q), e.g. (0.001, 1000)")
     if not isinstance(sc.true_values, dict):
         raise ModelError("scenario.true_values", f"{sc.true_values!r} is not a dict", "give {estimate name: value}")
+
+
+def check_seconds(model, seconds: float, field: str = "--seconds") -> float:
+    """A run of `seconds` has at least two control periods of h (one step measures nothing)."""
+    h = float(model.h)
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds >= 2 * h):
+        raise ModelError(field, f"{seconds:g} s is shorter than two control periods (h = {h:g} s)",
+                         f"give at least {2 * h:g} s")
+    return float(seconds)
+
+
+def for_run(sc: Scenario, model, seconds: float | None) -> tuple[Scenario, float, str | None]:
+    """The scenario for a run of `seconds` (None: the scenario's own), its length, and a note
+    when the scenario's final window is longer than that run: the window is then the whole
+    run, and the note says so (the measures never claim a window the run did not have)."""
+    if seconds is None:
+        return sc, float(sc.seconds), None
+    seconds = check_seconds(model, seconds)
+    if sc.final_window <= seconds:
+        return sc, seconds, None
+    note = (f"the scenario's final window ({sc.final_window:g} s) is longer than the run (--seconds {seconds:g}): "
+            f"the final-window measures cover the whole run, {seconds:g} s")
+    return sc.replace(final_window=seconds), seconds, note

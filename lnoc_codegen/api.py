@@ -10,6 +10,7 @@ from lnoc_codegen.backends.c import CConfig, emit
 from lnoc_codegen.compose import compose
 from lnoc_codegen.design import DesignReport
 from lnoc_codegen.design import check as _design_check
+from lnoc_codegen.files import atomic_dir, write_text
 from lnoc_codegen.flops import count_program
 from lnoc_codegen.loader import load
 from lnoc_codegen.model import LnocModel
@@ -109,9 +110,12 @@ def generate(model: LnocModel, out_dir: str | Path | None = None, real: str = "f
     from lnoc_codegen.model import SystemModel
 
     progs = programs if programs is not None else compose_programs(model)
-    codes = [emit_program(p, model, out_dir, config, out_hint) for p in progs]
+    final = Path(out_dir if out_dir is not None else BUILD_ROOT / model.name / "gen")
+    with atomic_dir(final) as tmp:           # the model's directory whole, or as it was
+        written = [emit_program(p, model, tmp, config, out_hint) for p in progs]
+    codes = [GeneratedCode(c.program, c.flops, final / c.c_file.name, final / c.h_file.name, final) for c in written]
     if isinstance(model, SystemModel) and len(codes) > 1:
-        return GeneratedSystem(codes, Path(out_dir if out_dir is not None else BUILD_ROOT / model.name / "gen"))
+        return GeneratedSystem(codes, final)
     return codes[0]
 
 
@@ -124,7 +128,7 @@ def emit_program(program: ir.StepProgram, model, out_dir, config: CConfig, out_h
     paths = emitted.write(out_dir)
     h_file = next(p for p in paths if p.suffix == ".h")
     c_file = next(p for p in paths if p.suffix == ".c")
-    (out_dir / f"{program.name}.json").write_text(program.to_json())
+    write_text(out_dir / f"{program.name}.json", program.to_json())
     return GeneratedCode(program, counts, c_file, h_file, out_dir,
                          texts={p.name: emitted.files[p.name] for p in (h_file, c_file)})
 

@@ -105,10 +105,12 @@ def load(ref, seed: int = 0, sets=(), **overrides):
         except LnocError:
             raise
         except TypeError as exc:
-            raise ModelError(f"model {ref!r}", f"{function}(seed={seed}, ...) failed: {_user_frame(exc, path)}",
+            raise ModelError(f"model {ref!r}", f"{function}(seed={seed}, ...) failed: {user_frame(exc, path)}",
                              f"give it the signature {function}(seed: int = 0, **overrides)") from None
+        except SystemExit as exc:      # sys.exit() in the model would end the tool with no word
+            raise exit_error(ref, f"{function}()", exc, path) from None
         except Exception as exc:  # noqa: BLE001 - the user's code: report its own line
-            raise ModelError(f"model {ref!r}", f"{function}() raised {_user_frame(exc, path)}",
+            raise ModelError(f"model {ref!r}", f"{function}() raised {user_frame(exc, path)}",
                              "correct the model file") from None
     if not isinstance(model, (LnocModel, SystemModel)):
         raise ModelError(f"model {ref!r}", f"{function}() returned {type(model).__name__}, not an LnocModel",
@@ -151,8 +153,10 @@ def _import_builder(ref: str):
     except ModuleNotFoundError as exc:
         raise ModelError(f"model {ref!r}", f"cannot import {spec}: {exc}",
                          "check the module name, or give a file path/to/model.py") from None
+    except SystemExit as exc:
+        raise exit_error(ref, f"importing {spec}", exc, None) from None
     except Exception as exc:  # noqa: BLE001
-        raise ModelError(f"model {ref!r}", f"importing {spec} raised {_user_frame(exc, None)}",
+        raise ModelError(f"model {ref!r}", f"importing {spec} raised {user_frame(exc, None)}",
                          "correct the module") from None
     path = Path(module.__file__) if getattr(module, "__file__", None) else None
     return module, function, path, _hash_file(path) if path else ""
@@ -181,13 +185,23 @@ def _import_file(ref: str, path: Path):
             sys.modules.pop(name, None)
             raise ModelError(f"model {ref!r}", f"syntax error at {Path(exc.filename or path).name}:{exc.lineno}: "
                              f"{exc.msg}", "correct the model file") from None
-        except BaseException as exc:  # noqa: BLE001 - includes SystemExit from a script-like file
+        except SystemExit as exc:       # a script-like file
             sys.modules.pop(name, None)
-            if isinstance(exc, KeyboardInterrupt):
+            raise exit_error(ref, "importing it", exc, path) from None
+        except BaseException as exc:  # noqa: BLE001
+            sys.modules.pop(name, None)
+            if not isinstance(exc, Exception):      # Ctrl-C, a caller's timeout: not the file's error
                 raise
-            raise ModelError(f"model {ref!r}", f"importing it raised {_user_frame(exc, path)}",
+            raise ModelError(f"model {ref!r}", f"importing it raised {user_frame(exc, path)}",
                              "correct the model file") from None
     return module
+
+
+def exit_error(ref, what: str, exc: SystemExit, path: Path | None) -> ModelError:
+    """sys.exit() called by a model file: an error naming the file and the line."""
+    where = user_frame(exc, path).partition(" at ")[2] or (path.name if path is not None else str(ref))
+    return ModelError(f"model {ref!r}", f"{what} called sys.exit({exc.code!r}) at {where}",
+                      "a model file defines build() and returns the model; remove the exit")
 
 
 def _package_for(directory: Path) -> str:
@@ -224,7 +238,7 @@ def _hash_file(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
 
 
-def _user_frame(exc: BaseException, path: Path | None) -> str:
+def user_frame(exc: BaseException, path: Path | None) -> str:
     """`Kind: message at file.py:line` with the deepest frame in the user's directory
     (the model file's own line, not lnoc's)."""
     frames = traceback.extract_tb(exc.__traceback__)

@@ -15,6 +15,7 @@ from lnoc_codegen.errors import ModelError
 from lnoc_codegen.model import (
     Differentiator, LnocLaw, LnocModel, Measured, Pid, Plant, Setpoint, SlidingModeAux, Y, t,
 )
+from lnoc_codegen.names import check_c_identifier
 from lnoc_codegen.symbolic import ReferenceError_, reference_derivatives, relative_degree
 
 
@@ -87,8 +88,7 @@ def validate(model: LnocModel) -> Facts:
 
 def common(model: LnocModel) -> int:
     """The checks every family shares; returns n, the number of plant states."""
-    if not isinstance(model.name, str) or not model.name.isidentifier() or not model.name.islower():
-        raise ModelError("name", f"{model.name!r} is not a lower-case C identifier", "use e.g. 'dc_motor'")
+    check_c_identifier("name", model.name, "dc_motor", lower=True)
     number("h", model.h, 0.0)
     if not isinstance(model.plant, Plant):
         raise ModelError("plant", f"{type(model.plant).__name__} is not a Plant", "give plant=Plant(...)")
@@ -133,8 +133,13 @@ def common(model: LnocModel) -> int:
     if isinstance(model.law, LnocLaw):
         L = model.law
         number("law.T", L.T, 0.0)
-        for fname, v in (("law.Q", L.Q), ("law.R", L.R)):
+        for fname, v, count, what in (("law.Q", L.Q, len(p.outputs), "output"), ("law.R", L.R, len(p.inputs), "input")):
             vals = v if isinstance(v, (list, tuple)) else [v]
+            if isinstance(v, (list, tuple)) and len(v) != count:     # (2.26): a diagonal, one weight per output/input
+                raise ModelError(fname, f"has {len(v)} weights for the plant's {count} {what}"
+                                 f"{'s' if count != 1 else ''}",
+                                 f"give one number, or a list of {count} (one per {what})" if count > 1 else
+                                 f"give one number, e.g. {fname.split('.')[1]}={vals[0] if vals else 1}")
             for i, q in enumerate(vals):
                 number(fname if len(vals) == 1 else f"{fname}[{i}]", q, 0.0, strict=fname == "law.Q")
         number("law.nu", L.nu, 0.0, strict=False)
@@ -157,13 +162,18 @@ def output_feedback(model: LnocModel, family: str, check_aux: bool = True) -> Fa
     if len(p.inputs) != 1 or len(p.outputs) != 1:
         raise ModelError("plant.input", f"{len(p.inputs)} inputs and {len(p.outputs)} outputs: the {family} family "
                          "is single-input single-output", "use one input and one output, or aux=StateAux(...)")
+    if isinstance(model.law, LnocLaw):
+        for fname in ("law.Q", "law.R"):
+            v = getattr(model.law, fname[4:])
+            if isinstance(v, (list, tuple)):
+                raise ModelError(fname, f"is a list ({list(v)!r}); the single-output law (3.13) takes one number",
+                                 f"give one number, e.g. {fname[4:]}={v[0] if v else 1}")
     rho = model.relative_degree
     r, lfr, lglf = relative_degree(p.f, p.g, p.output, list(p.states))
     if r != rho:
         raise ModelError("relative_degree", f"declared {rho} but the Lie derivatives of (f, g, h) give {r}",
                          f"set relative_degree={r} or correct f, g or the output")
-    if not isinstance(model.output_name, str) or not model.output_name.isidentifier():
-        raise ModelError("output_name", f"{model.output_name!r} is not a C identifier", "use e.g. 'theta'")
+    check_c_identifier("output_name", model.output_name, "theta")
     if not isinstance(model.derivatives, dict):
         raise ModelError("derivatives", f"must be a dict, got {type(model.derivatives).__name__}",
                          "give {1: Measured(expr)} or {1: Differentiator(C=...)}")

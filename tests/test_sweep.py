@@ -248,3 +248,57 @@ def test_an_edited_model_file_is_a_new_cell(tmp_path):
     model.write_text("from lnoc_codegen.examples.dc_motor import build  # edited\n")
     after = Cell(Controller("m", str(model)), None).key
     assert before != after and Controller("x", "dc_motor").source != ""
+
+
+HANGS = '''"""dc_motor, except that build() never returns {where}."""
+import multiprocessing
+
+from lnoc_codegen.examples import dc_motor
+
+SCENARIO = dc_motor.SCENARIO
+
+
+def build(seed: int = 0, **overrides):
+    if {condition}:
+        while True:          # a loop that never ends
+            pass
+    return dc_motor.build(seed, **overrides)
+'''
+
+
+def test_a_cell_past_its_timeout_is_an_error_row(tmp_path, capsys, cluster):
+    """A model whose build() never returns in a worker process: with --cell-timeout 2 the cell
+    is a row whose error names the timeout (before, the sweep hung), the sweep ends, exit 1."""
+    address, _ = cluster
+    model = tmp_path / "hangs_on_workers.py"
+    model.write_text(HANGS.format(where="in a worker process",
+                                  condition='multiprocessing.current_process().name != "MainProcess"'))
+    out = tmp_path / "t.csv"
+    code, r = sweep([str(model), "--seconds", "0.5", "--cell-timeout", "2", "--scheduler", address,
+                     "--out", str(out)], capsys)
+    rows = read_rows(out)
+    assert code == 1 and r["runs"] == 1 and r["errors"] == 1 and len(rows) == 1
+    assert rows[0]["error"].startswith("CellTimeout: the cell ran longer than its timeout (2 s, --cell-timeout)")
+    assert rows[0]["mean_abs_error"] == ""
+
+
+def test_a_build_that_never_returns_is_refused_before_the_cluster(tmp_path, capsys):
+    model = tmp_path / "hangs.py"
+    model.write_text(HANGS.format(where="", condition="True"))
+    code = main(["sweep", str(model), "--cell-timeout", "0.5", "--out", str(tmp_path / "x.csv"), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert "hangs.py" in err and "did not return within 0.5 s (--cell-timeout)" in err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_the_cell_timeout_has_a_finite_default():
+    import inspect
+
+    from host_tools.cli import build_parser
+    from host_tools.cli.cmd_sweep import _timeout
+    from host_tools.sweep.engine import CELL_TIMEOUT_S, run_sweep
+
+    args = build_parser("sweep").parse_args(["sweep", "dc_motor"])
+    assert _timeout(args) == CELL_TIMEOUT_S == 600.0
+    assert inspect.signature(run_sweep).parameters["cell_timeout"].default == CELL_TIMEOUT_S

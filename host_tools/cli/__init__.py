@@ -6,18 +6,29 @@ exposes `register(subparsers)`, which adds its parser and sets `func`.
 diagnostics to stderr.
 
 Exit codes: 0 success, 1 a check or budget failed, 2 bad input (model or
-option), 3 a tool (compiler, simulator, serial port) failed.
+option), 3 a tool (compiler, simulator, serial port) or a file failed, 130
+interrupted (Ctrl-C).
+
+With --json (and generate's --dump) stdout carries the JSON alone: whatever else
+writes to it while the command runs (a model file's print(), a tool's output) goes
+to stderr (host_tools.cli.common.json_stdout).
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
+import os
 import pkgutil
 import sys
+import traceback
+from pathlib import Path
 
-from lnoc_codegen.errors import LnocError
+from host_tools.cli.common import json_stdout
+from lnoc_codegen.errors import LnocError, ModelError
 
-EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_TOOL_FAILED = 0, 1, 2, 3
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_TOOL_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 # the commands that take a SystemModel (several controllers, or a manipulator); the others take
 # one plant under one controller and refuse it before anything runs
@@ -42,27 +53,66 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = build_parser(argv[0] if argv and not argv[0].startswith("-") else None)
-    args = parser.parse_args(argv)
+    command = argv[0] if argv and not argv[0].startswith("-") else None
     try:
-        if args.command not in SYSTEM_COMMANDS:
-            refuse_system_models(args)
-        return int(args.func(args) or 0)
+        parser = build_parser(command)
+        args = parser.parse_args(argv)
+        command = args.command
+        with json_stdout(bool(getattr(args, "json", False) or getattr(args, "dump", False))):
+            try:
+                if args.command not in SYSTEM_COMMANDS:
+                    refuse_system_models(args)
+                return int(args.func(args) or 0)
+            except SystemExit as exc:    # no command exits: user code (a model's callback) did
+                raise ModelError("model", f"its code called sys.exit({exc.code!r}) at {_caller(exc)} while "
+                                 f"`lnoc {command}` ran", "remove the exit from the model file") from None
     except LnocError as exc:
-        print(f"lnoc {args.command}: error: {exc}", file=sys.stderr)
+        print(f"lnoc {command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:   # the reader of stdout stopped (`lnoc report x.csv | head`): not an error
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except OSError as exc:  # a file or device the command was given: one line, not a traceback
-        where = f" {exc.filename}" if exc.filename else ""
-        print(f"lnoc {args.command}: error:{where}: {exc.strerror or exc}. Fix: check the path and its permissions",
-              file=sys.stderr)
+        print(f"lnoc {command}: error: {os_error_text(exc)}", file=sys.stderr)
         return EXIT_TOOL_FAILED
+    except KeyboardInterrupt:
+        print(f"{'lnoc ' + command if command else 'lnoc'}: interrupted (Ctrl-C)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _caller(exc: BaseException) -> str:
+    """file:line of the frame that raised `exc` (for sys.exit, its caller)."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    return f"{Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else "an unknown place"
+
+
+# what an OSError means, and the fix that is true for it (no permissions hint for a full disk)
+_OS_FIXES = {
+    errno.ENOSPC: ("no space left on its device", "free space there, or write elsewhere"),
+    errno.EDQUOT: ("the disk quota is exceeded", "free space in your quota, or write elsewhere"),
+    errno.EROFS: ("is on a read-only file system", "write elsewhere"),
+    errno.EACCES: ("permission denied", "check its permissions, or choose another path"),
+    errno.EPERM: ("operation not permitted", "check its permissions, or choose another path"),
+    errno.ENOENT: ("does not exist", "check the path"),
+    errno.ENOTDIR: ("a part of the path is not a directory", "check the path"),
+    errno.EISDIR: ("is a directory", "give a file name"),
+    errno.ENAMETOOLONG: ("the name is too long", "give a shorter path"),
+    errno.EIO: ("input/output error", "check the device or the disk"),
+}
+
+
+def os_error_text(exc: OSError) -> str:
+    """One line naming the file, what went wrong and a fix that is true for it."""
+    what, fix = _OS_FIXES.get(exc.errno, (exc.strerror or str(exc), "check the path and the device"))
+    subject = exc.filename if exc.filename else "a file or device"
+    extra = f" -> {exc.filename2}" if getattr(exc, "filename2", None) else ""
+    return f"{subject}{extra}: {what}. Fix: {fix}"
 
 
 def refuse_system_models(args) -> None:
     """A command for one controller given a shipped multi-agent or manipulator model: one line
     naming the commands that take it."""
-    from lnoc_codegen.errors import ModelError
-
     refs = getattr(args, "example", None)
     refs = refs if isinstance(refs, list) else [refs] if refs else []
     from lnoc_codegen.examples import NAMES

@@ -6,7 +6,7 @@ import pathlib
 import sys
 
 from host_tools.cli import EXIT_TOOL_FAILED
-from host_tools.cli.common import positive, shipped_help
+from host_tools.cli.common import positive, shipped_help, stdout
 from lnoc_codegen.scaling import NEURONS, STATES
 
 BENCH_STEPS = 500
@@ -146,7 +146,7 @@ def run(args) -> int:
 
         ref = args.examples[0] if args.examples else "dc_motor"
         r = {"replay": replay_bench(ref), "closed_loop": closed_loop_bench(ref)}
-        print(json.dumps(r, indent=2) if args.json else format_host(r))
+        print(json.dumps(r, indent=2) if args.json else format_host(r), file=stdout())
         return 0
     names = args.examples or list(NAMES)
     anchors, refused = _anchors(names, explicit=bool(args.examples)) if args.vs == "casadi" else ({}, {})
@@ -171,7 +171,7 @@ def run(args) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=2))
     if args.json:
-        print(json.dumps(doc, indent=2))
+        print(json.dumps(doc, indent=2), file=stdout())
         return overrun_exit(results)
     order = ["reference", "differentiator", "law", "saturation", "aux"]
     seen = {b for r in results for b in r["blocks"]}
@@ -220,7 +220,7 @@ def _generator(args) -> int:
     out = args.out or pathlib.Path("build/bench_generator.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(doc, indent=2))
-    print(json.dumps(doc, indent=2) if args.json else genbench.format_table(doc))
+    print(json.dumps(doc, indent=2) if args.json else genbench.format_table(doc), file=stdout())
     return 0
 
 

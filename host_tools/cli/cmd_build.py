@@ -6,7 +6,7 @@ import os
 import pathlib
 import sys
 
-from host_tools.cli.common import add_example, budget_lines, positive
+from host_tools.cli.common import add_example, budget_lines, positive, stdout
 from lnoc_codegen.errors import CheckFailed
 
 
@@ -55,7 +55,7 @@ def run(args) -> int:
     if report["telemetry"].get("warning"):
         print(f"lnoc build: warning: {report['telemetry']['warning']}", file=sys.stderr)
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(json.dumps(report, indent=2), file=stdout())
     else:
         ram = report["static_ram_bytes"] + report["stack_bytes"]
         t = report["telemetry"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import pathlib
 
-from host_tools.cli.common import add_example, info, load_model
+from host_tools.cli.common import add_example, info, load_model, stdout
 
 
 def register(subparsers) -> None:
@@ -44,7 +44,7 @@ def run(args) -> int:
         problems = check_budgets({"flash_bytes": b["flash_bytes"], "static_ram_bytes": b["static_ram_bytes"],
                                   "stack_bytes": 0})
     if args.json:
-        print(json.dumps(r, indent=2))
+        print(json.dumps(r, indent=2), file=stdout())
     else:
         print(f"Arduino library {r['name']} in {r['library']}")
         for f in r["files"]:

@@ -5,7 +5,7 @@ import json
 
 from pathlib import Path
 
-from host_tools.cli.common import add_example, add_json, info, load_model, print_json
+from host_tools.cli.common import add_example, add_json, info, load_model, print_json, stdout
 from lnoc_codegen.backends.c import CConfig
 from lnoc_codegen.errors import CheckFailed
 
@@ -60,7 +60,7 @@ def _stem(ref: str) -> str:
 
 def _generated_system(args, ref: str, model, gen, design) -> int:
     if args.dump:
-        print(json.dumps([json.loads(c.json_file.read_text()) for c in gen.codes], indent=1))
+        print(json.dumps([json.loads(c.json_file.read_text()) for c in gen.codes], indent=1), file=stdout())
         return 0
     if args.json:
         print_json({"example": ref, "model": model.name, "design": design.to_dict(),
@@ -92,7 +92,7 @@ def _generate_one(args, ref: str, out) -> int:
     if isinstance(gen, api.GeneratedSystem):   # one controller per agent
         return _generated_system(args, ref, model, gen, design)
     if args.dump:
-        print(gen.json_file.read_text())
+        print(gen.json_file.read_text(), file=stdout())
         return 0
     if args.json:
         print_json({"example": ref, "model": model.name,

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import sys
 
-from host_tools.cli.common import positive
+from host_tools.cli.common import positive, stdout
 from lnoc_codegen.errors import CheckFailed, ModelError
 
 
@@ -61,8 +61,7 @@ def run(args) -> int:
         summary = log_run(args.port, args.out, seconds=args.seconds, raw_path=args.raw, schema=schema,
                           quiet=args.quiet, baud=args.baud, max_frames=args.frames, live=make_view)
     if args.json:
-        json.dump(summary.as_dict(), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        print(json.dumps(summary.as_dict(), indent=2), file=stdout())
     if summary.frames == 0:
         raise CheckFailed(f"no valid frame received ({summary.stats['bytes_in']} bytes; {args.out} not written); "
                           f"check the port, the baud rate and --schema")

@@ -10,7 +10,7 @@ import pathlib
 import sys
 
 from host_tools.cli import EXIT_TOOL_FAILED
-from host_tools.cli.common import add_example, non_negative_int, positive, positive_float
+from host_tools.cli.common import add_example, non_negative_int, positive, positive_float, stdout
 
 
 def register(subparsers) -> None:
@@ -168,7 +168,7 @@ def run_single(args) -> int:
     s = pil(args.example, seconds, gen_dir=args.gen_dir, compare_sil=not args.no_sil, seed=args.seed,
             sets=args.sets, telemetry_period_ms=args.telemetry_period_ms, rx_noise_seed=args.rx_noise)
     if args.json:
-        print(json.dumps(s, indent=2))
+        print(json.dumps(s, indent=2), file=stdout())
     else:
         print("\n".join(format_single(s)))
     return board_exit("pil", s)

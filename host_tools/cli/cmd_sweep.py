@@ -14,12 +14,16 @@ row has the error), 2 on a bad option.  See docs/sweep.md.
 """
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
+import signal
 import sys
+import threading
 
 from host_tools.cli import EXIT_TOOL_FAILED
 from host_tools.cli.common import add_json, shipped_help, info, non_negative_int, positive, positive_float, print_json
+from host_tools.sweep.engine import CELL_TIMEOUT_S, CellTimeout
 from lnoc_codegen.errors import ModelError
 
 
@@ -55,6 +59,10 @@ def register(sub) -> None:
     p.add_argument("--workers", type=positive(int), default=None, metavar="N",
                    help="worker processes of the local cluster (default: one per core)")
     p.add_argument("--plot", default=None, metavar="FIG.png", help="write the distributions per controller")
+    p.add_argument("--cell-timeout", type=positive_float, default=None, metavar="S",
+                   help=f"seconds a run may take, its code generation and compilation included (> 0; default "
+                        f"{CELL_TIMEOUT_S:g}); a run that takes longer is a row with the error, and a model whose "
+                        f"build() does not return within S is refused before the cluster starts")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--nmpc", type=non_negative_int, default=0, metavar="K",
                    help="the study only: also the receding-horizon optimum (NMPC, CasADi/Ipopt, the draw's own motor "
@@ -147,7 +155,7 @@ def _check(args) -> None:
 def _model_cells(args, seeds) -> list:
     """Every model x grid point x draw x seed; each model loaded once here, so a reference
     or field that does not exist is refused before the cluster starts."""
-    from host_tools.scenario import scenario_of
+    from host_tools.scenario import check_seconds, scenario_of
     from host_tools.sweep.engine import Cell, Controller
     from host_tools.sweep.motor import draw_motor
     from lnoc_codegen.loader import load
@@ -158,9 +166,10 @@ def _model_cells(args, seeds) -> list:
     for ref in args.targets:
         for point in points:
             sets = tuple(args.sets) + tuple(point)
-            model = load(ref, seed=seeds[0], sets=sets)
+            with _within(_timeout(args), f"model {ref!r}", "its build()"):
+                model = load(ref, seed=seeds[0], sets=sets)
             sc = scenario_of(model)
-            seconds = args.seconds if args.seconds is not None else float(sc.seconds)
+            seconds = check_seconds(model, args.seconds) if args.seconds is not None else float(sc.seconds)
             draws = args.draws or 0
             if sc.plant != "reference_dc_motor" and draws:
                 raise ModelError("--draws", f"{ref}'s scenario plant is {sc.plant!r}, not the reference motor the "
@@ -172,6 +181,33 @@ def _model_cells(args, seeds) -> list:
             cells += [Cell(c, d, s, seconds, args.real, args.target, "grid", args.draw_seed) for d in plants
                       for s in seeds]
     return cells
+
+
+def _timeout(args) -> float:
+    return CELL_TIMEOUT_S if args.cell_timeout is None else args.cell_timeout
+
+
+@contextlib.contextmanager
+def _within(seconds: float, field: str, what: str):
+    """A model's own code run here, in the main thread, for at most `seconds` (SIGALRM): a
+    build() that never returns is refused in one line instead of hanging the sweep."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
+        yield
+        return
+
+    def expired(signum, frame):
+        raise CellTimeout()
+
+    old = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    except CellTimeout:
+        raise ModelError(field, f"{what} did not return within {seconds:g} s (--cell-timeout)",
+                         "correct the model file (a loop that never ends?), or give a longer --cell-timeout") from None
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
 
 
 def run(args) -> int:
@@ -200,7 +236,8 @@ def run(args) -> int:
     out = check_output_file("--out", args.out or Path("build") / "sweep" / f"{name}.csv", ".csv")
     for note in notes:
         info(note)
-    r = run_sweep(cells, out, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress)
+    r = run_sweep(cells, out, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress,
+                  cell_timeout=_timeout(args))
     s = summary.summarise(r.rows)
     rate = r.computed / r.wall_seconds if r.computed and r.wall_seconds > 0 else math.nan
     info(f"{len(r.rows)} runs in {out}: {r.computed} computed ({r.workers} workers, {r.scheduler}), {r.skipped} "

@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import sys
 
 from host_tools.cli import SYSTEM_COMMANDS
@@ -92,9 +94,51 @@ def _clean(obj):
     return obj
 
 
+_DATA = None        # while json_stdout is on: the real stdout, where the JSON goes
+
+
+def stdout():
+    """Where a command's data goes: the real stdout (sys.stdout is stderr while json_stdout is on)."""
+    return _DATA if _DATA is not None else sys.stdout
+
+
+@contextlib.contextmanager
+def json_stdout(on: bool = True):
+    """While `on`: sys.stdout is stderr, and so is file descriptor 1 (a model file's print(), a
+    C library or a subprocess writing to it), so that stdout() carries the command's JSON alone."""
+    global _DATA
+    if not on or _DATA is not None:
+        yield
+        return
+    real = sys.stdout
+    real.flush()
+    try:
+        fd = real.fileno()
+    except (AttributeError, OSError, ValueError):     # a capture object (pytest): Python level only
+        fd = None
+    saved = data = None
+    if fd == 1:
+        saved = os.dup(1)
+        os.dup2(2, 1)
+        data = open(saved, "w", encoding=getattr(real, "encoding", None) or "utf-8", closefd=False)
+    _DATA, sys.stdout = (data or real), sys.stderr
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stdout, _DATA = real, None
+        if saved is not None:
+            data.flush()
+            data.close()
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
 def print_json(obj) -> None:
-    json.dump(_clean(obj), sys.stdout, indent=2)
-    sys.stdout.write("\n")
+    out = stdout()
+    json.dump(_clean(obj), out, indent=2)
+    out.write("\n")
+    out.flush()
 
 
 def info(msg: str) -> None:

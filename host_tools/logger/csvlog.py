@@ -4,16 +4,21 @@ Durability (the logger's policy): rows go to the operating system after every de
 (`flush()`, so a killed logger loses nothing it had decoded), and to the disk with `os.fsync`
 at most once a second (`sync()`, and at close), so a power cut loses at most about a second.
 
+A write that fails (a full disk) raises OSError naming the file; the sink then closes without
+writing again.
+
 The file appears under its name only with its first row: the header and that row are written
 to a temporary file in the same directory, which then replaces `path` (a run that decodes no
 frame leaves an existing file untouched, and no temporary behind).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from pathlib import Path
 
+from lnoc_codegen.files import naming
 from lnoc_codegen.telemetry import Schema
 
 
@@ -50,6 +55,22 @@ def _open_new(path: Path):
     raise FileExistsError(f"cannot create a temporary file next to {path}")
 
 
+def _cut_to_last_line(path: Path) -> None:
+    with open(path, "r+b") as f:
+        size = f.seek(0, os.SEEK_END)
+        end = size
+        while end > 0:
+            f.seek(max(0, end - 65536))
+            chunk = f.read(end - max(0, end - 65536))
+            k = chunk.rfind(b"\n")
+            if k >= 0:
+                end = max(0, end - 65536) + k + 1
+                break
+            end = max(0, end - 65536)
+        if end < size:
+            f.truncate(end)
+
+
 class CsvSink:
     """Writes one row per frame.  `t` is tick * tick_period_s when the schema has both; `segment`
     numbers the stretches of continuous time (a device restart starts a new one)."""
@@ -63,7 +84,18 @@ class CsvSink:
         self._clock, self._every = clock, sync_every_s
         self._last_sync = clock()
         self.rows = 0
-        self._file.write(",".join(header(schema)) + "\n")
+        self.failed = False
+        with self._named():
+            self._file.write(",".join(header(schema)) + "\n")
+
+    @contextlib.contextmanager
+    def _named(self):
+        try:
+            with naming(self.path):
+                yield
+        except OSError:
+            self.failed = True
+            raise
 
     @property
     def committed(self) -> bool:
@@ -74,17 +106,19 @@ class CsvSink:
         cells.append(str(frame["seq"]))
         cells.append(str(max(segment, 0)))
         cells += [fmt(frame[name]) for name, fmt in self._fmt]
-        self._file.write(",".join(cells) + "\n")
-        self.rows += 1
-        if self._tmp is not None:           # the first row: now the file may replace `path`
-            self._file.flush()
-            os.replace(self._tmp, self.path)
-            self._tmp = None
+        with self._named():
+            self._file.write(",".join(cells) + "\n")
+            self.rows += 1
+            if self._tmp is not None:           # the first row: now the file may replace `path`
+                self._file.flush()
+                os.replace(self._tmp, self.path)
+                self._tmp = None
 
     def flush(self) -> None:
         """Hand the rows to the operating system (they survive the logger being killed)."""
         if not self._file.closed:
-            self._file.flush()
+            with self._named():
+                self._file.flush()
 
     def maybe_sync(self) -> bool:
         """fsync at most once every `sync_every_s`; True when it did."""
@@ -95,7 +129,8 @@ class CsvSink:
 
     def sync(self) -> None:
         if not self._file.closed:
-            self._file.flush()
+            with self._named():
+                self._file.flush()
             if self._tmp is None:
                 try:
                     os.fsync(self._file.fileno())
@@ -110,9 +145,18 @@ class CsvSink:
         """Close; a file that never got a row is removed (the existing `path`, if any, is untouched)."""
         if self._file.closed:
             return
+        if self.failed:                     # after a failed write: close, write nothing more, and cut
+            with contextlib.suppress(OSError):  # a half-written last row (a cut number still parses)
+                self._file.close()
+            with contextlib.suppress(OSError):
+                _cut_to_last_line(self._tmp or self.path)
+            return
         if self._tmp is None:
-            self.sync()
-            self._file.close()
+            try:
+                self.sync()
+            finally:
+                with self._named():
+                    self._file.close()
         else:
             self._file.close()
             try:
@@ -134,14 +178,16 @@ class RawSink:
     def write(self, data: bytes) -> None:
         if self.path is None or not data:
             return
-        if self._file is None:
-            self._file = open(self.path, "wb")
-        self._file.write(data)
+        with naming(self.path):
+            if self._file is None:
+                self._file = open(self.path, "wb")
+            self._file.write(data)
         self.bytes += len(data)
 
     def flush(self) -> None:
         if self._file is not None and not self._file.closed:
-            self._file.flush()
+            with naming(self.path):
+                self._file.flush()
 
     def maybe_sync(self) -> None:
         if self._clock() - self._last_sync >= self._every:
@@ -149,7 +195,8 @@ class RawSink:
 
     def sync(self) -> None:
         if self._file is not None and not self._file.closed:
-            self._file.flush()
+            with naming(self.path):
+                self._file.flush()
             try:
                 os.fsync(self._file.fileno())
             except OSError:
@@ -158,5 +205,8 @@ class RawSink:
 
     def close(self) -> None:
         if self._file is not None and not self._file.closed:
-            self.sync()
-            self._file.close()
+            try:
+                self.sync()
+            finally:
+                with contextlib.suppress(OSError):
+                    self._file.close()

@@ -438,12 +438,16 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
                 writer.feed(data, max_frames)
         if reason != "frames":
             writer.frames(decoder.finish(), max_frames)     # the bytes after the last delimiter
-    finally:
+    finally:                 # each closed even when another fails (a full disk: the error names the file)
         stop.restore()
-        writer.close()
-        raw.close()
-        if live is not None:
-            live_info = live.close()
+        try:
+            writer.close()
+        finally:
+            try:
+                raw.close()
+            finally:
+                if live is not None:
+                    live_info = live.close()
     elapsed = clock() - start
     status.show(decoder.stats.as_dict(), elapsed, force=True)
     if reason == "device_gone":

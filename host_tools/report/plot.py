@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from host_tools.report.load import Run
+from lnoc_codegen.files import naming
 from host_tools.report.measures import performance_index_segments
 
 
@@ -55,6 +56,7 @@ def plot_runs(runs: list[Run], path: str | Path, T: float = 0.001, Q: float = 10
     fig.suptitle(" vs ".join(r.name for r in runs))
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=100)
+    with naming(path):
+        fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

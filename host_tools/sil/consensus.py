@@ -24,6 +24,7 @@ from lnoc_codegen.api import check
 from lnoc_codegen.api import generate as codegen_generate
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.families import consensus as family
+from lnoc_codegen.files import naming
 from lnoc_codegen.pyref import ReferenceStep
 
 REALS = ("float", "double")
@@ -345,4 +346,5 @@ def plot(traj: dict, r: dict, path: str) -> None:
     ax[2].legend()
     ax[0].legend(ncol=5, fontsize=7)
     fig.suptitle(f"{r['example']}: T = {r['T']:g} s, {r['protocol']} protocol")
-    fig.savefig(path, dpi=110)
+    with naming(path):
+        fig.savefig(path, dpi=110)

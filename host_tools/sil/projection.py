@@ -23,6 +23,7 @@ from lnoc_codegen import kinematics
 from lnoc_codegen.api import check
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.families import projection as family
+from lnoc_codegen.files import naming
 from lnoc_codegen.model import t as t_sym
 from lnoc_codegen.pyref import ReferenceStep
 
@@ -260,7 +261,8 @@ def plot(traj: ArmTrajectory, r: dict, path: str) -> None:
     ax[2].set_ylabel("u (rad/s)")
     ax[2].set_xlabel("t (s)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with naming(path):
+        fig.savefig(path, dpi=110)
     plt.close(fig)
 
 

@@ -30,9 +30,10 @@ import numpy as np
 from host_tools.sil.build import generate
 from host_tools.sil.equivalence import equivalence
 from host_tools.sil.run import run_closed_loop, tracking_measures
-from host_tools.scenario import scenario_of
+from host_tools.scenario import for_run, scenario_of
 from lnoc_codegen.api import check
 from lnoc_codegen.errors import ModelError
+from lnoc_codegen.files import naming
 from lnoc_codegen.loader import load
 from lnoc_codegen.model import LnocLaw, SystemModel
 
@@ -104,9 +105,10 @@ def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool 
     if isinstance(model, SystemModel):   # several controllers, or a manipulator: its family's SIL
         return system_sil(model).sil_report(model, seconds, seed, variants=variants, out_dir=out_dir, real=real)
     name = model.source.ref if model.source is not None else model.name
-    sc = scenario_of(model)
-    seconds = float(seconds if seconds is not None else sc.seconds)
+    sc, seconds, window_note = for_run(scenario_of(model), model, seconds)
     design = check(model)
+    if window_note:
+        design.warn("scenario.final_window", window_note)
     gen = generate(model, out_dir)
     gen, traj, summary = closed_loop_summary(model, seconds, gen=gen, scenario=sc, controller=real)
     eq = equivalence(model, gen, traj.inputs[:EQUIVALENCE_STEPS])
@@ -190,7 +192,7 @@ def format_report(r: dict) -> str:
     columns.update(r["variants"])
     lines.append(_table(columns, r))
     for f in r["design"]["findings"]:
-        if f["what"].startswith("learning loop"):
+        if f["what"].startswith("learning loop") or f["what"] == "scenario.final_window":
             lines.append(f"  {f['level'].upper()}: {f['what']}: {f['message']}")
     if r["true_values"]:
         lines.append("  estimates (final / true): " + ", ".join(
@@ -478,4 +480,5 @@ def sil_figure(traj, r: SilReport):
 
 def plot(traj, r: SilReport, path: str) -> None:
     """sil_figure as a PNG at `path`."""
-    sil_figure(traj, r).savefig(path, dpi=90)
+    with naming(path):
+        sil_figure(traj, r).savefig(path, dpi=90)

@@ -113,7 +113,10 @@ def performance_index(e: np.ndarray, h: float, T: float, Q: float) -> np.ndarray
 
 
 def tracking_measures(traj: Trajectory, final_window: float, T: float, Q: float) -> dict:
+    """The measures of a run; its final window is at most the run (then final_window_seconds
+    says the run's length, not the window asked for)."""
     e = traj.error
+    final_window = min(float(final_window), len(e) * traj.h)
     finite = np.isfinite(e)
     if not finite.all():
         return {"max_abs_error": math.inf, "min_abs_error": math.inf, "mean_abs_error": math.inf,

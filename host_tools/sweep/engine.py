@@ -15,6 +15,11 @@ fraction), whether the loop diverged, and its wall time -- or the error that sto
   result); a partial last line -- the process killed mid-write -- is cut off first.
 * A cell that raises is a row with the error; a worker lost under a cell (KilledWorker)
   is a row too.
+* A cell has `timeout` seconds (`lnoc sweep --cell-timeout`, default CELL_TIMEOUT_S), setup
+  included: past it, the cell's thread gets a CellTimeout (raised at the next Python line, so
+  a model whose build() never returns ends there) and the row's error says so; a cell stuck
+  in C code for TIMEOUT_GRACE_S more ends its worker process, which the cluster replaces (the
+  row: KilledWorker).  The scheduler of a local cluster does not run a lost cell again.
 
 target "sil": the C closed loop (host_tools/sil/cloop.py) on the perturbed reference
 motor (motor_plant.py) when the controller's scenario runs the reference motor, else on
@@ -23,6 +28,7 @@ nominal motor (draw 0 only; the PIL's motor is the reference one): slower, secon
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import functools
@@ -30,6 +36,7 @@ import hashlib
 import json
 import math
 import os
+import signal
 import socket
 import sys
 import tempfile
@@ -41,9 +48,12 @@ import numpy as np
 
 from host_tools.sweep.motor import MotorDraw
 from lnoc_codegen.errors import ModelError
+from lnoc_codegen.files import naming
 
 TARGETS = ("sil", "pil")
 REALS = ("float", "double")
+CELL_TIMEOUT_S = 600.0       # a cell's wall time, setup (code generation, gcc) included
+TIMEOUT_GRACE_S = 10.0       # then, a cell that the timeout could not stop ends its worker
 
 ID_COLUMNS = ["key", "sweep", "controller", "model", "sets", "overrides", "target", "real", "seconds", "seed",
               "plant", "draw_seed"]
@@ -239,17 +249,71 @@ def _worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def run_cell(cell: Cell) -> dict:
+class CellTimeout(BaseException):
+    """Raised in a cell's thread when it runs past its timeout (a BaseException, so that no
+    `except Exception` in the code it interrupts mistakes it for the model's own error)."""
+
+
+class _Deadline:
+    """Raise CellTimeout in the calling thread `seconds` from now unless it has left the block
+    (PyThreadState_SetAsyncExc: delivered at the thread's next Python bytecode); if it is still
+    inside TIMEOUT_GRACE_S later (stuck in C), end this process: its worker is replaced."""
+
+    def __init__(self, seconds: float | None):
+        self.seconds, self.thread = seconds, threading.get_ident()
+        self.lock, self.active, self.fired = threading.Lock(), False, False
+        self.timers: list[threading.Timer] = []
+
+    def __enter__(self):
+        if self.seconds is not None:
+            self.active = True
+            self.timers = [threading.Timer(self.seconds, self._fire),
+                           threading.Timer(self.seconds + TIMEOUT_GRACE_S, self._kill)]
+            for t in self.timers:
+                t.daemon = True
+                t.start()
+        return self
+
+    def _fire(self) -> None:
+        import ctypes
+
+        with self.lock:
+            if self.active:
+                self.fired = True
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self.thread), ctypes.py_object(CellTimeout))
+
+    def _kill(self) -> None:
+        with self.lock:
+            if self.active:
+                os._exit(70)
+
+    def __exit__(self, *exc):
+        import ctypes
+
+        with self.lock:
+            self.active = False
+            for t in self.timers:
+                t.cancel()
+            if self.fired:     # fired as the block ended: clear what is still pending
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self.thread), None)
+        return False
+
+
+def run_cell(cell: Cell, timeout: float | None = None) -> dict:
     """The row of one cell, computed on whichever process runs it (a Dask worker).  Never
-    raises: an exception is the row's `error`."""
+    raises: an exception is the row's `error`, and so is running past `timeout` seconds."""
     t0 = time.perf_counter()
     row = cell.columns()
     setup = 0.0
     try:
-        entry, setup = _loop_for(cell)
-        t1 = time.perf_counter()
-        row.update(_pil_measures(entry, cell) if cell.target == "pil" else _sil_measures(entry, cell))
-        row.update(T=entry.T, Q=entry.Q, wall_s=round(time.perf_counter() - t1, 6))
+        with _Deadline(timeout):
+            entry, setup = _loop_for(cell)
+            t1 = time.perf_counter()
+            row.update(_pil_measures(entry, cell) if cell.target == "pil" else _sil_measures(entry, cell))
+            row.update(T=entry.T, Q=entry.Q, wall_s=round(time.perf_counter() - t1, 6))
+    except CellTimeout:
+        row.update(error=f"CellTimeout: the cell ran longer than its timeout ({timeout:g} s, --cell-timeout)",
+                   wall_s=round(time.perf_counter() - t0, 6))
     except Exception as exc:  # noqa: BLE001 - a failed run is a row, never a lost one
         row.update(error=one_line(exc), wall_s=round(time.perf_counter() - t0 - setup, 6))
     row.update(setup_s=round(setup, 6), worker=_worker_name(), finished_at=f"{time.time():.6f}")
@@ -278,7 +342,7 @@ class ResultsTable:
         self.rows: list[dict] = []
         if not (self.path.exists() and self._read()):
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            with open(self.path, "w", newline="") as f:
+            with naming(self.path), open(self.path, "w", newline="") as f:
                 csv.writer(f).writerow(COLUMNS)
         self.keys = {r["key"] for r in self.rows}
         self._file = open(self.path, "a", newline="")
@@ -310,13 +374,15 @@ class ResultsTable:
         return True
 
     def append(self, row: dict) -> None:
-        self._writer.writerow(row)
-        self._file.flush()
+        with naming(self.path):
+            self._writer.writerow(row)
+            self._file.flush()
         self.rows.append({k: str(row.get(k, "")) for k in COLUMNS})
         self.keys.add(row["key"])
 
     def close(self) -> None:
-        self._file.close()
+        with naming(self.path):
+            self._file.close()
 
     def __enter__(self):
         return self
@@ -346,6 +412,18 @@ def unique_cells(cells) -> list[Cell]:
     return out
 
 
+@contextlib.contextmanager
+def _sigint_ignored():
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 class _Cluster:
     """A Client on `scheduler` (an existing cluster) or on a new LocalCluster of `workers`
     single-threaded worker processes (default: one per core)."""
@@ -364,8 +442,15 @@ class _Cluster:
         else:
             import logging
 
-            self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                        processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+            import dask
+
+            # a cell whose worker died (a timed-out cell stuck in C ends its worker) is a row, not
+            # run again on the next worker
+            with dask.config.set({"distributed.scheduler.allowed-failures": 0}), _sigint_ignored():
+                # the worker processes start with Ctrl-C ignored (inherited): the terminal's SIGINT
+                # reaches the whole process group, and this process alone stops the sweep
+                self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                            processes=True, dashboard_address=None, silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         self.address = self.client.scheduler.address
         self.workers = len(self.client.scheduler_info().get("workers", {}))
@@ -377,9 +462,10 @@ class _Cluster:
 
 
 def run_sweep(cells, out, scheduler: str | None = None, workers: int | None = None,
-              progress: bool = True) -> SweepRun:
+              progress: bool = True, cell_timeout: float | None = CELL_TIMEOUT_S) -> SweepRun:
     """Run the cells not yet in the table `out` on Dask and append their rows as they
-    complete; return the grid's rows (every cell's, the skipped ones as the table has them)."""
+    complete; return the grid's rows (every cell's, the skipped ones as the table has them).
+    cell_timeout: seconds a cell may take (None: no limit); one that takes longer is an error row."""
     from distributed import as_completed
     from tqdm import tqdm
 
@@ -392,7 +478,7 @@ def run_sweep(cells, out, scheduler: str | None = None, workers: int | None = No
             cluster = _Cluster(scheduler, workers)
             n_workers, address = cluster.workers, cluster.address
             try:
-                _submit_and_collect(cluster.client, todo, table, progress, as_completed, tqdm)
+                _submit_and_collect(cluster.client, todo, table, progress, as_completed, tqdm, cell_timeout)
             finally:
                 cluster.close()
         by_key = {r["key"]: r for r in table.rows}
@@ -400,9 +486,10 @@ def run_sweep(cells, out, scheduler: str | None = None, workers: int | None = No
     return SweepRun(rows, len(todo), len(cells) - len(todo), time.perf_counter() - t0, n_workers, address)
 
 
-def _submit_and_collect(client, todo, table, progress, as_completed, tqdm) -> None:
+def _submit_and_collect(client, todo, table, progress, as_completed, tqdm, cell_timeout=None) -> None:
     token = hashlib.sha256(f"{time.time()}:{os.getpid()}".encode()).hexdigest()[:8]
-    futures = client.map(run_cell, todo, key=[f"lnoc-sweep-{c.key}-{token}" for c in todo], retries=0)
+    futures = client.map(functools.partial(run_cell, timeout=cell_timeout), todo,
+                         key=[f"lnoc-sweep-{c.key}-{token}" for c in todo], retries=0)
     cell_of = {f.key: c for f, c in zip(futures, todo)}
     bar = tqdm(total=len(todo), file=sys.stderr, unit="run", disable=not progress, mininterval=0.5)
     try:

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from host_tools.sweep.engine import MEASURES
+from lnoc_codegen.files import naming
 
 UNITS = {"mean_abs_error": "rad", "std_error": "rad", "final_window_max_abs_error": "rad",
          "J_final": "Q rad² s", "saturation_fraction": "1"}
@@ -136,5 +137,6 @@ def plot(rows, path, title: str = "") -> None:
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    with naming(path):
+        fig.savefig(path, dpi=100)
     plt.close(fig)

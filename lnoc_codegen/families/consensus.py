@@ -33,6 +33,7 @@ from lnoc_codegen.blocks.common import num, real
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.families.common import finish
 from lnoc_codegen.multiagent import PROTOCOLS, ConsensusModel
+from lnoc_codegen.names import check_c_identifier
 from lnoc_codegen.validate import Facts, hurwitz, is_number
 
 NAME = "consensus"
@@ -114,6 +115,7 @@ def validate(model: ConsensusModel) -> Facts:
         raise ModelError("model", f"{type(model).__name__} is not a ConsensusModel", "build a ConsensusModel")
     if not model.agents:
         raise ModelError("agents", "no agents", "give at least two agents")
+    check_c_identifier("name", model.name, "consensus10", lower=True)
     h = _positive("h", model.h, "give the sampling step in seconds, e.g. 0.01")
     _positive("T", model.T, "give the predictive period T > 0 of (5.2)")
     _positive("zeta", model.zeta, "give Q = zeta I with zeta > 0")

@@ -30,6 +30,7 @@ from lnoc_codegen.errors import ModelError
 from lnoc_codegen.families.common import finish, order_states
 from lnoc_codegen.manipulator import EXCITATIONS, SCHEMES, ManipulatorModel
 from lnoc_codegen.model import t
+from lnoc_codegen.names import check_c_identifier
 from lnoc_codegen.symbolic import ReferenceError_, reference_derivatives, reference_derivatives_multi
 from lnoc_codegen.validate import Facts
 
@@ -97,8 +98,7 @@ def validate(model: ManipulatorModel) -> Facts:
     """Every check of a manipulator model; ModelError naming the field and the fix."""
     if not isinstance(model, ManipulatorModel):
         raise ModelError("model", f"{type(model).__name__} is not a ManipulatorModel", "build a ManipulatorModel")
-    if not isinstance(model.name, str) or not model.name.isidentifier() or not model.name.islower():
-        raise ModelError("name", f"{model.name!r} is not a lower-case C identifier", "use e.g. 'puma_minnorm'")
+    check_c_identifier("name", model.name, "puma_minnorm", lower=True)
     h = _positive("h", model.h, "give the step in s, e.g. 0.01")
     if not isinstance(model.params, dict):
         raise ModelError("params", f"{model.params!r} is not a dict", "give {name: value in m}")

@@ -24,6 +24,7 @@ from lnoc_codegen.blocks.common import real
 from lnoc_codegen.families.common import finish
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.model import LnocLaw, LnocModel, StateAux
+from lnoc_codegen.names import check_c_identifier
 from lnoc_codegen.symbolic import ReferenceError_, lie, product, reference_derivatives_multi, relative_degrees
 from lnoc_codegen.validate import Facts, check_units, common, number, numbers, validate_robust
 
@@ -46,8 +47,7 @@ def validate(model: LnocModel) -> Facts:
     m = len(us)
     if len(hs) != m:
         raise ModelError("plant.output", f"{len(hs)} outputs for {m} inputs", "give one output per input (square)")
-    if not isinstance(model.output_name, str) or not model.output_name.isidentifier():
-        raise ModelError("output_name", f"{model.output_name!r} is not a C identifier", "use e.g. 'y'")
+    check_c_identifier("output_name", model.output_name, "y")
     for h, name in zip(map(sp.sympify, hs), _names(model.output_name, m)):
         if not _is_state(h, xs) and name in {str(x) for x in xs}:
             raise ModelError("output_name", f"the output {h} would be the input {name!r}, which is a plant state",

@@ -10,6 +10,7 @@ import jinja2
 
 from lnoc_codegen import __version__
 from lnoc_codegen.errors import ModelError
+from lnoc_codegen.names import is_c_identifier
 from lnoc_codegen.telemetry.schema import CTYPES, Schema, check_budget
 
 _PUT = {
@@ -35,7 +36,7 @@ def _env() -> jinja2.Environment:
 def render_telemetry(schema: Schema, prefix: str | None = None) -> dict[str, str]:
     """Return {filename: text} for the .h, .c and .json files."""
     prefix = prefix or schema.name
-    if not prefix.isidentifier():
+    if not is_c_identifier(prefix):
         raise ModelError("telemetry.prefix", f"{prefix!r} is not a C identifier", "use the model name")
     types = {f.ctype for f in schema.fields}
     ctx = dict(

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field as dc_field
 from pathlib import Path
 
 from lnoc_codegen.errors import ModelError
+from lnoc_codegen.names import is_c_identifier
 from lnoc_codegen.telemetry.cobs import max_encoded_len
 
 PROTOCOL_VERSION = 1
@@ -156,7 +157,7 @@ class Schema:
 
 def validate(schema: Schema) -> None:
     """Names must be C identifiers, unique, not reserved; types known; scales finite and non-zero."""
-    if not schema.name.isidentifier():
+    if not is_c_identifier(schema.name):
         raise ModelError("telemetry.name", f"{schema.name!r} is not a C identifier", "use [A-Za-z_][A-Za-z0-9_]*")
     if not 0 <= schema.version <= 255:
         raise ModelError("telemetry.version", f"{schema.version} does not fit in a u8", "use 0..255")
@@ -165,7 +166,7 @@ def validate(schema: Schema) -> None:
     seen = set()
     for f in schema.fields:
         where = f"telemetry.fields.{f.name}"
-        if not f.name.isidentifier():
+        if not is_c_identifier(f.name):
             raise ModelError(where, f"{f.name!r} is not a C identifier", "rename the field")
         if f.name in _RESERVED:
             raise ModelError(where, f"{f.name!r} is reserved (seq is in the header, t is computed)",

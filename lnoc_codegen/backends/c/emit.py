@@ -14,6 +14,7 @@ from lnoc_codegen import ir
 from lnoc_codegen.backends.c import interface
 from lnoc_codegen.backends.c.config import CConfig
 from lnoc_codegen.backends.c.printer import LnocCPrinter, function_names, literal
+from lnoc_codegen.files import write_text
 from lnoc_codegen.lower import DIRECT_TABLE_DOC, lowered, next_symbol
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -28,7 +29,7 @@ class Emitted:
         out_dir.mkdir(parents=True, exist_ok=True)
         paths = []
         for name, text in self.files.items():
-            (out_dir / name).write_text(text)
+            write_text(out_dir / name, text)
             paths.append(out_dir / name)
         return paths
 
