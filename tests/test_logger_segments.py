@@ -16,6 +16,7 @@ import pytest
 from host_tools.logger import log_run, replay
 from host_tools.logger.sim_device import PacedDevice, synthetic_frame
 from host_tools.report import find_segments, load_run, measures, report
+from lnoc_codegen.errors import ModelError
 from lnoc_codegen.telemetry import StreamDecoder, dc_motor_schema, encode_frame
 from lnoc_codegen.telemetry.decoder import classify_step
 
@@ -141,13 +142,13 @@ def test_time_going_back_does_not_corrupt_J_or_the_duration(tmp_path):
     assert two["log_dropped_frames"] == 0 and two["sample_period_s"] == pytest.approx(0.01)
     # J of (3.3) with T = 1 ms on a 10 ms log: Q e^2 T, mean Q T / 2 = 0.5 for e = sin
     assert one["J_mean"] == pytest.approx(0.5, rel=3e-3)
-    # rows in reverse order: every row its own stretch of time; J never negative
+    # rows in reverse order: once reported as 401 stretches of time and a duration of 0 s (a wrong
+    # number with exit 0); now refused: seq goes back 144 times to a value no restart starts from (399 .. 256)
     rev = load_run(sine_csv(tmp_path / "rev.csv", n=401, reverse=True))
-    m = measures(rev)
-    assert m["J_mean"] >= 0 and m["J_mean"] == pytest.approx(one["J_mean"], rel=1e-12)
-    assert m["duration_s"] == 0.0 and m["segments"] == 401
+    with pytest.raises(ModelError, match=r"rows are not in the order they were logged: 144 times seq goes back"):
+        measures(rev)
     from host_tools.report import performance_index_segments
-    J, _ = performance_index_segments(rev)
+    J, _ = performance_index_segments(rev)              # J segment by segment is still never negative
     assert (J >= 0).all()
 
 
@@ -185,7 +186,7 @@ def test_logger_csvs_joined_by_hand_are_still_split_where_time_goes_back(tmp_pat
     (tmp_path / "rev.csv").write_text("\n".join([lines[0]] + lines[1:][::-1]) + "\n")
     m1 = measures(load_run(one))
     m2 = measures(load_run(tmp_path / "twice.csv"))
-    mr = measures(load_run(tmp_path / "rev.csv"))
     assert (m2["segments"], m2["restarts"], m2["log_dropped_frames"]) == (2, 1, 0)
     assert m2["J_mean"] == pytest.approx(m1["J_mean"], rel=1e-12) and m2["duration_s"] == pytest.approx(8.0)
-    assert mr["J_mean"] == pytest.approx(m1["J_mean"], rel=1e-12) and mr["duration_s"] == 0.0
+    with pytest.raises(ModelError, match="not in the order they were logged"):      # was: duration 0.0 s
+        measures(load_run(tmp_path / "rev.csv"))

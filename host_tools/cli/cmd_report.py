@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import sys
 
-from host_tools.cli.common import positive_float, shipped_help
+from host_tools.cli.common import positive_float, shipped_help, stdout
 
 
 def register(subparsers) -> None:
@@ -43,8 +43,10 @@ def run(args) -> int:
     result = report(args.csv, T=pick(args.T, T), Q=pick(args.Q, Q), u_max=pick(args.u_max, u_max), plot=args.plot,
                     tick_period_s=pick(args.tick_period, tick))
     if args.json:
-        json.dump(result, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        print(json.dumps(result, indent=2), file=stdout())
+        for r in result["runs"]:                  # the table carries them; with --json, stderr too
+            for w in r["measures"].get("warnings", []):
+                print(f"lnoc report: warning: {r['name']}: {w}", file=sys.stderr)
     else:
         print(format_table(result))
     return 0

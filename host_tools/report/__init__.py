@@ -5,18 +5,21 @@
                                                           per segment in `segment_measures`)
     performance_index(t, e, T, Q) -> array               (one stretch of continuous time)
     find_segments(t, seq, tick, segment) -> Segments     (restarts, tick wraps; the logger's rules)
-    report(paths, T=0.001, Q=1000, u_max=7, plot=None) -> dict
+    report(paths, T=0.001, Q=1000, u_max=7, plot=None) -> dict   (measures_of_file: streaming)
     format_table(result) -> str
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from host_tools.report.load import Run, Segments, find_segments, load_run  # noqa: F401
+from host_tools.report.load import (  # noqa: F401
+    Run, Segments, check_time_base, find_segments, iter_blocks, load_run, read_header,
+)
 from host_tools.report.measures import (  # noqa: F401
-    CONVENTIONS, measures, performance_index, performance_index_segments,
+    CONVENTIONS, MeasureStream, measures, performance_index, performance_index_segments,
 )
 from host_tools.report.plot import plot_runs  # noqa: F401
+from lnoc_codegen.errors import ModelError
 
 ROWS = [
     ("samples", "samples", "{:d}"),
@@ -44,16 +47,47 @@ ROWS = [
 ]
 
 
+def measures_of_file(path: str | Path, T: float = 0.001, Q: float = 1000.0, u_max: float = 7.0,
+                     tick_period_s: float = 0.001) -> dict:
+    """The measures of a CSV log, read a block at a time (host_tools.report.measures): the
+    memory of a block, not of the log."""
+    header = read_header(path)
+    stream = MeasureStream(header.names, header.roles, header.flag_bits, T, Q, u_max, where=str(header.path))
+    for line, block in iter_blocks(header):
+        check_time_base(header, line, block)
+        cols = {n: block[:, i] for i, n in enumerate(header.names)}
+        stream.feed(cols["t"] if "t" in cols else cols["tick"] * tick_period_s, cols, line)
+    m = stream.result()
+    u = m["signals"]["u"]
+    m["signals"].update(y_unit=header.units.get(m["signals"]["y"]) or "1",
+                        u_unit=(header.units.get(u) or "1") if u else "1")
+    return m
+
+
+def check_plot_path(plot) -> Path:
+    """--plot: a .png file name whose directory exists (refused before any log is read)."""
+    p = Path(plot)
+    if p.is_dir() or str(plot).endswith(("/", "\\")):
+        raise ModelError("--plot", f"{plot} is a directory", f"give a file name, e.g. {p / 'run.png'}")
+    if p.suffix.lower() != ".png":
+        raise ModelError("--plot", f"{plot} does not end in .png (the plot is a PNG)", f"give e.g. {p.with_suffix('.png')}")
+    if not (p.parent if str(p.parent) else Path(".")).is_dir():
+        raise ModelError("--plot", f"the directory {p.parent} does not exist", "create it or give another path")
+    return p
+
+
 def report(paths: list[str | Path], T: float = 0.001, Q: float = 1000.0, u_max: float = 7.0,
            plot: str | Path | None = None, tick_period_s: float = 0.001) -> dict:
-    runs = [load_run(p, tick_period_s) for p in paths]
-    names = [r.name for r in runs]
-    for k, r in enumerate(runs):                          # keep column names unique
-        if names.count(r.name) > 1:
-            r.name = f"{r.name}#{k + 1}"
+    plot = check_plot_path(plot) if plot else None
+    stems = [Path(p).stem for p in paths]
+    names = [f"{n}#{k + 1}" if stems.count(n) > 1 else n for k, n in enumerate(stems)]   # unique column names
     out = {"conventions": CONVENTIONS, "T": T, "Q": Q, "u_max": u_max,
-           "runs": [{"file": r.path, "name": r.name, "measures": measures(r, T, Q, u_max)} for r in runs]}
+           "runs": [{"file": str(p), "name": name, "measures": measures_of_file(p, T, Q, u_max, tick_period_s)}
+                    for p, name in zip(paths, names)]}
     if plot:
+        runs = [load_run(p, tick_period_s) for p in paths]
+        for r, name in zip(runs, names):
+            r.name = name
         out["plot"] = str(plot_runs(runs, plot, T, Q))
     return out
 
@@ -90,8 +124,9 @@ def format_table(result: dict) -> str:
         cells = []
         for r in runs:
             fault = r["measures"]["faults"].get(n)
-            cells.append("-" if fault is None else (f"{fault['samples']} from {fault['first_t']:.3f}s"
-                                                    if fault["samples"] else "0"))
+            cell = "-" if fault is None else (f"{fault['samples']} from {fault['first_t']:.3f}s"
+                                              if fault["samples"] else "0")
+            cells.append(cell + (f" ({fault['unknown']} unknown)" if fault and fault.get("unknown") else ""))
         lines.append(f"{'fault ' + n + ' [samples]':<32}" + "".join(f"{c:>{width + 2}}" for c in cells))
     for r in runs:
         for v in r["measures"].get("revisions") or []:
@@ -104,6 +139,8 @@ def format_table(result: dict) -> str:
     y, yd = sig.get("y", "y"), sig.get("y_d", "y_d")
     lines.append(f"e = {yd} − {y}; average e is signed, average |e| absolute; std with ddof = 0; "
                  f"J of (3.3) with T = {result['T']:g} s, Q = {result['Q']:g}; u_max = {result['u_max']:g} {units['u']}")
+    for r in runs:
+        lines += [f"warning: {r['name']}: {w}" for w in r["measures"].get("warnings", [])]
     if "plot" in result:
         lines.append(f"plot: {result['plot']}")
     return "\n".join(lines)

@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import csv
+import io
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -134,47 +136,171 @@ class Run:
         return x
 
 
-def load_run(path: str | Path, tick_period_s: float = 0.001) -> Run:
-    """Columns are `name [unit]`; time is `t`, else tick * tick_period_s."""
+# --- reading a CSV ---------------------------------------------------------------------------------
+BLOCK_BYTES = 1 << 22        # the CSV is read 4 MiB at a time: memory does not grow with the log
+TIME_BASE = ("t", "seq", "tick", "segment")   # the columns the segments are found from
+
+
+@dataclass
+class Header:
+    path: Path
+    names: list[str]
+    units: dict[str, str]
+    roles: dict
+    flag_bits: tuple[str, ...]
+
+
+def read_header(path: str | Path) -> Header:
+    """The CSV's columns (`name [unit]`), checked: every name once, a tracked output and its
+    reference (X and X_d), a time (t, or tick)."""
     path = Path(path)
     try:
         with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
+            first = f.readline()
     except OSError as exc:
         raise ModelError(str(path), f"cannot read the log ({exc.strerror or exc})",
                          "pass a CSV written by lnoc log") from None
     except UnicodeDecodeError:
         raise ModelError(str(path), "is not UTF-8 text", "pass a CSV written by lnoc log, or save it as UTF-8") from None
+    if not first.strip():
+        raise ModelError(str(path), "the file is empty", "pass a CSV written by lnoc log")
+    if "\x00" in first:
+        raise ModelError(f"{path}: header", "has a NUL byte", "pass a CSV written by lnoc log")
+    try:
+        cells = next(csv.reader([first]))
     except csv.Error as exc:
         raise ModelError(str(path), f"is not a CSV file ({exc})", "pass a CSV written by lnoc log") from None
-    if not rows:
-        raise ModelError(str(path), "the file is empty", "pass a CSV written by lnoc log")
     names, units = [], {}
-    for cell in rows[0]:
+    for cell in cells:
         m = _HEADER.match(cell)
         name = m.group(1) if m else cell.strip()
+        if name in units:
+            raise ModelError(f"{path}: column {name!r}", f"appears twice (columns {names.index(name) + 1} and "
+                             f"{len(names) + 1}): which one is meant cannot be known",
+                             "give every column its own name")
         names.append(name)
         units[name] = (m.group(2) or "") if m else ""
-    body = [r for r in rows[1:] if len(r) == len(names)]
-    if not body:
-        raise ModelError(str(path), "no data rows", "log for longer, or check that frames were decoded")
-    try:
-        data = np.array(body, dtype=float)
-    except ValueError as exc:
-        raise ModelError(str(path), f"a cell is not a number ({exc})", "pass a CSV written by lnoc log") from exc
-    cols = {n: data[:, i] for i, n in enumerate(names)}
     roles = roles_from_names(names)
     if not roles["tracking"]:
         raise ModelError(f"{path}: columns", f"no output and reference pair (a column X and X_d) in {names}",
                          "log the firmware's telemetry (it has y and y_d), or name the columns so")
-    if "t" in cols:
-        t = cols["t"]
-    elif "tick" in cols:
-        t = cols["tick"] * tick_period_s
-    else:
+    if "t" not in units and "tick" not in units:
         raise ModelError(f"{path}: column t", "missing (and no tick column)", "log with a schema that has tick")
     bits = FLAG_BITS
     if units.get("flags", "").startswith("bits:"):
         bits = tuple(units["flags"][5:].split("|"))
-    return Run(name=path.stem, path=str(path), t=t, cols=cols, units=units, flag_bits=bits,
-               estimates=list(roles["estimates"]), roles=roles)
+    return Header(path, names, units, roles, bits)
+
+
+def iter_blocks(header: Header):
+    """The CSV's data rows as float arrays (rows x columns), a few MiB of text at a time, with
+    the file's line number of their first row.  A cell that is not a number, or a row with
+    another number of cells than the header (except an unfinished last line: a logger stopped
+    while writing it), is a ModelError naming the line and the column."""
+    path, ncols = header.path, len(header.names)
+    line = 2
+    with open(path, "rb") as f:
+        f.readline()
+        rest = b""
+        while True:
+            chunk = f.read(BLOCK_BYTES)
+            data = rest + chunk
+            if not chunk:                                 # the end: what is left has no newline
+                if data.strip():
+                    block = _parse(header, data, line, last=True)
+                    if block is not None and len(block):
+                        yield line, block
+                return
+            cut = data.rfind(b"\n") + 1
+            if cut == 0:
+                rest = data
+                continue
+            body, rest = data[:cut], data[cut:]
+            block = _parse(header, body, line)
+            if len(block):
+                yield line, block
+            line += body.count(b"\n")
+
+
+def _parse(header: Header, body: bytes, line: int, last: bool = False):
+    ncols = len(header.names)
+    if b"\x00" in body:
+        k = body[:body.index(b"\x00")].count(b"\n")
+        raise ModelError(f"{header.path}: line {line + k}", "has a NUL byte (the file is damaged)",
+                         "pass the CSV lnoc log wrote, or remove that line")
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ModelError(str(header.path), "is not UTF-8 text", "pass a CSV written by lnoc log") from None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")       # an empty block: no rows, not a warning
+            block = np.loadtxt(io.StringIO(text), delimiter=",", dtype=float, ndmin=2, comments=None,
+                               quotechar='"')
+        if block.size and block.shape[1] != ncols:
+            raise ValueError("columns")
+        return block.reshape(-1, ncols) if block.size else np.zeros((0, ncols))
+    except ValueError:
+        pass
+    rows = []                                       # find the line at fault, or a last line cut short
+    lines = text.split("\n")
+    for k, raw in enumerate(lines):
+        if not raw.strip():
+            continue
+        cells = next(csv.reader([raw]))
+        if len(cells) != ncols:
+            if last and k == len(lines) - 1:
+                return np.array(rows, dtype=float).reshape(-1, ncols)   # an unfinished last line: left out
+            raise ModelError(f"{header.path}: line {line + k}", f"has {len(cells)} cells, the header {ncols}",
+                             "pass the CSV lnoc log wrote, or correct that line")
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            bad = next(j for j, c in enumerate(cells) if not _is_float(c))
+            raise ModelError(f"{header.path}: line {line + k}, column {header.names[bad]}",
+                             f"{cells[bad]!r} is not a number", "pass the CSV lnoc log wrote, or correct that cell") \
+                from None
+    return np.array(rows, dtype=float).reshape(-1, ncols)
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def check_time_base(header: Header, line: int, block: np.ndarray) -> None:
+    """t, seq, tick and segment are the time base: finite, and seq, tick and segment whole
+    numbers >= 0 (else the segments, the missing frames and J would be computed from garbage)."""
+    for name in TIME_BASE:
+        if name not in header.units:
+            continue
+        col = block[:, header.names.index(name)]
+        bad = ~np.isfinite(col)
+        what = "is not a finite number"
+        if name != "t" and not bad.any():
+            bad = (col < 0) | (col != np.floor(col))
+            what = "is not a whole number >= 0"
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ModelError(f"{header.path}: line {line + k}, column {name}", f"{col[k]!r} {what}",
+                             f"the {name} of a sample must be one; pass the CSV lnoc log wrote, or remove that row")
+
+
+def load_run(path: str | Path, tick_period_s: float = 0.001) -> Run:
+    """Columns are `name [unit]`; time is `t`, else tick * tick_period_s.  The whole log in
+    memory (for plots and the API); `lnoc report` computes its measures streaming."""
+    header = read_header(path)
+    blocks = []
+    for line, block in iter_blocks(header):
+        check_time_base(header, line, block)
+        blocks.append(block)
+    if not blocks:
+        raise ModelError(str(header.path), "no data rows", "log for longer, or check that frames were decoded")
+    data = np.concatenate(blocks)
+    cols = {n: data[:, i] for i, n in enumerate(header.names)}
+    t = cols["t"] if "t" in cols else cols["tick"] * tick_period_s
+    return Run(name=header.path.stem, path=str(header.path), t=t, cols=cols, units=header.units,
+               flag_bits=header.flag_bits, estimates=list(header.roles["estimates"]), roles=header.roles)
