@@ -255,3 +255,15 @@ def test_a_read_only_disk_is_one_line_naming_the_file(models, tmp_path):
     err = p.stderr.strip()
     assert len(err.splitlines()) == 1 and "/disk/g" in err and "is on a read-only file system. Fix: write elsewhere" \
         in err, err
+
+
+@pytest.mark.parametrize("target", ["host-double", "python"])
+def test_a_nul_byte_in_a_replay_input_is_refused(target, tmp_path, capsys):
+    """Before, the C pass read `0.2<NUL>5` as 0.2 (strtod stops at the NUL) with exit 0."""
+    inputs = tmp_path / "in.csv"
+    inputs.write_bytes(b"t,theta\n0.0,0.1\n0.001,0.2\x005\n0.002,0.3\n")
+    assert main(["replay", "dc_motor", "--inputs", str(inputs), "--out", str(tmp_path / "out.csv"),
+                 "--target", target]) == 2
+    err = one_error_line(capsys)
+    assert "--inputs: line 3 of" in err and ("NUL byte" in err or "not numeric" in err)
+    assert not (tmp_path / "out.csv").exists()

@@ -209,7 +209,7 @@ static int cr_parse_line(char *line, const int32_t *cols, int32_t n_cols, int32_
 
 /* stats: [0] rows, [1] rows with a non-finite input, [2] the first of them (-1: none),
  * [3] steps whose status has `refused_mask`, [4] the first of them, [5] the file line (1-based)
- * of a bad line, [6] its field.  cols[j] for field j of a line: -2 the t column, -1 not read,
+ * of a bad line, [6] its field (-1: the line has a NUL byte).  cols[j] for field j of a line: -2 the t column, -1 not read,
  * i >= 0 input i.  two_threads 0: all on the calling thread (the tests compare the bytes).
  * Returns 0, -1 a bad line (stats[5], stats[6]), -2 a file error (errno). */
 int32_t creplay_csv(const char *in_path, const char *out_path, const char *header, const int32_t *cols,
@@ -256,6 +256,12 @@ int32_t creplay_csv(const char *in_path, const char *out_path, const char *heade
         if (len == 0) continue;                    /* a blank line (e.g. at the end) */
         double t = 0.0;
         int32_t field;
+        if (memchr(line, '\0', (size_t)len)) {    /* strtod would stop there: the rest unread, silently */
+            stats[5] = lineno;
+            stats[6] = -1;
+            rc = -1;
+            break;
+        }
         if (cr_parse_line(line, cols, n_cols, need, &t, meas, &field)) {
             stats[5] = lineno;
             stats[6] = field;

@@ -202,6 +202,9 @@ def run_pass(comp: Compiled, inputs: Path, out: Path, two_threads: bool = True) 
     try:
         rc = lib.creplay_csv(str(inputs).encode(), tmp.encode(), header, arr, len(col_map), comp.refused_mask,
                              int(two_threads), stats)
+        if rc == -1 and stats[6] < 0:
+            raise ModelError("--inputs", f"line {stats[5]} of {inputs} has a NUL byte (the file is damaged)",
+                             "fix or drop that line")
         if rc == -1:
             raise ModelError("--inputs", f"line {stats[5]} of {inputs} is not numeric (field {stats[6]})",
                              "fix or drop that line")
@@ -248,7 +251,11 @@ def library(ref, seed: int, sets, real: str) -> tuple[Compiled, bool]:
     from lnoc_codegen.loader import load
 
     with _recording() as opened:
-        comp = compiled(generate(load(ref, seed=seed, sets=sets)), real)
+        gen = generate(load(ref, seed=seed, sets=sets))
+        # written under a temporary directory, then renamed (lnoc_codegen.files.atomic_dir): the
+        # generation's own files, not inputs of it
+        opened[1].update(os.path.abspath(p) for p in Path(gen.out_dir).iterdir())
+        comp = compiled(gen, real)
     if key:
         _remember(key, comp, opened)
     return comp, False
