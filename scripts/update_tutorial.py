@@ -13,7 +13,7 @@ import tempfile
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
-from test_tutorial import TUTORIAL, matches  # noqa: E402
+from test_tutorial import TUTORIAL, mask_wall_time, matches  # noqa: E402
 
 
 def main() -> int:
@@ -34,7 +34,7 @@ def main() -> int:
                 command, _, expected = chunk.partition("\n")
                 p = subprocess.run(command, shell=True, cwd=tmp, env=env, stdout=subprocess.PIPE,
                                    stderr=subprocess.STDOUT, text=True, timeout=600)
-                got = re.sub(r"\(\d+(\.\d+)? s wall\)", "(… s wall)", p.stdout.replace(tmp, "…"))
+                got = mask_wall_time(p.stdout.replace(tmp, "…"))
                 if matches(expected.rstrip("\n"), p.stdout):
                     new_body += "$ " + chunk
                 else:

@@ -37,6 +37,31 @@ def matches(expected: str, actual: str) -> bool:
     return re.fullmatch(pattern, actual if expected else "\n") is not None or (not expected and not actual.strip())
 
 
+# figures of wall time in a command's output (frames per second, seconds elapsed): the tutorial
+# shows `…` for them, so that what it shows does not depend on the machine's load
+WALL_TIME = [(re.compile(r"( *)\b\d+(?:\.\d+)?/s\b"), lambda m: (" " if m.group(1) else "") + "…/s"), (re.compile(r"\(\d+(?:\.\d+)? s wall\)"), "(… s wall)"),
+             (re.compile(r"\bafter \d+(?:\.\d+)? s\b"), "after … s"),
+             (re.compile(r"^(\s*status: .*?)\s+\d+(?:\.\d+)? s$", re.M), r"\1 … s")]
+
+
+def mask_wall_time(text: str) -> str:
+    for pattern, repl in WALL_TIME:
+        text = pattern.sub(repl, text)
+    return text
+
+
+def test_the_tutorial_shows_no_figure_of_wall_time():
+    """A fresh `make test` with both cores busy failed here once: 46.2/s printed against the
+    46.3/s the tutorial showed.  Its console output shows `…` for every wall-time figure."""
+    found = [(command, line) for kind, command, body in steps(TUTORIAL.read_text()) if kind == "run"
+             for line in body.splitlines() if mask_wall_time(line) != line]
+    assert found == []
+    assert mask_wall_time("  status: 200 frames    46.3/s  dropped 0  garbage 1 B     4.3 s") == \
+        "  status: 200 frames …/s  dropped 0  garbage 1 B … s"
+    assert mask_wall_time("theta [rad/s] after 4 s of 2 s of PIL") == "theta [rad/s] after … s of 2 s of PIL"
+    assert mask_wall_time("200 frames (46.3/s) -> run.csv") == "200 frames (…/s) -> run.csv"
+
+
 def test_the_matcher():
     assert matches("a\n…\nc …", "a\nb\nb\nc 12")
     assert not matches("a\nc", "a\nb\nc")
