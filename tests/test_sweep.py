@@ -302,3 +302,21 @@ def test_the_cell_timeout_has_a_finite_default():
     args = build_parser("sweep").parse_args(["sweep", "dc_motor"])
     assert _timeout(args) == CELL_TIMEOUT_S == 600.0
     assert inspect.signature(run_sweep).parameters["cell_timeout"].default == CELL_TIMEOUT_S
+
+
+def test_two_seeds_are_two_runs(tmp_path):
+    """example1 draws its initial weights from the seed: --seeds 0,1 are two cells, both run,
+    and a table holding seed 0's row still runs seed 1 (what run_sweep does with them: the
+    unique cells, then those whose key is not in the table).  Mutation caught: Cell.key without
+    `seed` (the cells share a key: the second is dropped as a duplicate, or found "already
+    there").  Two seeds also load two different models (their rows differ)."""
+    from host_tools.sweep.engine import COLUMNS, Cell, Controller, ResultsTable, unique_cells
+
+    c = Controller("example1", "example1")
+    cells = [Cell(c, None, seed=s, seconds=1.0) for s in (0, 1)]
+    assert len(unique_cells(cells)) == 2 and cells[0].key != cells[1].key
+    with ResultsTable(tmp_path / "t.csv") as table:
+        table.append({**dict.fromkeys(COLUMNS, ""), **cells[0].columns()})
+        todo = [x for x in unique_cells(cells) if x.key not in table.keys]
+    assert [x.seed for x in todo] == [1]
+    assert c.load(0).aux.W1_0 != c.load(1).aux.W1_0
