@@ -212,9 +212,10 @@ def in_small_disk(tmp_path, size: str, script: str, read_only: bool = False) -> 
 
 @needs_tmpfs
 def test_generate_all_on_a_full_disk_names_the_file_and_leaves_whole_directories(tmp_path):
-    """600 KiB hold 7 of the shipped models' directories: the 8th fails.  Before: `error::
-    No space left on device. Fix: check ... permissions` and 11 half-written directories."""
-    p = in_small_disk(tmp_path, "600k", '$LNOC generate --all --out $DISK/gen; echo "exit $?"; '
+    """200 KiB hold the first shipped models' directories, not all: the next one fails.
+    Before: `error:: No space left on device. Fix: check ... permissions` and 11 half-written
+    directories."""
+    p = in_small_disk(tmp_path, "200k", '$LNOC generate --all --out $DISK/gen; echo "exit $?"; '
                       'for d in $DISK/gen/* $DISK/gen/.*; do [ -d "$d" ] && echo "dir $(basename $d) $(ls $d | wc -l)"; done')
     err = [ln for ln in p.stderr.splitlines() if ln.startswith("lnoc generate: error")]
     assert "exit 3" in p.stdout, (p.stdout, p.stderr)
