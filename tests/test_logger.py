@@ -13,6 +13,7 @@ import pytest
 import serial
 
 from host_tools.logger import log_run, log_stream, replay
+from host_tools.logger.sim_device import wait_read
 from host_tools.cli import main
 from lnoc_codegen.telemetry import Schema, dc_motor_schema, emit_telemetry, encode_frame
 from lnoc_codegen.telemetry import cobs
@@ -150,7 +151,7 @@ def test_pseudo_terminal_and_replay_equals_live_csv(tmp_path):
         for c in chunks:
             os.write(master, c)
             time.sleep(0.001)
-        time.sleep(0.3)
+        wait_read(slave)                   # a pty loses what is unread when its master closes
         os.close(master)                   # the "device" goes away
         done.set()
     threading.Thread(target=write_all, daemon=True).start()

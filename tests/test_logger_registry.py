@@ -18,7 +18,7 @@ import pytest
 
 from host_tools.cli import main
 from host_tools.logger import log_run, registry, replay
-from host_tools.logger.sim_device import PacedDevice
+from host_tools.logger.sim_device import PacedDevice, wait_read
 from lnoc_codegen.telemetry import Schema, dc_motor_schema, encode_frame
 
 import user_models
@@ -79,7 +79,7 @@ def test_live_port_finds_a_non_default_schema(isolated, tmp_path):
         time.sleep(0.3)
         dev.start()
         dev._thread.join()
-        time.sleep(0.2)
+        wait_read(dev.slave)           # a pty loses what is unread when its master closes
         os.close(dev.master)
     threading.Thread(target=go, daemon=True).start()
     s = log_run(dev.port, tmp_path / "four.csv", seconds=30)

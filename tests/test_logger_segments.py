@@ -1,7 +1,7 @@
 """Restarts and wraps (issue 11, "Restarts corrupt the report"): seq or tick going back starts a
 new segment (the CSV's `segment` column, the report's per-segment measures), never a count of
 dropped frames; the 16-bit sequence wrap is neither; time going back never corrupts J or the
-duration, and rows in reverse order never give a negative J."""
+duration, and rows in reverse order are refused (they were reported as 0 s)."""
 from __future__ import annotations
 
 import csv
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from host_tools.logger import log_run, replay
-from host_tools.logger.sim_device import PacedDevice, synthetic_frame
+from host_tools.logger.sim_device import PacedDevice, synthetic_frame, wait_read
 from host_tools.report import find_segments, load_run, measures, report
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.telemetry import StreamDecoder, dc_motor_schema, encode_frame
@@ -61,7 +61,9 @@ def test_restart_after_seq_40000_live_over_a_pty_two_segments_no_drops(tmp_path)
         time.sleep(0.3)
         dev.start()
         dev._thread.join()
-        time.sleep(0.2)
+        # a pty loses what is unread when its master closes: close once the logger has read it
+        # all (a fixed 0.2 s lost frames on a machine with both cores busy)
+        wait_read(dev.slave)
         os.close(dev.master)
     threading.Thread(target=go, daemon=True).start()
     s = log_run(dev.port, out, seconds=30, schema=SCHEMA)

@@ -8,7 +8,7 @@ import tty
 import pytest
 
 from host_tools.logger import log_run
-from host_tools.logger.sim_device import sil_frames
+from host_tools.logger.sim_device import sil_frames, wait_read
 from host_tools.report import report
 
 
@@ -24,7 +24,7 @@ def test_sil_run_through_a_pty_and_the_report(tmp_path):
         for k in range(0, len(data), 500):
             os.write(master, data[k:k + 500])
             time.sleep(0.002)
-        time.sleep(0.3)
+        wait_read(slave)               # a pty loses what is unread when its master closes
         os.close(master)
     threading.Thread(target=write, daemon=True).start()
     s = log_run(os.ttyname(slave), tmp_path / "sil.csv", seconds=30, schema=schema)

@@ -356,6 +356,15 @@ class WindowRenderer:
                 self.closed_by_user, self.child_draws = True, msg[1]
                 raise FallBack("the window was closed")
 
+    def wait_ready(self, timeout: float) -> bool:
+        """Wait up to `timeout` s for the child's "ready" (its matplotlib imported and the figure
+        made); True when it came."""
+        deadline = time.monotonic() + timeout
+        while not self.ready and self.proc.is_alive() and time.monotonic() < deadline:
+            if self.conn.poll(0.05):
+                self._messages()
+        return self.ready
+
     def draw(self, snap: Snapshot) -> bool:
         try:
             self._messages()

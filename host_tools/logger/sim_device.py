@@ -16,9 +16,12 @@ From Python (tests): `PacedDevice(rate_hz=100).start()` writes frames on a pty f
 from __future__ import annotations
 
 import argparse
+import fcntl
 import math
 import os
+import struct
 import sys
+import termios
 import threading
 import time
 import tty
@@ -68,6 +71,25 @@ def synthetic_frame(schema: Schema, seq: int, tick: int, tick_period_s: float = 
     raw.update(tick=tick & 0xFFFFFFFF, theta=math.sin(t) - 0.05 * math.sin(2 * math.pi * t), theta_d=math.sin(t),
                omega_e=math.cos(t), u=3.0 * math.cos(t), cycles_last=7000, cycles_max=8000, flags=RUNNING)
     return encode_frame(schema, seq & 0xFFFF, raw)
+
+
+def wait_read(slave_fd: int, quiet_s: float = 0.1, timeout: float = 30.0) -> bool:
+    """Wait until nothing has waited on the pty's input side (`slave_fd`) for `quiet_s`: the
+    reader has taken every byte written.  A pty loses what is unread when its master closes
+    (Linux flushes it on hang-up), so a stand-in device closes after this, not after a fixed
+    sleep that a loaded machine outruns.  False if `timeout` passed first."""
+    buf = bytearray(4)
+    deadline, since = time.monotonic() + timeout, None
+    while time.monotonic() < deadline:
+        fcntl.ioctl(slave_fd, termios.FIONREAD, buf)
+        if struct.unpack("i", buf)[0] == 0:
+            since = since or time.monotonic()
+            if time.monotonic() - since >= quiet_s:
+                return True
+        else:
+            since = None
+        time.sleep(0.005)
+    return False
 
 
 def _open_pty() -> tuple[int, int, str]:
