@@ -67,8 +67,9 @@ def test_a_model_that_prints_leaves_the_json_alone_in_a_real_process(models, tmp
 
 
 @pytest.mark.parametrize("argv", [["flops"], ["check"], ["sil", "--seconds", "0.2", "--no-variants"],
-                                  ["build"]], ids=lambda a: a[0])
+                                  ["build", "--allow-overrun"]], ids=lambda a: a[0])
 def test_a_model_that_prints_leaves_the_json_alone(argv, models, capsys, tmp_path, monkeypatch):
+    # build: --allow-overrun, the user's motor's step and I/O do not fit its 1 ms (lnoc check's budget)
     monkeypatch.chdir(tmp_path)
     ref = models("noisy.py", **{k: v for k, v in NOISY.items() if "import os" not in v},
                  **{"    args.update(overrides)": '    print("hello from build()")\n    args.update(overrides)'})
