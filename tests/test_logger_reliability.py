@@ -14,15 +14,12 @@ subprocesses and signals, counts asserted against the stand-in device's own.
 from __future__ import annotations
 
 import csv
-import fcntl
 import io
 import os
 import signal
 import socket
-import struct
 import subprocess
 import sys
-import termios
 import threading
 import time
 from pathlib import Path
@@ -32,7 +29,7 @@ import serial
 
 from host_tools.cli import main
 from host_tools.logger import log_run, log_stream
-from host_tools.logger.sim_device import PacedDevice, synthetic_frame
+from host_tools.logger.sim_device import PacedDevice, synthetic_frame, wait_read
 from lnoc_codegen.telemetry import dc_motor_schema, encode_frame
 
 SCHEMA = dc_motor_schema()
@@ -62,21 +59,6 @@ def wait_for(cond, timeout=20.0, what="condition"):
     while not cond():
         assert time.monotonic() < deadline, f"timed out waiting for {what}"
         time.sleep(0.01)
-
-
-def wait_drained(slave_fd: int, quiet_s: float = 0.1, timeout: float = 10.0) -> None:
-    """Until nothing is waiting on the pty's input side for `quiet_s` (the reader has it all)."""
-    buf = bytearray(4)
-    deadline, since = time.monotonic() + timeout, None
-    while time.monotonic() < deadline:
-        fcntl.ioctl(slave_fd, termios.FIONREAD, buf)
-        if struct.unpack("i", buf)[0] == 0:
-            since = since or time.monotonic()
-            if time.monotonic() - since >= quiet_s:
-                return
-        else:
-            since = None
-        time.sleep(0.005)
 
 
 # --- signals: SIGTERM / SIGINT / SIGKILL mid-run, against the device's own count -----------------
@@ -237,7 +219,7 @@ def test_burst_then_close_over_a_pty_decodes_the_last_frame(tmp_path):
     def device():
         time.sleep(0.3)
         os.write(master, data)          # the whole burst at once
-        wait_drained(slave)             # a pty loses what is unread when its master closes (the kernel
+        wait_read(slave)             # a pty loses what is unread when its master closes (the kernel
         os.close(master)                # flushes it on hang-up): close once the logger has it all
     threading.Thread(target=device, daemon=True).start()
     s = log_run(os.ttyname(slave), tmp_path / "p.csv", seconds=30, schema=SCHEMA)
@@ -319,7 +301,7 @@ def test_device_closing_is_reported_in_plain_words(tmp_path):
         time.sleep(0.2)
         for k in range(50):
             os.write(master, synthetic_frame(SCHEMA, k, 10 * k))
-        wait_drained(slave)
+        wait_read(slave)
         os.close(master)
     threading.Thread(target=device, daemon=True).start()
     status = io.StringIO()
