@@ -252,7 +252,8 @@ def model_cases(d: Path, quick: bool) -> None:
         return None if "hello from build()" in p.stderr else "the model's print went nowhere"
 
     for argv in (["generate", noisy, "--out", str(d / "g")], ["flops", noisy], ["check", noisy],
-                 ["sil", noisy, "--seconds", "0.2", "--no-variants"], ["build", noisy]):
+                 ["sil", noisy, "--seconds", "0.2", "--no-variants"],
+                 ["build", noisy, "--allow-overrun"]):        # its step and I/O do not fit 1 ms
         judge(cat, f"print() in the model: {argv[0]} --json", run(LNOC + argv + ["--json"], cwd=d), {0, 1}, parses)
     exits = write("exits.py", **{"    args.update(overrides)": "    import sys\n    sys.exit(0)"})
     judge(cat, "sys.exit(0) in build()", run(LNOC + ["generate", exits, "--out", str(d / "g")]), {2},
