@@ -6,10 +6,12 @@ and a full or read-only disk is one line naming the file, with no model director
 half-written."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -130,7 +132,13 @@ def test_ctrl_c_ends_a_command_in_one_line_with_exit_130(models, tmp_path):
 @pytest.mark.slow
 def test_ctrl_c_ends_a_sweep_in_one_line_with_exit_130(models, tmp_path):
     """The sweep's worker processes get the terminal's SIGINT too: they ignore it, the sweep
-    stops its cluster (before: a traceback from every worker)."""
+    stops its cluster (before: a traceback from every worker).  Port 8787 (distributed's
+    default) is held meanwhile, as another cluster on the machine holds it: the one line stays
+    one (before: distributed's "Port 8787 is already in use" warning above it)."""
+    held = socket.socket()
+    with contextlib.suppress(OSError):          # in use already: by another cluster, the same case
+        held.bind(("127.0.0.1", 8787))
+        held.listen()
     text = MOTOR.replace("def build(", "import multiprocessing\n\n\ndef build(")
     ref = models("hangs_on_workers.py", text=text, **{"    args.update(overrides)": (
         "    if multiprocessing.current_process().name != 'MainProcess':\n" + HANGS["    args.update(overrides)"]
@@ -138,6 +146,7 @@ def test_ctrl_c_ends_a_sweep_in_one_line_with_exit_130(models, tmp_path):
     code, err = _interrupt_when_started(LNOC + ["sweep", ref, "--seconds", "0.2", "--workers", "1", "--no-progress",
                                                 "--out", str(tmp_path / "s.csv")], tmp_path / "hangs_on_workers.started",
                                         tmp_path, timeout=120)
+    held.close()
     assert code == 130 and err.strip() == "lnoc sweep: interrupted (Ctrl-C)", err
 
 

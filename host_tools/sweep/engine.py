@@ -449,8 +449,12 @@ class _Cluster:
             with dask.config.set({"distributed.scheduler.allowed-failures": 0}), _sigint_ignored():
                 # the worker processes start with Ctrl-C ignored (inherited): the terminal's SIGINT
                 # reaches the whole process group, and this process alone stops the sweep
+                # no dashboard; the scheduler's HTTP server (health, metrics) starts anyway, on
+                # 8787 unless told: a free port, or another cluster on 8787 puts distributed's
+                # "Port 8787 is already in use" warning in the sweep's output
                 self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                            processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+                                            processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+                                            scheduler_kwargs={"dashboard_address": ":0"})
             self.client = Client(self.cluster)
         self.address = self.client.scheduler.address
         self.workers = len(self.client.scheduler_info().get("workers", {}))
