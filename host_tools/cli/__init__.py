@@ -25,14 +25,10 @@ import sys
 import traceback
 from pathlib import Path
 
-from host_tools.cli.common import json_stdout
+from host_tools.cli.common import SYSTEM_COMMANDS, json_stdout
 from lnoc_codegen.errors import LnocError, ModelError
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_TOOL_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-
-# the commands that take a SystemModel (several controllers, or a manipulator); the others take
-# one plant under one controller and refuse it before anything runs
-SYSTEM_COMMANDS = ("generate", "flops", "check", "sil", "pil", "bench")
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:

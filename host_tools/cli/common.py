@@ -8,8 +8,11 @@ import math
 import os
 import sys
 
-from host_tools.cli import SYSTEM_COMMANDS
 from lnoc_codegen.examples import NAMES, SYSTEM_NAMES
+
+# the commands that take a SystemModel (several controllers, or a manipulator); the others take
+# one plant under one controller and refuse it before anything runs
+SYSTEM_COMMANDS = ("generate", "flops", "check", "sil", "pil", "bench")
 
 MODEL_FILE_HELP = ("path/to/model.py (a file defining build(seed=0, **overrides)), path/to/model.py:function or "
                    "package.module:function")
