@@ -187,6 +187,8 @@ def test_killed_sweep_resumes_without_recomputing(tmp_path, capsys, cluster):
     (["dc_motor", "--seeds", "a,b"], "--seeds"),
     (["dc_motor", "--set", "law.nosuch=1"], "law.nosuch"),
     (["vanderpol", "--draws", "3"], "--draws"),
+    (["consensus10", "--seconds", "0.2"], "consensus10"),       # a traceback (no legacy_scenario) before
+    (["puma_repetitive", "--seconds", "0.2"], "puma_repetitive"),
 ])
 def test_bad_options_are_refused_in_one_line(tmp_path, capsys, args, field):
     code = main(["sweep", *args, "--out", str(tmp_path / "x.csv")])

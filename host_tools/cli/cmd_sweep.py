@@ -22,7 +22,7 @@ import sys
 import threading
 
 from host_tools.cli import EXIT_TOOL_FAILED
-from host_tools.cli.common import add_json, shipped_help, info, non_negative_int, positive, positive_float, print_json
+from host_tools.cli.common import SYSTEM_COMMANDS, add_json, shipped_help, info, non_negative_int, positive, positive_float, print_json
 from host_tools.sweep.engine import CELL_TIMEOUT_S, CellTimeout
 from lnoc_codegen.errors import ModelError
 
@@ -159,6 +159,7 @@ def _model_cells(args, seeds) -> list:
     from host_tools.sweep.engine import Cell, Controller
     from host_tools.sweep.motor import draw_motor
     from lnoc_codegen.loader import load
+    from lnoc_codegen.model import SystemModel
 
     grid = parse_grid(args.grid)
     points = list(itertools.product(*[[f"{field}={v}" for v in values] for field, values in grid]))
@@ -168,6 +169,10 @@ def _model_cells(args, seeds) -> list:
             sets = tuple(args.sets) + tuple(point)
             with _within(_timeout(args), f"model {ref!r}", "its build()"):
                 model = load(ref, seed=seeds[0], sets=sets)
+            if isinstance(model, SystemModel):
+                raise ModelError(f"model {ref!r}", f"is a {type(model).__name__} ({model.family} family); `lnoc "
+                                 "sweep` runs one plant under one controller",
+                                 f"use lnoc {', '.join(SYSTEM_COMMANDS)} with it")
             sc = scenario_of(model)
             seconds = check_seconds(model, args.seconds) if args.seconds is not None else float(sc.seconds)
             draws = args.draws or 0
