@@ -41,10 +41,10 @@ def test_no_mention_of_host_tools_in_the_generator():
     assert hits == []
 
 
-def test_importing_the_generator_does_not_import_the_host_tools():
+def test_importing_the_generator_does_not_import_the_host_tools(tmp_path):
     code = ("import sys, lnoc_codegen.compose, lnoc_codegen.api, lnoc_codegen.examples;"
             "from lnoc_codegen.examples import NAMES, load;"
-            "[lnoc_codegen.api.generate(load(n), '/tmp/lnoc_layering/' + n) for n in ('dc_motor', 'vessel')];"
+            f"[lnoc_codegen.api.generate(load(n), {str(tmp_path)!r} + '/' + n) for n in ('dc_motor', 'vessel')];"
             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'host_tools'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

@@ -1,5 +1,6 @@
 """The receding-horizon optimum (host_tools/sil/nmpc.py), the tuned PID and `lnoc sil --vs nmpc`."""
 import json
+import pathlib
 
 import casadi as ca
 import numpy as np
@@ -134,8 +135,8 @@ def test_sil_vs_nmpc_on_a_users_own_model(capsys):
     # a model file of the user's (tests/plants/pendulum.py: its own sympy plant and an I/O map)
     # compares like a shipped one: its LNOC and the NMPC at its own T (mutation caught: the
     # comparison limited to the shipped names again)
-    assert main(["sil", "tests/plants/pendulum.py", "--vs", "nmpc", "--seconds", "1.0", "--no-variants",
-                 "--json"]) == 0
+    pendulum = pathlib.Path(__file__).parent / "plants" / "pendulum.py"   # absolute: xdist workers run elsewhere
+    assert main(["sil", str(pendulum), "--vs", "nmpc", "--seconds", "1.0", "--no-variants", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["comparison"]
     assert [r["controller"] for r in rows] == ["LNOC (the model: T=300ms)", "NMPC T=300ms"]
     assert rows[1]["solve_ms"]["failed"] == 0 and rows[1]["J_mean"] < rows[0]["J_mean"]

@@ -2,12 +2,15 @@
 from __future__ import annotations
 
 import json
+import pathlib
 
 import pytest
 
 from host_tools.cli import main
 from host_tools.sil import sampled_design as sd
 from lnoc_codegen.errors import ModelError
+
+PENDULUM = str(pathlib.Path(__file__).parent / "plants" / "pendulum.py")   # not relative: xdist workers run elsewhere
 
 
 def test_series_rounding():
@@ -58,8 +61,8 @@ def test_a_users_model_file_goes_through_the_design(tmp_path):
     # tests/plants/pendulum.py (the user's own plant and I/O map) is sampling-safe as written;
     # the same model with T = h gets the horizon rule's T (mutation caught: the rule applied
     # only to shipped names)
-    d = sd.design("tests/plants/pendulum.py")
+    d = sd.design(PENDULUM)
     assert d["sets"] == [] and d["closed_loop"]["model"] == d["closed_loop"]["designed"]
-    d = sd.design("tests/plants/pendulum.py", sets=["law.T=0.001"])
+    d = sd.design(PENDULUM, sets=["law.T=0.001"])
     assert d["sets"][0] == "law.T=0.01"
     assert d["closed_loop"]["designed"]["mean_abs_error"] < d["closed_loop"]["model"]["mean_abs_error"]
