@@ -7,7 +7,7 @@ cache, the schema registry), build/demo, build/fuzz, .hypothesis -- is then the 
 the subprocesses the tests start inherit it.  The user's schema cache (~/.cache/lnoc/telemetry) is
 the worker's own too (LNOC_SCHEMA_CACHE), unless the caller set it.  A test names a file of the
 checkout by an absolute path (ROOT / ..., Path(__file__)), never relative to the working directory.
-Without xdist (`pytest -p no:xdist`, `-n 0`) nothing changes: the checkout's own build/ is used."""
+With `-n 0` (one process, no xdist) nothing changes: the checkout's own build/ is used."""
 import json
 import os
 import pathlib
@@ -48,6 +48,16 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: item.path not in slow_files)   # stable: the order within a file is kept
 
 
+_OUTCOME = pytest.StashKey[str]()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = (yield).get_result()
+    if report.failed or item.stash.get(_OUTCOME, "passed") == "passed":
+        item.stash[_OUTCOME] = "failed" if report.failed else report.outcome
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
     """--cost-out: setup, call and teardown together, so a fixture's cost lands on its first test.
@@ -56,10 +66,11 @@ def pytest_runtest_protocol(item, nextitem):
     if not out:
         yield
         return
+    out = item.config.invocation_params.dir / out    # an xdist worker runs elsewhere (above)
     w0, c0 = time.monotonic(), _cpu_seconds()
     yield
     rec = {"test": item.nodeid, "file": item.nodeid.split("::")[0], "wall": round(time.monotonic() - w0, 3),
-           "cpu": round(_cpu_seconds() - c0, 3), "worker": os.environ.get("PYTEST_XDIST_WORKER", "main")}
+           "cpu": round(_cpu_seconds() - c0, 3), "outcome": item.stash.get(_OUTCOME, "?"), "worker": WORKER or "main"}
     fd = os.open(out, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)   # whole lines from every xdist worker
     try:
         os.write(fd, (json.dumps(rec) + "\n").encode())

@@ -97,8 +97,10 @@ def installed(tmp_path_factory):
         [py, "-c", "import setuptools as s, importlib.util as u; v = tuple(map(int, s.__version__.split('.')[:2])); "
                    "raise SystemExit(0 if v >= (70, 1) or (v >= (64, 0) and u.find_spec('wheel')) else 1)"],
         env=_env(), capture_output=True).returncode == 0
-    _run([py, "-m", "pip", "install", "-q", *(["--no-build-isolation"] if can_build else []), src], tmp,
-         "pip install (not editable)")
+    # --no-compile: no .pyc of sympy, numpy, casadi, ... ahead of time (half of the install's
+    # CPU: 41 -> 22 s measured); the test's imports compile what they use, as any first run does
+    _run([py, "-m", "pip", "install", "-q", "--no-compile", *(["--no-build-isolation"] if can_build else []), src],
+         tmp, "pip install (not editable)")
     print(f"\nvenv + pip install: {time.monotonic() - t0:.1f} s (build isolation: {not can_build})")
     return venv, wd
 

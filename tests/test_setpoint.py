@@ -93,8 +93,10 @@ def test_a_setpoint_step_in_pil_follows_the_designed_rise_time(tmp_path):
         shutil.copy(PLANTS / name, tmp_path / name)
     m = load(str(tmp_path / "tank_setpoint.py"))
     fw = build.build_firmware(m, build_dir=tmp_path / "fw")
-    t0, r0, r1 = 12.0, 0.25, 0.30
-    r = run.run_pil(fw.example, 30.0, fw=fw, rx=[(t0, encode_param_frame(fw.schema.schema_id, 1, {0: r1}))])
+    # 24 s, not the scenario's 30: the step at 12 s has its 90 % point by ~17 s and y_d is within
+    # 1e-3 of r1 from 12 + ln(0.05 / 1e-3) / omega = 19.8 s (1.2e-4 at 24 s)
+    t0, r0, r1, seconds = 12.0, 0.25, 0.30, 24.0
+    r = run.run_pil(fw.example, seconds, fw=fw, rx=[(t0, encode_param_frame(fw.schema.schema_id, 1, {0: r1}))])
 
     def rise(t, y):
         s = t >= t0
@@ -104,7 +106,7 @@ def test_a_setpoint_step_in_pil_follows_the_designed_rise_time(tmp_path):
     designed = prefilter.rise_time(1, m.reference.bandwidth)        # 4.39 s for omega = 0.5 rad/s
     pil = rise(r.plant_t, r.plant_output)
     assert abs(pil / designed - 1) <= 0.10, (pil, designed)
-    sil = run_closed_loop(m, 30.0, tune=[(t0, {"setpoint": r1})])
+    sil = run_closed_loop(m, seconds, tune=[(t0, {"setpoint": r1})])
     assert abs(pil - rise(sil.t, sil.y)) <= 0.02                      # the SIL predicts it
     assert r.stats["overruns"] == 0 and r.stats["params"]["revision"] == 1
     f = r.frames
