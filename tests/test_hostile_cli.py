@@ -21,6 +21,7 @@ EXAMPLES = int(os.environ.get("LNOC_HOSTILE_EXAMPLES", "2000"))  # CI: 2,000
 NUMBERS = ["nan", "inf", "-inf", "-1", "0", "1e300", "-1e300", "1e-300", "abc", "", "0x10", "1,5", " ", "1e12",
            "99999999999999999999", "-0", "0.005", "1e-9"]
 INTS = ["0", "-1", "1.5", "abc", "", "99999999999", "65536", "70000", "1e3", "nan", "2"]
+BENCH_STEPS = [x for x in INTS if x not in ("65536", "70000", "99999999999")]
 WORDS = ["", " ", "..", "/", "\x00x", "é", "a" * 300, "-", "--", "con", "a b", "\\", "%s", "{}", "$(true)"]
 
 
@@ -69,7 +70,10 @@ def command_lines(tmp: pathlib.Path):
                   opt(st.just("--telemetry-period-ms"), i), opt(st.just("--build-dir"), p)).map(_flat),
         st.tuples(st.just(["pil"]), m, st.tuples(st.just("--seconds"), n).map(list),
                   opt(st.just("--telemetry-period-ms"), i)).map(_flat),
-        st.tuples(st.just(["bench"]), m, st.tuples(st.just("--steps"), i).map(list), opt(st.just("--out"), p)).map(_flat),
+        # bench's steps: INTS but the large valid counts (65,536 steps was a ~90 s simavr replay, 90 %
+        # of this test's CPU); --steps 2 is the valid case drawn here
+        st.tuples(st.just(["bench"]), m, st.tuples(st.just("--steps"), st.sampled_from(BENCH_STEPS)).map(list),
+                  opt(st.just("--out"), p)).map(_flat),
         st.tuples(st.just(["soak"]), m, st.tuples(st.just("--hours"), n).map(list),
                   opt(st.just("--window-s"), n)).map(_flat),
         st.tuples(st.just(["log"]), st.sampled_from([["--port", "/dev/ttyNOPE"], ["--port", "socket://127.0.0.1:1"],
