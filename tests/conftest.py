@@ -1,7 +1,7 @@
 """Shared fixtures, and what makes the suite safe to run on several cores (pytest-xdist, `make test`).
 
 Every xdist worker runs in a working directory of its own, build/xdist/<worker> of the checkout,
-made here at import, before any test module imports the product.  Everything the tools write
+entered at pytest_configure, before any test module imports the product.  Everything the tools write
 relative to the working directory -- build/ (firmware, harnesses, generated code, the replay
 cache, the schema registry), build/demo, build/fuzz, .hypothesis -- is then the worker's own, and
 the subprocesses the tests start inherit it.  The user's schema cache (~/.cache/lnoc/telemetry) is
@@ -21,8 +21,15 @@ WORKER = os.environ.get("PYTEST_XDIST_WORKER")
 if WORKER:
     WORKER_DIR = ROOT / "build" / "xdist" / WORKER
     WORKER_DIR.mkdir(parents=True, exist_ok=True)
-    os.chdir(WORKER_DIR)
     os.environ.setdefault("LNOC_SCHEMA_CACHE", str(WORKER_DIR / "schema-cache"))
+
+
+def pytest_configure(config):
+    """The worker's chdir: after pytest has found testpaths (relative to the checkout: a chdir at
+    import made each worker warn 'No files were found in testpaths'), before any test module is
+    imported (collection)."""
+    if WORKER:
+        os.chdir(WORKER_DIR)
 
 
 def pytest_addoption(parser):
