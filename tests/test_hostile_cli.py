@@ -152,6 +152,7 @@ def test_hostile_command_lines(tmp_path_factory):
     (["demo", "--draws", "100000"], "--draws"),
     (["bench", "--host", "--vs", "casadi"], "--vs"),
     (["bench", "--host", "--steps", "10"], "--steps"),
+    (["bench", "example1", "--steps", "99999999999"], "--steps"),   # a 745 GiB allocation before
     (["generate", "--all", "--set", "law.T=0.5"], "--set"),
 ])
 def test_this_sessions_options_refuse_hostile_values_in_one_line(argv, field, capsys):

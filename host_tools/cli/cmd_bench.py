@@ -10,6 +10,9 @@ from host_tools.cli.common import positive, shipped_help, stdout
 from lnoc_codegen.scaling import NEURONS, STATES
 
 BENCH_STEPS = 500
+# the chip's replay holds every step's inputs and records on the host and runs them in simavr
+# (65,536 steps of dc_motor_pid take ~90 s): a bound, so a typo is a refusal, not a 745 GiB allocation
+MAX_STEPS = 100_000
 
 
 def register(subparsers) -> None:
@@ -129,8 +132,10 @@ def bench_program(name: str, fw, inputs: list[dict]) -> dict:
 def run(args) -> int:
     from lnoc_codegen.examples import NAMES
 
-    from lnoc_codegen.errors import ToolError
+    from lnoc_codegen.errors import ModelError, ToolError
 
+    if args.steps > MAX_STEPS:
+        raise ModelError("--steps", f"{args.steps:,} steps", f"give at most {MAX_STEPS:,} (the default is {BENCH_STEPS})")
     if args.generator:
         return _generator(args)
     args.out = args.out or pathlib.Path("build/bench.json")
