@@ -175,6 +175,34 @@ class Robust:
 
 @strict
 @dataclass
+class DeadZoneInverse:
+    """An input dead-zone of width d and its inverse in the law (beyond the thesis; Tao &
+    Kokotovic, "Adaptive control of plants with unknown dead-zones", IEEE TAC 39(1), 1994).
+    The plant sees dz(u) = u - d sgn(u) for |u| > d (0 inside), so its input term of (3.5)
+    is W2 phi2 u - Wd phi2 sgn(u) with Wd = W2 d: the auxiliary system learns Wd^ (the state
+    `Wd_0_0`) on the regressor -phi2 sgn~(u), and the law (3.13) inverts both terms,
+
+        u = (n + Wd^ phi2 sgn~(u_lin)) / (W2^ phi2),   u_lin = n / (W2^ phi2),
+
+    so that the plant receives the input the law asked for, the dead-zone's width d^ =
+    Wd^ / W2^ added in the direction of u.  sgn~(x) = min(max(x / width, -1), 1): the smooth
+    sign, linear within +-width (input units) so that u stays continuous through zero.
+    W0: the initial Wd^ (0: no dead-zone assumed); K: its learning gain."""
+
+    W0: float = 0.0
+    K: float = 0.0
+    width: float = 0.05
+
+
+def smooth_sign(x, width: float):
+    """sgn~(x) = min(max(x / width, -1), 1) as a sympy expression (a basis function for
+    Coulomb friction: a sign that is linear within +-width, so the model stays continuous)."""
+    z = sp.sympify(x) / sp.Float(width, 17)
+    return sp.Piecewise((-1, z < -1), (1, z > 1), (z, True))
+
+
+@strict
+@dataclass
 class SlidingModeAux:
     """The sliding-mode auxiliary system (3.6)/(3.8).
 
@@ -193,7 +221,28 @@ class SlidingModeAux:
     [1]: the sliding variable is the error itself and there is nothing to choose.
     lam: lambda > 0, the damping of the s-dynamics (3.10), 1/s: s' = -lambda s + ...
     K1, K2: the learning gains of W1 and W2 (one per basis function).
-    yhat0: the auxiliary system's initial output derivatives (default: zero)."""
+    yhat0: the auxiliary system's initial output derivatives (default: zero).
+
+    Beyond the thesis (docs/learning.md):
+    dead_zone: DeadZoneInverse(...): the input dead-zone, learnt, and its inverse in the law.
+    input_delay: the target's input-to-actuation delay d (s, 0 <= d < h): the input
+        regressors phi2 u (and the dead-zone's) are the input the plant receives over the
+        sample, (1 - d/h) u_k + (d/h) u_(k-1) (the previous step's input acts for d).
+    filter: a (rad/s): learn from the prediction error of the auxiliary system run on the
+        output and on every regressor through the same filter a / (s + a) (the filtered
+        parametric model of Ioannou & Sun 1996, section 4.3; the prediction error of Slotine &
+        Li's composite adaptive control, 1989), instead of from s (3.10).  The filtered
+        system's error is lambda_f = a; its derivative F[y^(rho-1)] comes from the output
+        itself (a (y - F[y]) for rho = 2), not from a differentiator, so that the learning is
+        not biased by the differentiator's lag and transients.  The auxiliary system (3.8)
+        itself still runs, without learning: it is then an observer of y^(rho-1).  rho <= 2.
+    observe: the law and the basis functions take y^(rho-1) from the auxiliary system's
+        y^ (3.8) (its value at the start of the step) instead of the measurement or the
+        differentiator: a model-based estimate, smoother than the differentiator's.
+    composite: gamma >= 0: add the tracking error to the learning (Slotine & Li's composite
+        adaptation): W^' -= gamma K r psi, r = e^(rho-1) + (g_(rho-2) / g_(rho-1)) e^(rho-2), the
+        law's errors and gains (r = e for rho = 1).
+    """
 
     phi1: Sequence[Any]
     phi2: Sequence[Any]
@@ -209,6 +258,11 @@ class SlidingModeAux:
     yhat0: Optional[Sequence[float]] = None
     scheme: str = "euler"
     robust: Optional[Robust] = None
+    dead_zone: Optional[DeadZoneInverse] = None
+    input_delay: float = 0.0
+    filter: Optional[float] = None
+    observe: bool = False
+    composite: float = 0.0
 
 
 @strict
@@ -501,13 +555,19 @@ LEGACY_SCENARIO_FIELDS = {"true_values": "true_values", "sil_plant": "plant", "s
                           "sil_seconds": "seconds", "final_window": "final_window"}
 
 
+# fields added after the hash was defined, left out of it at these values, so that a model
+# without them keeps its hash (and its generated files their header)
+_HASH_DEFAULTS = {"dead_zone": None, "input_delay": 0.0, "filter": None, "observe": False, "composite": 0.0}
+
+
 def _plain(obj) -> str:
     if obj is None:
         return "None"
     if hasattr(obj, "__dataclass_fields__"):
         # optional fields left at None (units) do not change the hash of models without them
         return repr({f.name: _plain(getattr(obj, f.name)) for f in fields(obj)
-                     if f.name != "doc" and not (f.name in ("units", "robust") and getattr(obj, f.name) is None)})
+                     if f.name != "doc" and not (f.name in ("units", "robust") and getattr(obj, f.name) is None)
+                     and not (f.name in _HASH_DEFAULTS and getattr(obj, f.name) == _HASH_DEFAULTS[f.name])})
     if isinstance(obj, (list, tuple)):
         return repr([_plain(o) for o in obj])
     return sp.srepr(obj) if isinstance(obj, sp.Basic) else repr(obj)

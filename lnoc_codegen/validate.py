@@ -13,7 +13,7 @@ import sympy as sp
 from lnoc_codegen.blocks import differentiator, law, sliding_aux
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.model import (
-    Differentiator, LnocLaw, LnocModel, Measured, Pid, Plant, Setpoint, SlidingModeAux, Y, t,
+    DeadZoneInverse, Differentiator, LnocLaw, LnocModel, Measured, Pid, Plant, Setpoint, SlidingModeAux, Y, t,
 )
 from lnoc_codegen.names import check_c_identifier
 from lnoc_codegen.symbolic import ReferenceError_, reference_derivatives, relative_degree
@@ -282,6 +282,45 @@ def _validate_aux(model: LnocModel, rho: int) -> None:
                                  "write basis functions in the plant states or in lnoc_codegen.model.Y")
             if any(sym in Y[:rho] and Y.index(sym) >= rho for sym in sp.sympify(e).free_symbols):
                 raise ModelError(f"{fname}[{i}]", "uses an output derivative of order >= rho", "use y .. y^(rho-1)")
+    _validate_aux_extensions(model, a, rho, order)
+
+
+def _validate_aux_extensions(model: LnocModel, a: SlidingModeAux, rho: int, order: int) -> None:
+    """The fields of SlidingModeAux beyond the thesis: dead_zone, input_delay, filter, observe, composite."""
+    h = float(model.h)
+    dz = a.dead_zone
+    if dz is not None:
+        if not isinstance(dz, DeadZoneInverse):
+            raise ModelError("aux.dead_zone", f"{dz!r} is not a DeadZoneInverse", "give DeadZoneInverse(W0=..., K=..., width=...)")
+        if len(a.phi2) != 1:
+            raise ModelError("aux.dead_zone", f"the dead-zone inverse needs one input basis function, phi2 has {len(a.phi2)}",
+                             "give phi2 = [one expression]")
+        number("aux.dead_zone.W0", dz.W0)
+        _positive("aux.dead_zone.K", dz.K)
+        _positive("aux.dead_zone.width", dz.width, "must be > 0: the smooth sign's linear band (input units)")
+    d = a.input_delay
+    if not (is_number(d) and 0.0 <= float(d) < h):
+        raise ModelError("aux.input_delay", f"{d!r} is not in [0, h = {h:g}) s",
+                         "give the target's input-to-actuation delay in seconds, below one sample")
+    if a.filter is not None:
+        _positive("aux.filter", a.filter, "must be > 0 rad/s: the filter a / (s + a) of the learning's prediction error")
+        if rho > 2 or order != 1:
+            raise ModelError("aux.filter", f"the filtered learning needs rho <= 2 and order 1 (rho = {rho}, order = {order})",
+                             "use order=1, or leave filter=None")
+        if float(a.filter) * h >= 1.0:
+            raise ModelError("aux.filter", f"a h = {float(a.filter) * h:g} >= 1: the filter is faster than the sampling",
+                             f"give a < 1 / h = {1 / h:g} rad/s")
+    if not isinstance(a.observe, bool):
+        raise ModelError("aux.observe", f"{a.observe!r} is not True or False", "give observe=True or False")
+    if a.observe and rho < 2:
+        raise ModelError("aux.observe", "with rho = 1 there is no derivative for the auxiliary system to observe",
+                         "leave observe=False")
+    g = a.composite
+    if not (is_number(g) and float(g) >= 0.0):
+        raise ModelError("aux.composite", f"{g!r} is not a number >= 0", "give gamma >= 0 (0: no tracking-error term)")
+    if float(g) > 0 and model.tunable and "law.T" in model.tunable:
+        raise ModelError("aux.composite", "the tracking-error term uses the law's gains, and law.T is tunable",
+                         "make law.T fixed, or leave composite=0")
 
 
 def check_units(model: LnocModel) -> dict[str, str]:

@@ -114,7 +114,7 @@ def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool 
     eq = equivalence(model, gen, traj.inputs[:EQUIVALENCE_STEPS])
     from lnoc_codegen.design import learning_advice, learning_margin
 
-    margins = learning_margin(gen.program, traj.inputs, traj.outputs)
+    margins = learning_margin(gen.program, traj.inputs, {**traj.outputs, **states_at_start(traj, gen.program)})
     design.findings += learning_advice(margins, getattr(model.aux, "scheme", "euler"))
     report = SilReport({
         "example": name,
@@ -284,14 +284,23 @@ def identification(traj, program, true_values: dict, final_window: float, excita
 
 
 def _signal_values(traj, program) -> dict:
-    """symbol name -> values per sample, for the inputs and outputs of the program."""
+    """symbol name -> values per sample, for the inputs and outputs of the program and its
+    states as each step starts (a regressor may be a state: the filtered learning's)."""
     env = {}
     for sig in program.inputs:
         env[str(sig.symbol)] = np.array([float(m[sig.name]) for m in traj.inputs])
     for sig in program.outputs:
         if sig.name in traj.outputs:
             env.setdefault(str(sig.symbol), np.asarray(traj.outputs[sig.name], dtype=float))
+    env.update({k: v for k, v in states_at_start(traj, program).items() if k not in env})
     return env
+
+
+def states_at_start(traj, program) -> dict:
+    """state name -> its value as each step starts (the recorded states are after each step)."""
+    init = {st.name: float(st.init) for st in program.states}
+    return {name: np.concatenate([[init.get(name, 0.0)], np.asarray(vals, dtype=float)[:-1]])
+            for name, vals in traj.states.items() if name in init}
 
 
 def regressor_matrix(traj, program, loop: dict, first: int = 0):

@@ -118,7 +118,7 @@ def design(ref, seed: int = 0, sets=(), seconds: float | None = None) -> dict:
     after = _closed_loop(designed, seconds)
     # rule 3 on the designed loop's own run
     gains = [f for f in ("K1", "K2") if hasattr(designed.aux, f)]
-    margins = learning_margin(after["program"], after["traj"].inputs, after["traj"].outputs)
+    margins = _margins(after)
     worst = max((m["max_ratio"] for m in margins), default=0.0)
     if gains and worst > LEARNING_RATIO:
         f = round_down(LEARNING_RATIO / worst)
@@ -131,7 +131,7 @@ def design(ref, seed: int = 0, sets=(), seconds: float | None = None) -> dict:
             new_sets.append(f"aux.{name}=[{', '.join(f'{v:g}' for v in new)}]")
         designed = load(ref, seed=seed, sets=[*sets, *new_sets])
         after = _closed_loop(designed, seconds)
-        margins = learning_margin(after["program"], after["traj"].inputs, after["traj"].outputs)
+        margins = _margins(after)
     else:
         rows.append({"field": "aux.K1, aux.K2" if gains else "aux", "was": None, "now": None,
                      "why": (f"h K ||phi||^2 reaches {worst:.3g} x the damping on the designed run "
@@ -159,6 +159,14 @@ def _closed_loop(model, seconds):
             "final_window_max_abs_error": summary["tracking"]["final_window_max_abs_error"],
             "J_final": summary["J_final"], "saturation_fraction": summary["saturation_fraction"]}
     return {"program": gen.program, "traj": traj, "summary": keep}
+
+
+def _margins(run) -> list:
+    from host_tools.sil.report import states_at_start
+    from lnoc_codegen.design import learning_margin
+
+    return learning_margin(run["program"], run["traj"].inputs,
+                           {**run["traj"].outputs, **states_at_start(run["traj"], run["program"])})
 
 
 def format_design(d: dict) -> str:

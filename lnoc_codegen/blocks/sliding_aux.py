@@ -41,6 +41,7 @@ the Lyapunov decrease, and the bound holds at every sample.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -223,6 +224,17 @@ class SlidingAuxSpec:
     W1: Learning = field(default_factory=Learning)
     W2: Learning = field(default_factory=Learning)
     robust: Modifications = NONE
+    # beyond the thesis (build_extended; model.SlidingModeAux's fields of the same names):
+    Wd: Learning = field(default_factory=Learning)   # the dead-zone's Wd^ on -phi2 sgn~(u)
+    dead_zone_width: float = 0.0                     # of sgn~, input units
+    delay: float = 0.0                               # input_delay / h, in [0, 1)
+    filter: float | None = None                      # a, rad/s: learn from the filtered prediction error
+    composite: float = 0.0                           # gamma of the tracking-error term
+
+    @property
+    def extended(self) -> bool:
+        """Uses build_extended (any of the fields beyond the thesis)."""
+        return bool(self.Wd.estimates) or self.delay > 0 or self.filter is not None or self.composite > 0
 
     def __post_init__(self):
         object.__setattr__(self, "alpha", tuple(float(a) for a in self.alpha))
@@ -245,7 +257,8 @@ class SlidingAuxSpec:
     def modified(self) -> bool:
         """Any robustness modification (then the learnt elements' updates are written here)."""
         m = self.robust
-        return m.leaks or m.ball is not None or float(m.dead_zone) > 0 or self.W1.boxed or self.W2.boxed
+        return (m.leaks or m.ball is not None or float(m.dead_zone) > 0 or self.W1.boxed or self.W2.boxed
+                or self.Wd.boxed)
 
 
 def build(spec: SlidingAuxSpec, *, ys, yhat, u, f1=None, M=None, energy=None):
@@ -299,3 +312,176 @@ def build(spec: SlidingAuxSpec, *, ys, yhat, u, f1=None, M=None, energy=None):
     else:
         block.updates += [(w, w - hh * k * s_next * p) for w, k, p in learnt]
     return block, s, s_next
+
+
+def build_extended(spec: SlidingAuxSpec, *, measured, y, yhat, u, f1, M, D=None, tracking=None, y0: float = 0.0):
+    """The auxiliary system (3.8) with what the thesis's leaves out (docs/learning.md):
+
+    - the input regressors as the plant receives them over the sample, u_d = u + delta (u_prev - u)
+      (delta = input_delay / h; the previous input acts for the first input_delay seconds);
+    - the dead-zone inverse's estimate Wd^ on the regressor -phi2 sgn~(u)_d (D = Wd^ phi2);
+    - with spec.filter = a: learning from the prediction error of the same auxiliary system
+      run on the output and on every regressor through F = a / (s + a) (exact zero-order-hold
+      discretisation, alpha = 1 - exp(-a h)):
+
+          y_f+   = y_f + alpha (y - y_f)                F[y]
+          chi_i+ = chi_i + alpha (psi_i - chi_i)        F[psi_i]
+          target = a (y - y_f)  (rho = 2: F[y'], from the output, no differentiator)
+                 = y_f          (rho = 1: F[y])
+          s_f    = yf^ - target,   yf^' = W^ chi - a s_f,   W^' = -K s_f chi
+
+      For constant W, F[y^(rho)] = W F[psi] = W chi, so s_f' = W~ chi - a s_f: (3.10) on the
+      filtered signals, the learning error free of the differentiator's lag and transients.
+      The auxiliary system (3.8) on `measured` then runs without learning, as an observer of
+      y^(rho-1) (model.SlidingModeAux.observe);
+    - composite (gamma > 0): W^' -= gamma K r psi with r = `tracking` (the law's error).
+
+    measured: [y .. y^(rho-1)] as measured or differentiated; y: the output's symbol; yhat: the
+    state symbols of (3.8); f1, M, D: the law's W1^ phi1, W2^ phi2 and Wd^ phi2; y0: the output at
+    x(0) (the filter's start).  Returns (block, s, s_learn, states): the new states (ir.State)."""
+    rho, order, alpha, lam, h = spec.rho, spec.order, spec.alpha, spec.lam, spec.h
+    a = spec.filter
+    what = [f"order {order}", f"lambda = {lam:g}", spec.scheme]
+    if a is not None:
+        what.append(f"learning from the prediction error through a / (s + a), a = {a:g} rad/s")
+    if spec.Wd.estimates:
+        what.append("dead-zone inverse")
+    if spec.delay > 0:
+        what.append(f"input delay {spec.delay:g} h")
+    if spec.composite > 0:
+        what.append(f"composite gamma = {spec.composite:g}")
+    block = ir.Block("aux", "sliding-mode auxiliary system (3.8), " + ", ".join(what))
+    states = []
+    hh, delta = num(h), float(spec.delay)
+
+    # the input as the plant receives it over the sample
+    u_d = u
+    if delta > 0:
+        u_prev = real("aux_u_prev")
+        states.append(ir.State("aux_u_prev", u_prev, 0.0, "the previous step's input (acts for input_delay)"))
+        u_d = block.assign(real("aux_u_d"), u + num(delta) * (u_prev - u))
+        block.updates.append((u_prev, u))
+    sg_d = None
+    if spec.Wd.estimates:
+        sg = block.assign(real("aux_sgn_u"), smooth_sign(u, spec.dead_zone_width))
+        sg_d = sg
+        if delta > 0:   # sgn~ of the previous input, from its state (no second state)
+            sg_prev = block.assign(real("aux_sgn_u_prev"), smooth_sign(real("aux_u_prev"), spec.dead_zone_width))
+            sg_d = block.assign(real("aux_sgn_u_d"), sg + num(delta) * (sg_prev - sg))
+
+    lo = rho - order
+    yt = [yhat[i] - measured[lo + i] for i in range(order)]
+    s = block.assign(real("s"), sum(num(alpha[i]) * yt[i] for i in range(order)))
+    drive = f1 + M * u_d - (D * sg_d if D is not None else 0)
+    top = drive - sum(num(alpha[i]) * yt[i + 1] for i in range(order - 1)) - num(lam) * s
+    top = block.assign(real("aux_rate"), top)
+    items = spec.W1.items() + spec.W2.items(u_d) + (spec.Wd.items(-sg_d) if sg_d is not None else [])
+
+    if a is None:   # learning from s (3.10), as the thesis, on the regressors above
+        return _learn(block, spec, items, s, top, yhat, measured, lo, tracking) + (states,)
+
+    # (3.8) as an observer: no learning from s
+    for i in range(order - 1):
+        block.rates.append((yhat[i], yhat[i + 1]))
+    block.rates.append((yhat[order - 1], top))
+    # the filtered auxiliary system and its learning
+    alpha_f = 1.0 - math.exp(-float(a) * h)
+    al = num(alpha_f)
+    chis, fitems = [], []
+    for j, (w, k, p, box, w0) in enumerate(items):
+        chi = real(f"aux_chi{j}")
+        states.append(ir.State(f"aux_chi{j}", chi, 0.0, f"F[{p}], the filtered regressor of {w}"))
+        block.updates.append((chi, chi + al * (p - chi)))
+        chis.append(chi)
+        fitems.append((w, k, chi, box, w0))
+    pred = sum(w * chi for (w, *_), chi in zip(items, chis))
+    if rho == 2:
+        s_f, z_next = _filtered_error_rho2(block, states, y, float(a), alpha_f, float(y0))
+    else:   # rho = 1: the filtered system tracks F[y] itself
+        yf, yfh = real("aux_yf"), real("aux_yfhat")
+        states += [ir.State("aux_yf", yf, float(y0), "F[y], the output through a / (s + a)"),
+                   ir.State("aux_yfhat", yfh, float(y0), "the filtered auxiliary system's F[y]")]
+        block.updates.append((yf, yf + al * (y - yf)))
+        s_f = block.assign(real("s_f"), yfh - yf)
+        z_next = (yfh, yfh)
+    top_f = block.assign(real("aux_rate_f"), pred - num(a) * s_f)
+    z, base = z_next
+    if spec.scheme == "euler":
+        block.updates.append((z, base + hh * top_f))
+        s_l = s_f
+    else:   # implicit in s_f, as _learn's (the measurement held over the step)
+        G = block.assign(real("aux_G"), sum(num(k) * chi * chi for (_, k, chi, _, _) in fitems))
+        s_l = block.assign(real("s_next"), (s_f + hh * top_f) / (1 + num(h * h) * G))
+        block.updates.append((z, base + hh * top_f - num(h * h) * G * s_l))
+    block.updates += _updates(block, spec, fitems, items, s_l, tracking)
+    return block, s, s_l, states
+
+
+def _filtered_error_rho2(block, states, y, a: float, alpha_f: float, y0: float):
+    """s_f = yf^ - F[y'] for rho = 2 without the cancellation of two large numbers.
+
+    F[y'] = a d with d = y - F[y]; in float, y - F[y] (both ~y) and yf^ - a d (both ~y') would
+    lose most of their digits, and the learning integrates that error.  So the filter is kept
+    as d and the filtered system as Z = yf^ - a (1 - alpha) d_(k-1), both small:
+
+        Delta = y_k - y_(k-1)                        (exact for nearby samples, Sterbenz)
+        d_k   = Delta + (1 - alpha) d_(k-1)          (= y_k - F[y]_k)
+        s_f   = Z_k - a Delta                        (= yf^_k - a d_k)
+        Z_(k+1) = Z_k + (yf^_(k+1) - yf^_k) - a (1 - alpha) (Delta - alpha d_(k-1))
+
+    Returns (s_f, (Z, Z - a (1 - alpha) (Delta - alpha d_(k-1)))): the caller adds the step of
+    yf^ to the second to make Z's next value."""
+    prev, dd, Z = real("aux_y_prev"), real("aux_d"), real("aux_Z")
+    states += [ir.State("aux_y_prev", prev, y0, "the previous sample of y (the filter's difference)"),
+               ir.State("aux_d", dd, 0.0, "d = y - F[y] at the previous sample, F = a / (s + a)"),
+               ir.State("aux_Z", Z, 0.0, "Z = yf^ - a (1 - alpha) d_(k-1): the filtered auxiliary system")]
+    delta = block.assign(real("aux_dy"), y - prev)
+    d = block.assign(real("aux_dk"), delta + num(1.0 - alpha_f) * dd)
+    s_f = block.assign(real("s_f"), Z - num(a) * delta)
+    block.updates += [(prev, y), (dd, d)]
+    return s_f, (Z, Z - num(a * (1.0 - alpha_f)) * (delta - num(alpha_f) * dd))
+
+
+def _learn(block, spec, items, s, top, yhat, measured, lo, tracking):
+    """Learning from s (3.10) on `items` (the thesis's law, with build's schemes)."""
+    order, alpha, h = spec.order, spec.alpha, spec.h
+    hh = num(h)
+    if spec.scheme == "euler":
+        for i in range(order - 1):
+            block.rates.append((yhat[i], yhat[i + 1]))
+        block.rates.append((yhat[order - 1], top))
+        block.updates += _updates(block, spec, items, items, s, tracking)
+        return block, s, s
+    G = block.assign(real("aux_G"), sum(num(k) * p * p for _, k, p, _, _ in items))
+    nxt = [yhat[i] + hh * yhat[i + 1] for i in range(order - 1)] + [yhat[order - 1] + hh * top]
+    s_pred = sum(num(alpha[i]) * (nxt[i] - measured[lo + i]) for i in range(order))
+    s_next = block.assign(real("s_next"), s_pred / (1 + num(h * h) * G))
+    block.updates += [(yhat[i], nxt[i]) for i in range(order - 1)]
+    block.updates.append((yhat[order - 1], nxt[order - 1] - num(h * h) * G * s_next))
+    block.updates += _updates(block, spec, items, items, s_next, tracking)
+    return block, s, s_next
+
+
+def _updates(block, spec, items, raw, s_l, tracking):
+    """The next values of the learnt elements: items (w, k, regressor, box, w0) learn from s_l;
+    with composite gamma, W^ -= h gamma k r psi too (psi from `raw`, the unfiltered regressors)."""
+    mods = spec.robust
+    delta = float(mods.dead_zone)
+    if delta > 0:
+        s_l = block.assign(real("s_learn"), dead_zone(s_l, delta))
+    if spec.composite > 0 and tracking is not None:
+        r = block.assign(real("aux_r"), tracking)
+        gam, hh = num(spec.composite), num(spec.h)
+        out = []
+        for (w, k, p, box, _), (_, _, psi, _, _) in zip(items, raw):
+            out.append((w, clamp_box(w - hh * num(k) * (s_l * p + gam * r * psi), box)))
+        return out
+    if spec.modified or delta > 0:
+        return robust_updates(block, [it + (s_l,) for it in items], spec.h, mods, "aux")
+    return [(w, w - num(spec.h * float(k)) * s_l * p) for w, k, p, _, _ in items]
+
+
+def smooth_sign(x, width: float):
+    """min(max(x / width, -1), 1) (model.DeadZoneInverse)."""
+    z = num(1.0 / float(width)) * x
+    return sp.Piecewise((-1, z < -1), (1, z > 1), (z, True))

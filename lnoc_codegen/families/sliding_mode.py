@@ -55,6 +55,8 @@ def estimate_table(model: LnocModel, facts: Facts | None = None) -> dict:
     for prefix, W0, K, adapt in (("W1", a.W1_0, a.K1, a.W1_adapt), ("W2", a.W2_0, a.K2, a.W2_adapt)):
         for i, (w0, k) in enumerate(zip(W0, K)):
             out[f"{prefix}_0_{i}"] = (float(w0), float(k), bool(adapt[i]) if adapt is not None else True)
+    if getattr(a, "dead_zone", None) is not None:
+        out["Wd_0_0"] = (float(a.dead_zone.W0), float(a.dead_zone.K), True)
     return out
 
 
@@ -81,8 +83,13 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
         return e
 
     if isinstance(model.law, LnocLaw):
-        phi1 = raw_phi1 = [controller_expr(e) for e in aux.phi1]
-        phi2 = raw_phi2 = [controller_expr(e) for e in aux.phi2]
+        order = aux.order if aux.order is not None else rho
+        yhat = [real(f"aux_yhat{rho - order + i}") for i in range(order)]
+        # observe: the law and the basis take y^(rho-1) from the auxiliary system's y^ (its state)
+        seen = {Y[rho - 1]: yhat[-1]} if aux.observe and rho > 1 else {}
+        phi1 = raw_phi1 = [controller_expr(e).xreplace(seen) for e in aux.phi1]
+        phi2 = raw_phi2 = [controller_expr(e).xreplace(seen) for e in aux.phi2]
+        ys_law = [v.xreplace(seen) for v in ys]
         for x in measured_states:
             inputs.append(ir.Signal(str(x), x, f"measured plant state {x}", front.units.get(str(x), "")))
         W1 = [real(f"W1_0_{i}") for i in range(len(phi1))]
@@ -93,10 +100,16 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
             states.append(ir.State(str(w), w, float(v), "estimate of W1 (3.8)" if a else "known element of W1", estimate=a))
         for w, v, a in zip(W2, aux.W2_0, adapt2):
             states.append(ir.State(str(w), w, float(v), "estimate of W2 (3.8)" if a else "known element of W2", estimate=a))
+        dz = aux.dead_zone
+        Wd = [real("Wd_0_0")] if dz is not None else None
+        if dz is not None:
+            states.append(ir.State("Wd_0_0", Wd[0], float(dz.W0), "estimate of the dead-zone's Wd = W2 d "
+                                   "(model.DeadZoneInverse)", estimate=True))
         L = model.law
         lspec = law.LawSpec(rho=rho, T=tunable(model, "law.T", L.T), Q=tunable(model, "law.Q", L.Q),
                             nu=tunable(model, "law.nu", L.nu), regularisation=L.regularisation)
-        lblock, u_raw, f1, M, phi1, phi2 = law.build(lspec, ref=refs, ys=ys, W1=W1, phi1=phi1, W2=W2, phi2=phi2)
+        lblock, u_raw, f1, M, phi1, phi2, D = law.build(lspec, ref=refs, ys=ys_law, W1=W1, phi1=phi1, W2=W2, phi2=phi2,
+                                                        Wd=Wd, dead_zone_width=dz.width if dz is not None else None)
         blocks.append(lblock)
     else:
         pspec = pid.PidSpec(Kp=model.law.Kp, Ki=model.law.Ki, Kd=model.law.Kd)
@@ -115,8 +128,6 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
                ir.Signal("u_raw", u_raw, "law output", front.u_unit)] + outputs
 
     if isinstance(model.law, LnocLaw):
-        order = aux.order if aux.order is not None else rho
-        yhat = [real(f"aux_yhat{rho - order + i}") for i in range(order)]
         y0 = list(aux.yhat0) if aux.yhat0 is not None else [0.0] * order
         states = states[: len(states)] + [
             ir.State(str(s), s, float(v), f"auxiliary y^({rho - order + i}) (3.8)") for i, (s, v) in enumerate(zip(yhat, y0))
@@ -124,6 +135,8 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
         rob = aux.robust
         box = dict(rob.box or {}) if rob is not None else {}
         nominal = {str(w): float(v) for w, v in zip(W1 + W2, list(aux.W1_0) + list(aux.W2_0))}
+        if dz is not None:
+            nominal["Wd_0_0"] = float(dz.W0)
         nominal.update({k: float(v) for k, v in ((rob.nominal or {}) if rob is not None else {}).items()})
         robust_of = (lambda Ws: dict(box=[box.get(str(w)) for w in Ws], nominal=[nominal[str(w)] for w in Ws])) \
             if rob is not None else (lambda Ws: {})
@@ -131,8 +144,18 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
             rho=rho, order=order, alpha=aux.alpha, lam=aux.lam, h=model.h, scheme=aux.scheme,
             W1=sliding_aux.Learning(basis=phi1, estimates=W1, gains=aux.K1, adapt=adapt1, **robust_of(W1)),
             W2=sliding_aux.Learning(basis=phi2, estimates=W2, gains=aux.K2, adapt=adapt2, **robust_of(W2)),
+            Wd=sliding_aux.Learning(basis=phi2, estimates=Wd, gains=[dz.K], adapt=[True], **robust_of(Wd))
+            if dz is not None else sliding_aux.Learning(),
+            dead_zone_width=float(dz.width) if dz is not None else 0.0,
+            delay=float(aux.input_delay) / float(model.h), filter=aux.filter, composite=float(aux.composite),
             robust=sliding_aux.Modifications.of(rob))
-        ablock, s, _ = sliding_aux.build(aspec, ys=ys, yhat=yhat, u=u, f1=f1, M=M)
+        if aspec.extended:
+            ablock, s, _, extra = sliding_aux.build_extended(
+                aspec, measured=ys, y=Y[0], yhat=yhat, u=u, f1=f1, M=M, D=D, tracking=_tracking(lblock, rho, L.T),
+                y0=float(sp.sympify(model.plant.output).subs(dict(zip(model.plant.states, model.plant.x0)))))
+            states += extra
+        else:
+            ablock, s, _ = sliding_aux.build(aspec, ys=ys, yhat=yhat, u=u, f1=f1, M=M)
         blocks.append(ablock)
         outputs.append(ir.Signal("s", s, "sliding variable (3.7)"))
 
@@ -144,12 +167,38 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
         sensors=sensors(model, inputs),
     )
     if isinstance(model.law, LnocLaw):
-        energy = sum(k * p**2 for k, p, on in zip(aux.K1, raw_phi1, adapt1) if on)
-        energy += sum(k * (p * u) ** 2 for k, p, on in zip(aux.K2, raw_phi2, adapt2) if on)
-        prog.learning.append(("s (3.10)", model.h * energy, float(aux.lam)))
-        # what each estimate learns from (host tools: the excitation of the regressor)
+        # what each estimate learns from (host tools: the excitation of the regressor; design: the
+        # learning margin), in inputs, outputs and states
         basis = [(w, k, p) for w, k, p, on in zip(W1, aux.K1, raw_phi1, adapt1) if on]
-        basis += [(w, k, p * u) for w, k, p, on in zip(W2, aux.K2, raw_phi2, adapt2) if on]
-        prog.meta["regressors"] = [{"loop": "s (3.10)", "damping": float(aux.lam),
+        if aspec.extended:
+            u_d = u + (aspec.delay * (real("aux_u_prev") - u) if aspec.delay > 0 else 0)
+            basis += [(w, k, p * u_d) for w, k, p, on in zip(W2, aux.K2, raw_phi2, adapt2) if on]
+            if dz is not None:
+                sg = sliding_aux.smooth_sign(u, dz.width)
+                sg_d = sg + (aspec.delay * (sliding_aux.smooth_sign(real("aux_u_prev"), dz.width) - sg)
+                             if aspec.delay > 0 else 0)
+                basis.append((Wd[0], dz.K, -raw_phi2[0] * sg_d))
+            if aux.filter is not None:   # the filtered regressors are states, in the same order
+                basis = [(w, k, real(f"aux_chi{j}")) for j, (w, k, _) in enumerate(basis)]
+        else:
+            basis += [(w, k, p * u) for w, k, p, on in zip(W2, aux.K2, raw_phi2, adapt2) if on]
+        loop, damping = ("s_f (filtered 3.10)", float(aux.filter)) if aux.filter is not None else \
+            ("s (3.10)", float(aux.lam))
+        prog.learning.append((loop, model.h * sum(k * p ** 2 for _, k, p in basis), damping))
+        prog.meta["regressors"] = [{"loop": loop, "damping": damping,
                                     "estimates": [[str(w), float(k), str(p)] for w, k, p in basis]}]
     return finish(prog, model)
+
+
+def _tracking(lblock, rho: int, T):
+    """r of the composite term: e^(rho-1) + (g_(rho-2) / g_(rho-1)) e^(rho-2) from the law's error
+    signals law_e{j} and gains g_j = v_j / kappa (3.13); e for rho = 1."""
+    from lnoc_codegen.symbolic import law_weights
+
+    e = [real(f"law_e{j}") for j in range(rho)]
+    if rho == 1:
+        return e[0]
+    v, kappa = law_weights(rho, float(T)) if isinstance(T, (int, float)) else (None, None)
+    if v is None:
+        return None
+    return e[rho - 1] + sp.Float(float(v[rho - 2] / v[rho - 1]), 17) * e[rho - 2]
