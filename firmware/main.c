@@ -245,9 +245,17 @@ static void control_step(void)
     /* One call.  The generated <model>_output / <model>_update pair would write the actuators
      * before the learning (input-to-actuation delay ~0.3 ms instead of 0.46 ms, measured on the
      * thesis's motor example) but costs ~260 cycles a step more; against an 8,000-cycle budget
-     * the single step wins, and the SIL models the delay (the scenario's latency). */
+     * the single step wins, and the SIL models the delay (the scenario's latency).  A controller
+     * whose learning runs every N-th step (its header defines <MODEL>_OUTPUT_FIRST, the build
+     * passes LNOC_OUTPUT_FIRST) takes the pair: its step's length varies, its output part's not,
+     * so the delay the SIL models stays the same every step. */
     REGION_BEGIN(t_step);
+#ifdef LNOC_OUTPUT_FIRST
+    M_(_work_t) work;
+    unsigned status = M_(_output)(&lnoc_ctrl_state, &in, &out, &work);
+#else
     unsigned status = M_(_step)(&lnoc_ctrl_state, &in, &out);
+#endif
     REGION_END(step, t_step);
     REGION_BEGIN(t_post);
 #ifdef LNOC_TEST_SLOW_FROM_TICK
@@ -273,11 +281,16 @@ static void control_step(void)
             lnoc_io_lock();
         }
     }
-    /* the actuators are written last, so the input-to-actuation delay is the step itself */
+    /* the actuators are written last, so the input-to-actuation delay is the step itself
+     * (with LNOC_OUTPUT_FIRST its output part; the update part follows) */
     REGION_END(post, t_post);
     uint16_t c = cycles_since(t0, cycle_overhead);
     if (c > lnoc_stats.latency_max) lnoc_stats.latency_max = c;
     lnoc_stats.latency_sum += c;
+#ifdef LNOC_OUTPUT_FIRST
+    M_(_update)(&lnoc_ctrl_state, &in, &out, &work);
+    c = cycles_since(t0, cycle_overhead);
+#endif
     lnoc_stats.cycles_last = c;
     if (c < lnoc_stats.cycles_min) lnoc_stats.cycles_min = c;
     if (c > lnoc_stats.cycles_max) lnoc_stats.cycles_max = c;

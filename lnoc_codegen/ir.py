@@ -188,6 +188,12 @@ class Block:
     # (symbol, expression in the tunable parameters): a constant of this block that depends on
     # tunables, kept in the state and recomputed only when a tunable changes (<model>_tune)
     derived: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    # a block that runs only on some steps: `gate` (a condition on the state and the earlier
+    # blocks' signals) true, its signals and updates as usual; false, none of its signals is
+    # computed and its states take `else_updates` (state, next value from earlier signals),
+    # or hold.  Its signals are its own: no later block reads them.  In C an `if`.
+    gate: object = None
+    else_updates: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
 
     def assign(self, symbol: sp.Symbol, expr) -> sp.Symbol:
         self.assigns.append((symbol, sp.sympify(expr)))
@@ -284,15 +290,29 @@ class StepProgram:
             known |= {sym for sym, _ in lb.sums}
         known |= {p.symbol for p in self.phases} | {self.tick}
         known |= {s for p in self.phases if p.tabulated for s in (p.sin_symbol, p.cos_symbol)}
+        own = {}   # a gated block's signals, known to it alone
         for b in self.blocks:
+            if b.gate is not None:
+                missing = sp.sympify(b.gate).free_symbols - known
+                if missing:
+                    raise ValueError(f"block {b.name}: its gate uses undefined {sorted(map(str, missing))}")
+                for sym, expr in b.else_updates:
+                    missing = expr.free_symbols - known
+                    if missing:
+                        raise ValueError(f"block {b.name}: else {sym} uses undefined {sorted(map(str, missing))}")
+            local = set(known)
             for sym, expr in b.assigns:
-                missing = expr.free_symbols - known
+                missing = expr.free_symbols - local
                 if missing:
                     raise ValueError(f"block {b.name}: {sym} uses undefined {sorted(map(str, missing))}")
-                known.add(sym)
+                local.add(sym)
+            if b.gate is None:
+                known = local
+            else:
+                own[id(b)] = local
         for b in self.blocks:
             for sym, expr in b.updates:
-                missing = expr.free_symbols - known
+                missing = expr.free_symbols - own.get(id(b), known)
                 if missing:
                     raise ValueError(f"block {b.name}: next {sym} uses undefined {sorted(map(str, missing))}")
         assigned = {s for b in self.blocks for s, _ in b.assigns} | {i.symbol for i in self.inputs}

@@ -36,6 +36,10 @@ class LoweredBlock:
     layer: object = None  # the ir.LayerBlock when this block is a loop
     tables: dict = field(default_factory=dict)  # name -> values of the block's TableReads
     large: bool = False  # lowered by linear_cse, printed in sympy's term order (LARGE_BLOCK_DOC)
+    gate: object = None   # ir.Block.gate: the lines run only when it holds
+    # a gated block's next values when the gate is false: (next symbol, expression), one per state
+    # it updates (the state itself where the block gives none)
+    otherwise: list = field(default_factory=list)
 
 
 class TableRead(sp.Function):
@@ -561,5 +565,9 @@ def lower(program: ir.StepProgram, cse: bool = True) -> list[LoweredBlock]:
             line.expr = share_coefficients(factor_common(line.expr))
         share_scaled_factors(lb)
         tabulate_references(program, lb)
+        if b.gate is not None:
+            lb.gate = b.gate
+            other = dict(b.else_updates)
+            lb.otherwise = [(next_symbol(s), other.get(s, s)) for s, _ in b.updates]
         out.append(lb)
     return out

@@ -194,6 +194,7 @@ class DeadZoneInverse:
     width: float = 0.05
 
 
+
 def smooth_sign(x, width: float):
     """sgn~(x) = min(max(x / width, -1), 1) as a sympy expression (a basis function for
     Coulomb friction: a sign that is linear within +-width, so the model stays continuous)."""
@@ -242,6 +243,9 @@ class SlidingModeAux:
     composite: gamma >= 0: add the tracking error to the learning (Slotine & Li's composite
         adaptation): W^' -= gamma K r psi, r = e^(rho-1) + (g_(rho-2) / g_(rho-1)) e^(rho-2), the
         law's errors and gains (r = e for rho = 1).
+    learn_every: N >= 1: the estimates take their update every N-th step, N times as large (the
+        same rate per second), so that N - 1 steps in N are lighter (on the chip, a telemetry
+        frame fits beside them); the auxiliary system and its filters still run every step.
     """
 
     phi1: Sequence[Any]
@@ -263,6 +267,7 @@ class SlidingModeAux:
     filter: Optional[float] = None
     observe: bool = False
     composite: float = 0.0
+    learn_every: int = 1
 
 
 @strict
@@ -359,16 +364,33 @@ class LnocLaw:
     T: the horizon of (3.3), s; it sets the law's gains, v_j / kappa ~ T^(j - rho): a larger T
     is gentler; under sampling it needs T > T_min, which lnoc check prints for the model's h.
     Q: the weight of the tracking error in (3.3), a scalar or one per output.
-    nu: the Tikhonov weight: u = M n / (M^2 + nu / Q) with M the input gain's estimate
-    W2^ phi2; it does not interact with T (the factor M^2 / (M^2 + nu / Q) is the same at every
-    T) and matters only where |M| nears sqrt(nu / Q), e.g. an estimate crossing zero.
+    nu: the Tikhonov weight.  None (the default) is the family's: NU_DEFAULT = 1e-6 for the
+    sliding-mode and model-free laws (Remark 1), u = M n / (M^2 + nu / Q) with M the input
+    gain's estimate W2^ phi2, whose n is already divided by kappa: there it does not interact
+    with T (the factor M^2 / (M^2 + nu / Q) is the same at every T) and matters only where |M|
+    nears sqrt(nu / Q), e.g. an estimate crossing zero.  For the state-feedback law (2.26), whose
+    nu enters as (T R + nu I) / kappa beside M^T Q M, it does interact with T: nu = NU_DEFAULT
+    kappa(T) max(Q) max(1, ||M0||^2) (M0 = L_g^ L_f^^(rho-1) h at x(0) and the initial
+    estimates), the same relative regularisation at every T.  Left at 1e-6 instead, nu / kappa
+    grows as T^-(2 rho + 1): at rho = 2 and T = 0.02 s it is 6,250 times M^T Q M = 1, and u ~ 0
+    (docs/discretisation.md section 5).
     R: the control weight of (2.4) (state feedback), a scalar or one per input."""
 
     T: float
     Q: Any = 1.0  # scalar or per-output diagonal
-    nu: float = 1e-6
+    nu: Optional[float] = None
     regularisation: str = "tikhonov"
     R: Any = 0.0  # control weight of (2.4), scalar or per-input diagonal (state-feedback family)
+
+
+NU_DEFAULT = 1e-6
+"""Remark 1's nu, the sliding-mode and model-free laws' default (LnocLaw.nu = None)."""
+
+
+def nu_of(law) -> float:
+    """The law's nu, NU_DEFAULT where the model leaves it to the family (the state-feedback
+    family scales its own: lnoc_codegen.families.state_feedback.effective_nu)."""
+    return NU_DEFAULT if law.nu is None else law.nu
 
 
 @strict
@@ -495,7 +517,7 @@ class LnocModel:
             (
                 self.name, self.h, self.relative_degree,
                 _plain(self.reference) if isinstance(self.reference, Setpoint) else sp.srepr(sp.sympify(self.reference)),
-                _plain(self.plant), _plain(self.law), _plain(self.aux),
+                _plain(self.plant), _plain(self._hashed_law()), _plain(self.aux),
                 sorted((k, _plain(v)) for k, v in self.derivatives.items()),
                 sorted((str(k), str(v)) for k, v in self.state_map.items()),
                 self.saturation, self.output_name,
@@ -507,6 +529,18 @@ class LnocModel:
                if isinstance(self.tunable, dict) and self.tunable else ())
         )
         return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+    def _hashed_law(self):
+        """The law as the hash sees it: a nu left to a family whose default is the constant
+        NU_DEFAULT is that constant (so those models keep the hash they had when it was the
+        field's default); the state-feedback family's scaled default stays None (its value
+        follows T, Q and the estimates, which the hash has)."""
+        law = self.law
+        if isinstance(law, LnocLaw) and law.nu is None and not isinstance(self.aux, StateAux):
+            import dataclasses as _dc
+
+            return _dc.replace(law, nu=NU_DEFAULT)
+        return law
 
     def declared_input_ranges(self, inputs: Sequence[str]) -> dict:
         """`input_ranges` checked against the controller's inputs (their names, in order):
@@ -557,7 +591,8 @@ LEGACY_SCENARIO_FIELDS = {"true_values": "true_values", "sil_plant": "plant", "s
 
 # fields added after the hash was defined, left out of it at these values, so that a model
 # without them keeps its hash (and its generated files their header)
-_HASH_DEFAULTS = {"dead_zone": None, "input_delay": 0.0, "filter": None, "observe": False, "composite": 0.0}
+_HASH_DEFAULTS = {"dead_zone": None, "input_delay": 0.0, "filter": None, "observe": False, "composite": 0.0,
+                  "learn_every": 1}
 
 
 def _plain(obj) -> str:

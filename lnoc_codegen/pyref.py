@@ -30,10 +30,15 @@ class ReferenceStep:
         self._reference_outputs = set(program.reference_outputs())
         self._u_like = set(program.u_names) | set(program.u_raw_names)
         self._u_pairs = list(zip(program.u_names, program.u_raw_names))
+        self._gated = []   # (gate fn, its args, on fn, off fn, targets, args) of each gated block (ir.Block.gate)
         for b in program.blocks:
             if isinstance(b, ir.LayerBlock):
                 self._stages.append((b, None, _Layer(b)))
                 known += [sym for sym, _ in b.sums]
+                continue
+            if b.gate is not None:
+                self._stages.append(("gate", len(self._gated), None))
+                self._gated.append(self._gated_block(b, list(known)))
                 continue
             for target, expr in b.assigns:
                 args = sorted(expr.free_symbols, key=str)
@@ -41,11 +46,25 @@ class ReferenceStep:
                 known.append(target)
             if b is program.blocks[0] and self._reference_outputs:
                 self._n_reference = len(self._stages)
-        upd = [(s, e) for b in program.blocks for s, e in b.updates]
+        upd = [(s, e) for b in program.blocks if b.gate is None for s, e in b.updates]
         self._upd_targets = [s for s, _ in upd]
         self._upd_args = list(known)
         self._upd = sp.lambdify(self._upd_args, [e for _, e in upd], modules=MODULES) if upd else None
         self.reset()
+
+    @staticmethod
+    def _gated_block(b, known: list) -> tuple:
+        """A gated block as functions of the signals before it: the gate, and the block's next
+        values when it runs (its own signals substituted in) and when it does not."""
+        defs = {}
+        for target, expr in b.assigns:
+            defs[target] = expr.xreplace(defs)
+        targets = [s for s, _ in b.updates]
+        other = dict(b.else_updates)
+        gate_args = sorted(sp.sympify(b.gate).free_symbols, key=str)
+        return (sp.lambdify(gate_args, b.gate, modules=MODULES), gate_args,
+                sp.lambdify(known, [e.xreplace(defs) for _, e in b.updates], modules=MODULES),
+                sp.lambdify(known, [other.get(s, s) for s in targets], modules=MODULES), targets, known)
 
     def reset(self, init: dict | None = None) -> None:
         self.state = {s.symbol: float(s.init) for s in self.program.states}
@@ -97,8 +116,13 @@ class ReferenceStep:
         env[p.tick] = float(self.tick)
         if p.inputs_refused(inputs):
             return self._refuse(env)
-        layers = []
+        layers, gated = [], []
         for target, args, fn in self._stages:
+            if target == "gate":   # a gated block: its next values, from the signals before it
+                g, gargs, on, off, targets, kargs = self._gated[args]
+                vals = [env[a] for a in kargs]
+                gated.append((targets, (on if bool(g(*[env[a] for a in gargs])) else off)(*vals)))
+                continue
             if args is None:  # a layer: its loop, vectorised
                 env.update(fn.forward(env, self.arrays))
                 layers.append(fn)
@@ -110,6 +134,9 @@ class ReferenceStep:
         if self._upd is not None:
             nxt = self._upd(*[env[a] for a in self._upd_args])
             for s, v in zip(self._upd_targets, nxt):
+                self.state[s] = float(v)
+        for targets, vals in gated:
+            for s, v in zip(targets, vals):
                 self.state[s] = float(v)
         self._advance()
         self.status = self._status(out)

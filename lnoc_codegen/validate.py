@@ -13,7 +13,7 @@ import sympy as sp
 from lnoc_codegen.blocks import differentiator, law, sliding_aux
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.model import (
-    DeadZoneInverse, Differentiator, LnocLaw, LnocModel, Measured, Pid, Plant, Setpoint, SlidingModeAux, Y, t,
+    DeadZoneInverse, Differentiator, LnocLaw, LnocModel, Measured, Pid, Plant, Setpoint, SlidingModeAux, Y, nu_of, t,
 )
 from lnoc_codegen.names import check_c_identifier
 from lnoc_codegen.symbolic import ReferenceError_, reference_derivatives, relative_degree
@@ -142,7 +142,8 @@ def common(model: LnocModel) -> int:
                                  f"give one number, e.g. {fname.split('.')[1]}={vals[0] if vals else 1}")
             for i, q in enumerate(vals):
                 number(fname if len(vals) == 1 else f"{fname}[{i}]", q, 0.0, strict=fname == "law.Q")
-        number("law.nu", L.nu, 0.0, strict=False)
+        if L.nu is not None:
+            number("law.nu", L.nu, 0.0, strict=False)
         if L.regularisation not in law.REGULARISATIONS:
             raise ModelError("law.regularisation", f"unknown {L.regularisation!r}", f"use one of {law.REGULARISATIONS}")
     elif isinstance(model.law, Pid):
@@ -231,7 +232,7 @@ def output_feedback(model: LnocModel, family: str, check_aux: bool = True) -> Fa
     else:
         _check_reference(model, rho)
     if isinstance(model.law, LnocLaw):
-        _positive("law.nu", model.law.nu, "must be > 0: it keeps the law from dividing by zero (Remark 1)")
+        _positive("law.nu", nu_of(model.law), "must be > 0: it keeps the law from dividing by zero (Remark 1)")
         if model.aux is None:
             raise ModelError("aux", "an LNOC law needs an auxiliary system", "add aux=SlidingModeAux(...)")
         if check_aux:
@@ -315,6 +316,17 @@ def _validate_aux_extensions(model: LnocModel, a: SlidingModeAux, rho: int, orde
     if a.observe and rho < 2:
         raise ModelError("aux.observe", "with rho = 1 there is no derivative for the auxiliary system to observe",
                          "leave observe=False")
+    n = a.learn_every
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 16:
+        raise ModelError("aux.learn_every", f"{n!r} is not a whole number of steps in 1..16",
+                         "give 1 (every step) or the number of steps between two updates")
+    if n > 1 and a.filter is None:
+        raise ModelError("aux.learn_every", "only the filtered learning takes its updates every N steps",
+                         "use learn_every with filter=..., or leave it at 1")
+    rob = a.robust
+    if n > 1 and rob is not None and (float(rob.sigma) > 0 or float(rob.e_mod) > 0):
+        raise ModelError("aux.learn_every", "a leakage is a rate every step, not every N-th",
+                         "leave learn_every at 1 with sigma or e_mod")
     g = a.composite
     if not (is_number(g) and float(g) >= 0.0):
         raise ModelError("aux.composite", f"{g!r} is not a number >= 0", "give gamma >= 0 (0: no tracking-error term)")

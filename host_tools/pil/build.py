@@ -172,6 +172,8 @@ def build_firmware(model, gen_dir: pathlib.Path | None = None, build_dir: pathli
     if "all" in targets:
         schema, io, io_note = telemetry_files.emit(gen_dir, example, model)
     cflags = f"-DLNOC_TELEMETRY_PERIOD_MS={int(telemetry_period_ms)} -DLNOC_BAUD={int(baud)}UL"
+    if f"#define {example.upper()}_OUTPUT_FIRST 1" in (gen_dir / f"{example}.h").read_text():
+        cflags += " -DLNOC_OUTPUT_FIRST"   # its step's length varies: the actuators after the output part
     _run(["make", "-s", "-C", str(FIRMWARE_DIR), f"GEN_DIR={gen_dir}", f"MODEL={example}", f"PYTHON={sys.executable}",
           f"BUILD={build_dir}", f"CFLAGS_EXTRA={cflags}", *targets], f"firmware build of {example}")
     return FirmwareBuild(example, gen_dir, build_dir, hdr, build_dir / "lnoc_fw.elf", build_dir / "fw",

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from host_tools.sil.run import max_rel_error, replay
-from lnoc_codegen.model import LnocLaw
+from lnoc_codegen.model import LnocLaw, nu_of
 from lnoc_codegen.symbolic import law_weights
 
 EPS32 = 2.0**-24
@@ -87,7 +87,7 @@ def _min_abs_M(model, states: dict, driven) -> float:
     # driven steps, floored by the regularisation so the bound stays finite
     vals = np.abs(np.sum([states[n] for n in names if n in states], axis=0))
     vals = vals[driven] if vals.size else vals
-    return max(float(np.min(vals)) if vals.size else 1.0, model.law.nu)
+    return max(float(np.min(vals)) if vals.size else 1.0, nu_of(model.law))
 
 
 def resynchronised(gen, ins: list[dict], ref_states: dict, real: str = "float") -> tuple:

@@ -66,14 +66,13 @@ class ReferenceDCMotor:
     friction, 8-bit PWM and a 1040-count encoder."""
 
     substeps = 10
-    # Each constant is written once.  The (3.18) terms c1, c2, c3 are the dc_motor example's
-    # (its nominal model); the encoder's counts and the bridge's supply are its I/O map's (the
-    # rig); the friction and the driver's dead-zone are this plant's own.  The C motor
+    # Each constant is written once, in the dc_motor example: the (3.18) terms c1, c2, c3 (its
+    # nominal model), the friction and the driver's dead-zone (the true values of its
+    # estimates); the encoder's counts and the bridge's supply are its I/O map's (the rig).  The C motor
     # (host_tools/pil/motor.c, for the C closed loop and the PIL) gets all of them from here
     # (host_tools/sil/cloop_plant.py writes motor_reference_params).
     from lnoc_codegen.examples.dc_motor import C1 as c1, C2 as c2, C3 as c3, IO as _rig
-    tau_c, omega_s = 15.0, 0.05
-    u_dz = 0.3
+    from lnoc_codegen.examples.dc_motor import OMEGA_S as omega_s, TAU_C as tau_c, U_DZ as u_dz
     v_supply = _rig.outputs["u"].v_supply
     cpr = _rig.inputs["theta"].cpr
     del _rig

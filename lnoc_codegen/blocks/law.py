@@ -65,20 +65,23 @@ class MimoLawSpec:
     nu: float
 
 
-def build(spec: LawSpec, *, ref, ys, W1, phi1, W2, phi2, Wd=None, dead_zone_width=None):
+def build(spec: LawSpec, *, ref, ys, W1, phi1, W2, phi2, Wd=None, dead_zone_width=None, dead_zone_M0=None):
     """ref: [y_d .. y_d^(rho)]; ys: [y .. y^(rho-1)] as the controller has them;
     W1, W2: the estimate symbols of W1^, W2^; phi1, phi2: their basis functions.
     Wd: the estimate symbols of the dead-zone's Wd^ (one per phi2 entry, model.DeadZoneInverse),
-    or None; dead_zone_width: the width of its smooth sign (input units).
+    or None; dead_zone_width: the width of its smooth sign (input units); dead_zone_M0: |M| at
+    the initial estimates, which scales n into input units for that sign.
 
     The basis functions become signals phi1_i, phi2_i here, computed once per
     step and shared with the auxiliary system's learning laws.
     Returns (block, u_raw, f1, M, phi1, phi2, D): f1 = W1^ phi1, M = W2^ phi2, the basis as the
     signals and D = Wd^ phi2 (None without a dead-zone).
 
-    With a dead-zone the law inverts it (Tao & Kokotovic 1994): with r = 1 / M~ (M~ the
-    regularised M, one division), u_lin = n r and u = (n + D sgn~(u_lin)) r, sgn~ the smooth
-    sign of width `dead_zone_width`: the plant's dz(u) is then the u_lin the law asked for."""
+    With a dead-zone the law inverts it (Tao & Kokotovic 1994): u = (n + D sgn~(n / M0)) / M~
+    (M~ the regularised M: the same one division), sgn~ the smooth sign of width
+    `dead_zone_width` on n / M0, the input the law asks for at the initial gain (no second
+    division; at an estimate M^ the sign's width in input units is width M0 / M^): the plant's
+    dz(u) is then n / M~, the input the law asked for."""
     rho, T, Q, nu, regularisation = spec.rho, spec.T, spec.Q, spec.nu, spec.regularisation
     block = ir.Block("law", f"LNOC law (3.13), rho = {rho}, T = {fmt(T)}, Q = {fmt(Q)}, nu = {fmt(nu)} ({regularisation})"
                      + (", dead-zone inverse" if Wd is not None else ""))
@@ -89,9 +92,8 @@ def build(spec: LawSpec, *, ref, ys, W1, phi1, W2, phi2, Wd=None, dead_zone_widt
     if Wd is None:
         return (block, _near_optimal(block, spec, ref, ys, f1, M), f1, M, phi1, phi2, None)
     D = block.assign(real("Wdphi2"), sum(w * p for w, p in zip(Wd, phi2)))
-    n, r = _near_optimal(block, spec, ref, ys, f1, M, reciprocal=True)
-    u_lin = block.assign(real("law_u_lin"), n * r)
-    u_raw = block.assign(real("u_raw"), (n + D * smooth_sign(u_lin, dead_zone_width)) * r)
+    u_raw = _near_optimal(block, spec, ref, ys, f1, M,
+                          add=lambda n: D * smooth_sign(n, float(dead_zone_width) * float(dead_zone_M0)))
     return block, u_raw, f1, M, phi1, phi2, D
 
 
@@ -109,9 +111,9 @@ def build_given(spec: LawSpec, *, ref, ys, f1, M, doc: str):
     return block, _near_optimal(block, spec, ref, ys, f1, M)
 
 
-def _near_optimal(block, spec: LawSpec, ref, ys, f1, M, reciprocal: bool = False):
-    """u_raw = n / M regularised (REGULARISATIONS); reciprocal=True returns (n, r) instead,
-    r the regularised 1 / M, for a caller that adds to n (the dead-zone inverse)."""
+def _near_optimal(block, spec: LawSpec, ref, ys, f1, M, add=None):
+    """u_raw = n / M regularised (REGULARISATIONS); add(n): a term added to n first (the
+    dead-zone inverse)."""
     rho, Q, nu, regularisation = spec.rho, spec.Q, spec.nu, spec.regularisation
     v, kappa = law_weights(rho, spec.T)
     yhat = list(ys) + [f1]
@@ -121,17 +123,8 @@ def _near_optimal(block, spec: LawSpec, ref, ys, f1, M, reciprocal: bool = False
     # the gains v_j / kappa: literals, or derived constants when T is tunable
     n = sum(param(block, f"g{j}", v[j] / kappa) * e[j] for j in range(rho + 1))
     n = block.assign(real("law_n"), n)
-    if reciprocal:
-        if regularisation == "tikhonov":
-            r = M / (M * M + param(block, "nu_over_Q", sp.sympify(nu) / Q))
-        elif regularisation == "floor":
-            nu_ = param(block, "nu", nu)
-            r = 1 / block.assign(real("law_M_floored"), sp.Piecewise((copysign(nu_, M), sp.Abs(M) < nu_), (M, True)))
-        elif regularisation == "none":
-            r = 1 / M
-        else:
-            r = 1 / (M + param(block, "nu", nu))
-        return n, block.assign(real("law_inv_M"), r)
+    if add is not None:
+        n = block.assign(real("law_n_dz"), n + add(n))
     if regularisation == "tikhonov":
         u_raw = M * n / (M * M + param(block, "nu_over_Q", sp.sympify(nu) / Q))  # = Q M n / (Q M^2 + nu)
     elif regularisation == "floor":

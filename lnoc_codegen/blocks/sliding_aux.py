@@ -230,11 +230,14 @@ class SlidingAuxSpec:
     delay: float = 0.0                               # input_delay / h, in [0, 1)
     filter: float | None = None                      # a, rad/s: learn from the filtered prediction error
     composite: float = 0.0                           # gamma of the tracking-error term
+    observer: bool = True                            # with filter: (3.8) still runs (model.SlidingModeAux.observe)
+    learn_every: int = 1                             # N: the estimates update every N-th step, N times as much
 
     @property
     def extended(self) -> bool:
         """Uses build_extended (any of the fields beyond the thesis)."""
-        return bool(self.Wd.estimates) or self.delay > 0 or self.filter is not None or self.composite > 0
+        return (bool(self.Wd.estimates) or self.delay > 0 or self.filter is not None or self.composite > 0
+                or self.learn_every > 1)
 
     def __post_init__(self):
         object.__setattr__(self, "alpha", tuple(float(a) for a in self.alpha))
@@ -314,7 +317,8 @@ def build(spec: SlidingAuxSpec, *, ys, yhat, u, f1=None, M=None, energy=None):
     return block, s, s_next
 
 
-def build_extended(spec: SlidingAuxSpec, *, measured, y, yhat, u, f1, M, D=None, tracking=None, y0: float = 0.0):
+def build_extended(spec: SlidingAuxSpec, *, measured, y, yhat, u, f1, M, D=None, tracking=None, y0: float = 0.0,
+                   raw=None, rate=None):
     """The auxiliary system (3.8) with what the thesis's leaves out (docs/learning.md):
 
     - the input regressors as the plant receives them over the sample, u_d = u + delta (u_prev - u)
@@ -333,12 +337,17 @@ def build_extended(spec: SlidingAuxSpec, *, measured, y, yhat, u, f1, M, D=None,
       For constant W, F[y^(rho)] = W F[psi] = W chi, so s_f' = W~ chi - a s_f: (3.10) on the
       filtered signals, the learning error free of the differentiator's lag and transients.
       The auxiliary system (3.8) on `measured` then runs without learning, as an observer of
-      y^(rho-1) (model.SlidingModeAux.observe);
+      y^(rho-1), when spec.observer (model.SlidingModeAux.observe), and not at all otherwise
+      (the block's s is then s_f);
     - composite (gamma > 0): W^' -= gamma K r psi with r = `tracking` (the law's error).
 
     measured: [y .. y^(rho-1)] as measured or differentiated; y: the output's symbol; yhat: the
     state symbols of (3.8); f1, M, D: the law's W1^ phi1, W2^ phi2 and Wd^ phi2; y0: the output at
-    x(0) (the filter's start).  Returns (block, s, s_learn, states): the new states (ir.State)."""
+    x(0) (the filter's start).  raw: the W1 basis as expressions (the law's phi1 are signals),
+    so that a regressor affine in an earlier one shares its filter (see the loop below); rate:
+    the symbols that stand for y' (the differentiator's, the observed y^), whose F is a d,
+    exactly F[y'], from the output's filter.  Returns (block, s, s_learn, states, regressors): the new states (ir.State)
+    and each learnt element's regressor in inputs, outputs and states (for the host tools)."""
     rho, order, alpha, lam, h = spec.rho, spec.order, spec.alpha, spec.lam, spec.h
     a = spec.filter
     what = [f"order {order}", f"lambda = {lam:g}", spec.scheme]
@@ -370,51 +379,98 @@ def build_extended(spec: SlidingAuxSpec, *, measured, y, yhat, u, f1, M, D=None,
             sg_d = block.assign(real("aux_sgn_u_d"), sg + num(delta) * (sg_prev - sg))
 
     lo = rho - order
-    yt = [yhat[i] - measured[lo + i] for i in range(order)]
-    s = block.assign(real("s"), sum(num(alpha[i]) * yt[i] for i in range(order)))
-    drive = f1 + M * u_d - (D * sg_d if D is not None else 0)
-    top = drive - sum(num(alpha[i]) * yt[i + 1] for i in range(order - 1)) - num(lam) * s
-    top = block.assign(real("aux_rate"), top)
     items = spec.W1.items() + spec.W2.items(u_d) + (spec.Wd.items(-sg_d) if sg_d is not None else [])
+    s = None
+    if a is None or spec.observer:
+        yt = [yhat[i] - measured[lo + i] for i in range(order)]
+        s = block.assign(real("s"), sum(num(alpha[i]) * yt[i] for i in range(order)))
+        drive = f1 + M * u_d - (D * sg_d if D is not None else 0)
+        top = drive - sum(num(alpha[i]) * yt[i + 1] for i in range(order - 1)) - num(lam) * s
+        top = block.assign(real("aux_rate"), top)
 
     if a is None:   # learning from s (3.10), as the thesis, on the regressors above
-        return _learn(block, spec, items, s, top, yhat, measured, lo, tracking) + (states,)
+        return _learn(block, spec, items, s, top, yhat, measured, lo, tracking) + (
+            states, [_resolved(block, p) for _, _, p, _, _ in items])
 
-    # (3.8) as an observer: no learning from s
-    for i in range(order - 1):
-        block.rates.append((yhat[i], yhat[i + 1]))
-    block.rates.append((yhat[order - 1], top))
+    if spec.observer:   # (3.8) as an observer of y^(rho-1): no learning from s
+        for i in range(order - 1):
+            block.rates.append((yhat[i], yhat[i + 1]))
+        block.rates.append((yhat[order - 1], top))
     # the filtered auxiliary system and its learning
     alpha_f = 1.0 - math.exp(-float(a) * h)
     al = num(alpha_f)
-    chis, fitems = [], []
-    for j, (w, k, p, box, w0) in enumerate(items):
-        chi = real(f"aux_chi{j}")
-        states.append(ir.State(f"aux_chi{j}", chi, 0.0, f"F[{p}], the filtered regressor of {w}"))
-        block.updates.append((chi, chi + al * (p - chi)))
+    if rho == 2:
+        s_f, z_next, dk = _filtered_error_rho2(block, states, y, float(a), alpha_f, float(y0))
+    raws = list(raw or [])
+    raws += [p for _, _, p, _, _ in items[len(raws):]]
+    # one filter per regressor, except: the rate's is a d (exactly F[y']); a constant is its own
+    # filtered value (after the filter's start-up, 5 / a s); a regressor affine in an earlier one
+    # (c0 + c r_i: (1 - sgn~)/2 beside (1 + sgn~)/2) is c0 + c (F[r_i] - c0_i)
+    chis, fitems, seen = [], [], []   # seen: (c0, terms, chi) of the filtered regressors
+    for (w, k, p, box, w0), r in zip(items, raws):
+        c0, parts = _terms(r)
+        chi = None
+        if not parts:
+            chi = num(c0)
+        elif rho == 2 and rate is not None and len(parts) == 1 and parts[0][0] in rate:
+            chi = num(c0) + num(parts[0][1] * a) * dk          # F[y'] = a (y - F[y])
+        else:
+            for c0_i, parts_i, chi_i in seen:
+                ratio = _proportional(parts, parts_i)
+                if ratio is not None:
+                    chi = num(c0 - ratio * c0_i) + num(ratio) * chi_i
+                    break
+        if chi is None:
+            chi = real(f"aux_chi{len(seen)}")
+            states.append(ir.State(chi.name, chi, 0.0, f"F[{r}], the filtered regressor of {w}"))
+            block.updates.append((chi, chi + al * (p - chi)))
+            seen.append((c0, parts, chi))
         chis.append(chi)
         fitems.append((w, k, chi, box, w0))
     pred = sum(w * chi for (w, *_), chi in zip(items, chis))
-    if rho == 2:
-        s_f, z_next = _filtered_error_rho2(block, states, y, float(a), alpha_f, float(y0))
-    else:   # rho = 1: the filtered system tracks F[y] itself
+    if rho != 2:   # rho = 1: the filtered system tracks F[y] itself
         yf, yfh = real("aux_yf"), real("aux_yfhat")
         states += [ir.State("aux_yf", yf, float(y0), "F[y], the output through a / (s + a)"),
                    ir.State("aux_yfhat", yfh, float(y0), "the filtered auxiliary system's F[y]")]
         block.updates.append((yf, yf + al * (y - yf)))
         s_f = block.assign(real("s_f"), yfh - yf)
         z_next = (yfh, yfh)
-    top_f = block.assign(real("aux_rate_f"), pred - num(a) * s_f)
+    regressors = [_resolved(block, chi) for chi in chis]
+    N = int(spec.learn_every)
+    learn = block
+    if N > 1:   # every N-th step, a gated block of its own (ir.Block.gate): N - 1 steps in N skip it
+        counter = real(LEARN_COUNTER)
+        states.append(ir.State(LEARN_COUNTER, counter, 0.0,
+                               f"steps since the estimates' last update (they update at 0, every {N})"))
+        block.updates.append((counter, sp.Piecewise((num(0.0), counter > num(N - 1.5)), (counter + 1, True))))
+        learn = ir.Block("learn", f"the estimates' update, every {N} steps, by {N} h (learn_every)",
+                         gate=counter < num(0.5))
+        learn.else_updates.append(z_next)   # Z's own recursion goes on; the estimates hold
+    hN = num(h * N)
+    top_f = learn.assign(real("aux_rate_f"), pred - num(a) * s_f)
     z, base = z_next
     if spec.scheme == "euler":
-        block.updates.append((z, base + hh * top_f))
+        learn.updates.append((z, base + hN * top_f))
         s_l = s_f
     else:   # implicit in s_f, as _learn's (the measurement held over the step)
-        G = block.assign(real("aux_G"), sum(num(k) * chi * chi for (_, k, chi, _, _) in fitems))
-        s_l = block.assign(real("s_next"), (s_f + hh * top_f) / (1 + num(h * h) * G))
-        block.updates.append((z, base + hh * top_f - num(h * h) * G * s_l))
-    block.updates += _updates(block, spec, fitems, items, s_l, tracking)
-    return block, s, s_l, states
+        G = learn.assign(real("aux_G"), sum(num(k) * chi * chi for (_, k, chi, _, _) in fitems))
+        s_l = learn.assign(real("s_next"), (s_f + hN * top_f) / (1 + num(h * h * N * N) * G))
+        learn.updates.append((z, base + hN * top_f - num(h * h * N * N) * G * s_l))
+    learn.updates += _updates(learn, spec, fitems, items, s_l, tracking)
+    out = block if learn is block else [block, learn]
+    return out, s if s is not None else s_f, s_l, states, regressors
+
+
+def _resolved(block, expr):
+    """expr with the block's own signals replaced by what they are assigned (so that it reads
+    in inputs, outputs and states)."""
+    defs = dict(block.assigns)
+    for _ in range(len(defs) + 1):
+        nxt = sp.sympify(expr).xreplace(defs)
+        if nxt == expr:
+            return expr
+        expr = nxt
+    return expr
 
 
 def _filtered_error_rho2(block, states, y, a: float, alpha_f: float, y0: float):
@@ -439,7 +495,28 @@ def _filtered_error_rho2(block, states, y, a: float, alpha_f: float, y0: float):
     d = block.assign(real("aux_dk"), delta + num(1.0 - alpha_f) * dd)
     s_f = block.assign(real("s_f"), Z - num(a) * delta)
     block.updates += [(prev, y), (dd, d)]
-    return s_f, (Z, Z - num(a * (1.0 - alpha_f)) * (delta - num(alpha_f) * dd))
+    return s_f, (Z, Z - num(a * (1.0 - alpha_f)) * (delta - num(alpha_f) * dd)), d
+
+
+def _proportional(parts, other):
+    """c with parts = c other (both [(term, coefficient)]), or None."""
+    a, b = dict(parts), dict(other)
+    if set(a) != set(b):
+        return None
+    ratios = {round(a[g] / b[g], 12) for g in a}
+    return float(next(iter(ratios))) if len(ratios) == 1 else None
+
+
+def _terms(expr):
+    """expr = c0 + sum c_j g_j: (c0, [(g_j, c_j)]) with the g_j distinct and non-constant."""
+    c0, parts = 0.0, {}
+    for term in sp.Add.make_args(sp.expand(sp.sympify(expr))):
+        c, rest = term.as_coeff_Mul()
+        if rest == 1:
+            c0 += float(c)
+        else:
+            parts[rest] = parts.get(rest, 0.0) + float(c)
+    return c0, [(g, c) for g, c in parts.items() if c != 0.0]
 
 
 def _learn(block, spec, items, s, top, yhat, measured, lo, tracking):
@@ -464,21 +541,28 @@ def _learn(block, spec, items, s, top, yhat, measured, lo, tracking):
 
 def _updates(block, spec, items, raw, s_l, tracking):
     """The next values of the learnt elements: items (w, k, regressor, box, w0) learn from s_l;
-    with composite gamma, W^ -= h gamma k r psi too (psi from `raw`, the unfiltered regressors)."""
+    with composite gamma, W^ -= h gamma k r psi too (psi from `raw`, the unfiltered regressors).
+    With learn_every N > 1 a counter state takes them every N-th step, by N h (the update a
+    ternary in C, so the other steps skip its arithmetic; the box still clamps every step)."""
     mods = spec.robust
     delta = float(mods.dead_zone)
+    N = int(spec.learn_every)   # the caller's block is gated to every N-th step: each update is N h
     if delta > 0:
         s_l = block.assign(real("s_learn"), dead_zone(s_l, delta))
+    h = spec.h * N
     if spec.composite > 0 and tracking is not None:
         r = block.assign(real("aux_r"), tracking)
-        gam, hh = num(spec.composite), num(spec.h)
+        gam, hh = num(spec.composite), num(h)
         out = []
         for (w, k, p, box, _), (_, _, psi, _, _) in zip(items, raw):
             out.append((w, clamp_box(w - hh * num(k) * (s_l * p + gam * r * psi), box)))
         return out
     if spec.modified or delta > 0:
-        return robust_updates(block, [it + (s_l,) for it in items], spec.h, mods, "aux")
-    return [(w, w - num(spec.h * float(k)) * s_l * p) for w, k, p, _, _ in items]
+        return robust_updates(block, [it + (s_l,) for it in items], h, mods, "aux")
+    return [(w, w - num(h * float(k)) * s_l * p) for w, k, p, _, _ in items]
+
+
+LEARN_COUNTER = "aux_learn_k"
 
 
 def smooth_sign(x, width: float):

@@ -2,8 +2,8 @@
 and, beside it, the SCENARIO the host tools simulate it in (see docs/tutorial.md)."""
 from __future__ import annotations
 
-NAMES = ("example1", "example2", "vanderpol", "dc_motor", "dc_motor_pid", "vessel", "vessel_noisy", "linear", "ch4_sim",
-         "dc_motor_nn")
+NAMES = ("example1", "example2", "vanderpol", "dc_motor", "dc_motor_thesis", "dc_motor_pid", "vessel", "vessel_noisy",
+         "linear", "ch4_sim", "dc_motor_nn")
 # SystemModels (lnoc_codegen.model.SystemModel): several controllers, or a manipulator; the
 # commands that take one controller (pil, bench, replay, ...) refuse them or run each agent
 SYSTEM_NAMES = ("consensus10", "puma_minnorm", "puma_repetitive", "puma_d6_jump", "puma_d6_wear", "jaco2_circle")

@@ -28,7 +28,8 @@ theta, omega = dc_motor.theta, dc_motor.omega
 REFERENCE = 4 * sp.sin(sp.pi * t / 5) + sp.Rational(1, 5)
 
 # beside it in `lnoc sil dc_motor_nn`: the chapter-3 controller on the same motor and reference
-VARIANTS = {"ch. 3 LNOC (dc_motor), same reference": {"example": "dc_motor", "overrides": {"reference": REFERENCE}}}
+VARIANTS = {"ch. 3 LNOC (dc_motor_thesis), same reference": {"example": "dc_motor_thesis",
+                                                             "overrides": {"reference": REFERENCE}}}
 
 
 SCENARIO = dict(plant="reference_dc_motor", seconds=20.0, final_window=5.0, performance=(0.001, 1000.0))

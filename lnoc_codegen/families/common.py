@@ -136,6 +136,10 @@ def tunable(model, path: str, value):
 def _default(model: LnocModel, path: str) -> float:
     if path == "setpoint":
         return float(model.reference.value)
+    if path == "law.nu":
+        from lnoc_codegen.model import nu_of
+
+        return float(nu_of(model.law))
     obj = model
     for part in path.split("."):
         obj = getattr(obj, part)

@@ -11,7 +11,7 @@ from lnoc_codegen import __version__, design, ir
 from lnoc_codegen.blocks import law, pid, saturation, sliding_aux
 from lnoc_codegen.blocks.common import real
 from lnoc_codegen.families.common import finish, order_states, output_front, sensors, tunable
-from lnoc_codegen.model import LnocLaw, LnocModel, SlidingModeAux, Y
+from lnoc_codegen.model import LnocLaw, LnocModel, SlidingModeAux, Y, nu_of
 from lnoc_codegen.validate import Facts, output_feedback, validate_robust
 
 NAME = "sliding_mode"
@@ -107,9 +107,10 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
                                    "(model.DeadZoneInverse)", estimate=True))
         L = model.law
         lspec = law.LawSpec(rho=rho, T=tunable(model, "law.T", L.T), Q=tunable(model, "law.Q", L.Q),
-                            nu=tunable(model, "law.nu", L.nu), regularisation=L.regularisation)
+                            nu=tunable(model, "law.nu", nu_of(L)), regularisation=L.regularisation)
         lblock, u_raw, f1, M, phi1, phi2, D = law.build(lspec, ref=refs, ys=ys_law, W1=W1, phi1=phi1, W2=W2, phi2=phi2,
-                                                        Wd=Wd, dead_zone_width=dz.width if dz is not None else None)
+                                                        Wd=Wd, dead_zone_width=dz.width if dz is not None else None,
+                                                        dead_zone_M0=_initial_gain(model) if dz is not None else None)
         blocks.append(lblock)
     else:
         pspec = pid.PidSpec(Kp=model.law.Kp, Ki=model.law.Ki, Kd=model.law.Kd)
@@ -129,9 +130,10 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
 
     if isinstance(model.law, LnocLaw):
         y0 = list(aux.yhat0) if aux.yhat0 is not None else [0.0] * order
-        states = states[: len(states)] + [
-            ir.State(str(s), s, float(v), f"auxiliary y^({rho - order + i}) (3.8)") for i, (s, v) in enumerate(zip(yhat, y0))
-        ]
+        if aux.filter is None or aux.observe:   # with filtered learning, (3.8) runs only to observe
+            states = states[: len(states)] + [
+                ir.State(str(s), s, float(v), f"auxiliary y^({rho - order + i}) (3.8)")
+                for i, (s, v) in enumerate(zip(yhat, y0))]
         rob = aux.robust
         box = dict(rob.box or {}) if rob is not None else {}
         nominal = {str(w): float(v) for w, v in zip(W1 + W2, list(aux.W1_0) + list(aux.W2_0))}
@@ -148,16 +150,19 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
             if dz is not None else sliding_aux.Learning(),
             dead_zone_width=float(dz.width) if dz is not None else 0.0,
             delay=float(aux.input_delay) / float(model.h), filter=aux.filter, composite=float(aux.composite),
+            observer=aux.filter is None or bool(aux.observe), learn_every=int(aux.learn_every),
             robust=sliding_aux.Modifications.of(rob))
         if aspec.extended:
-            ablock, s, _, extra = sliding_aux.build_extended(
+            ablock, s, _, extra, regressors = sliding_aux.build_extended(
                 aspec, measured=ys, y=Y[0], yhat=yhat, u=u, f1=f1, M=M, D=D, tracking=_tracking(lblock, rho, L.T),
-                y0=float(sp.sympify(model.plant.output).subs(dict(zip(model.plant.states, model.plant.x0)))))
+                y0=float(sp.sympify(model.plant.output).subs(dict(zip(model.plant.states, model.plant.x0)))),
+                raw=[p for p, on in zip(raw_phi1, adapt1) if on], rate={Y[rho - 1], yhat[-1]} if rho == 2 else None)
             states += extra
         else:
             ablock, s, _ = sliding_aux.build(aspec, ys=ys, yhat=yhat, u=u, f1=f1, M=M)
-        blocks.append(ablock)
-        outputs.append(ir.Signal("s", s, "sliding variable (3.7)"))
+        blocks += ablock if isinstance(ablock, list) else [ablock]
+        outputs.append(ir.Signal("s", s, "sliding variable (3.7)" if aspec.observer else
+                                 "the filtered auxiliary system's prediction error s_f"))
 
     prog = ir.StepProgram(
         name=model.name, h=float(model.h), inputs=inputs, outputs=outputs, states=order_states(states),
@@ -170,16 +175,9 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
         # what each estimate learns from (host tools: the excitation of the regressor; design: the
         # learning margin), in inputs, outputs and states
         basis = [(w, k, p) for w, k, p, on in zip(W1, aux.K1, raw_phi1, adapt1) if on]
-        if aspec.extended:
-            u_d = u + (aspec.delay * (real("aux_u_prev") - u) if aspec.delay > 0 else 0)
-            basis += [(w, k, p * u_d) for w, k, p, on in zip(W2, aux.K2, raw_phi2, adapt2) if on]
-            if dz is not None:
-                sg = sliding_aux.smooth_sign(u, dz.width)
-                sg_d = sg + (aspec.delay * (sliding_aux.smooth_sign(real("aux_u_prev"), dz.width) - sg)
-                             if aspec.delay > 0 else 0)
-                basis.append((Wd[0], dz.K, -raw_phi2[0] * sg_d))
-            if aux.filter is not None:   # the filtered regressors are states, in the same order
-                basis = [(w, k, real(f"aux_chi{j}")) for j, (w, k, _) in enumerate(basis)]
+        if aspec.extended:   # the regressors as the block has them, in inputs, outputs and states
+            learnt = [(w, k) for w, k, on in zip(W2, aux.K2, adapt2) if on] + ([(Wd[0], dz.K)] if dz else [])
+            basis = [(w, k, p) for (w, k), p in zip([(w, k) for w, k, _ in basis] + learnt, regressors)]
         else:
             basis += [(w, k, p * u) for w, k, p, on in zip(W2, aux.K2, raw_phi2, adapt2) if on]
         loop, damping = ("s_f (filtered 3.10)", float(aux.filter)) if aux.filter is not None else \
@@ -188,6 +186,22 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
         prog.meta["regressors"] = [{"loop": loop, "damping": damping,
                                     "estimates": [[str(w), float(k), str(p)] for w, k, p in basis]}]
     return finish(prog, model)
+
+
+def _initial_gain(model) -> float:
+    """|W2(0) phi2(x0)|: the input gain the auxiliary system starts from (the dead-zone inverse's
+    scale of n into input units)."""
+    p, a = model.plant, model.aux
+    at = dict(zip(p.states, p.x0))
+    subs = {sp.sympify(x): sp.sympify(e) for x, e in model.state_map.items()}
+    val = sum(float(w) * float(sp.sympify(e).xreplace(subs).subs(at).subs({y: 0.0 for y in Y}))
+              for w, e in zip(a.W2_0, a.phi2))
+    if not abs(val) > 0:
+        from lnoc_codegen.errors import ModelError
+
+        raise ModelError("aux.W2_0", "the initial input gain W2(0) phi2(x0) is 0, so the dead-zone inverse has no scale",
+                         "start W2_0 at a non-zero estimate of the input gain")
+    return abs(val)
 
 
 def _tracking(lblock, rho: int, T):

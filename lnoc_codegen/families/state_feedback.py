@@ -16,6 +16,7 @@ output_name ("y"; y_0, y_1, ... for several).
 """
 from __future__ import annotations
 
+import numpy as np
 import sympy as sp
 
 from lnoc_codegen import __version__, design, ir
@@ -23,9 +24,9 @@ from lnoc_codegen.blocks import law, reference, saturation, state_aux
 from lnoc_codegen.blocks.common import real
 from lnoc_codegen.families.common import finish
 from lnoc_codegen.errors import ModelError
-from lnoc_codegen.model import LnocLaw, LnocModel, StateAux
+from lnoc_codegen.model import NU_DEFAULT, LnocLaw, LnocModel, StateAux
 from lnoc_codegen.names import check_c_identifier
-from lnoc_codegen.symbolic import ReferenceError_, lie, product, reference_derivatives_multi, relative_degrees
+from lnoc_codegen.symbolic import ReferenceError_, law_weights, lie, product, reference_derivatives_multi, relative_degrees
 from lnoc_codegen.validate import Facts, check_units, common, number, numbers, validate_robust
 
 
@@ -197,10 +198,11 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
     for _ in range(rho):
         lies.append([lie(e, fhat, xs) for e in lies[-1]])
     M = sp.Matrix(m, m, lambda i, c: lie(lies[rho - 1][i], [g[c] for g in ghat], xs))
-    if L.nu == 0 and not any(_per(L.R, m)):
+    nu = effective_nu(L, rho, initial_gain(M, xs, p.x0, sf + sg))
+    if nu == 0 and not any(_per(L.R, m)):
         _check_invertible(M, xs, p.x0, [s for s in sf + sg])
     yhat = [[ys[i]] + [lies[j][i] for j in range(1, rho + 1)] for i in range(m)]
-    lspec = law.MimoLawSpec(rho=rho, T=L.T, Q=L.Q, R=L.R, nu=L.nu)
+    lspec = law.MimoLawSpec(rho=rho, T=L.T, Q=L.Q, R=L.R, nu=nu)
     lblock, u_raw = law.build_mimo(lspec, ref=ref, yhat=yhat, M=M)
 
     beta = model.saturation
@@ -260,6 +262,49 @@ def compose(model: LnocModel, facts: Facts | None = None) -> ir.StepProgram:
          + [[str(w), float(a.Kg[i]), str(psi[j])] for j, w in enumerate(Wg[i]) if w in lg]}
         for i in range(n) if any(w in lf for w in Wf[i]) or any(w in lg for w in Wg[i])]
     return finish(prog, model)
+
+
+def model_initial_gain(model: LnocModel) -> np.ndarray:
+    """M0 = L_g^ L_f^^(rho-1) h of the model at x(0) and its initial estimates Wf_0, Wg_0."""
+    facts = validate(model)
+    p, a = model.plant, model.aux
+    xs = list(p.states)
+    fhat = sp.Matrix(facts.data["Wf0"]) * sp.Matrix([sp.sympify(e) for e in a.phi_f])
+    ghat = sp.Matrix(facts.data["Wg0"]) * sp.Matrix([[sp.sympify(e) for e in row] for row in a.phi_g])
+    lf = [sp.sympify(h) for h in p.outputs]
+    for _ in range(facts.rho - 1):
+        lf = [lie(e, list(fhat), xs) for e in lf]
+    m = len(p.inputs)
+    M = sp.Matrix(m, m, lambda i, c: lie(lf[i], list(ghat[:, c]), xs))
+    return initial_gain(M, xs, p.x0, [])
+
+
+def initial_gain(M, xs, x0, estimate_states) -> np.ndarray:
+    """M0 = L_g^ L_f^^(rho-1) h at x(0) and the initial estimates, as numbers."""
+    subs = {x: float(v) for x, v in zip(xs, x0)} | {st.symbol: float(st.init) for st in estimate_states}
+    return np.array(M.subs(subs).evalf(), dtype=float)
+
+
+def effective_nu(L: LnocLaw, rho: int, M0) -> float:
+    """The law's nu: the model's, or, left at None, NU_DEFAULT kappa(T) max(Q) max(1, ||M0||_F^2):
+    nu / kappa, what (2.26) adds to M^T Q M, is then NU_DEFAULT of Q ||M0||^2 at every T (with
+    a fixed nu it grows as T^-(2 rho + 1) and takes the law's authority at small T)."""
+    if L.nu is not None:
+        return float(L.nu)
+    _, kappa = law_weights(rho, L.T)
+    q = max(float(v) for v in _per(L.Q, M0.shape[0]))
+    return float(NU_DEFAULT * float(kappa) * q * max(1.0, float(np.sum(np.asarray(M0) ** 2))))
+
+
+def authority(L: LnocLaw, rho: int, M0, nu: float) -> float:
+    """How much of (2.26)'s gain the regularisation leaves at x(0): lambda_min(M0^T Q M0) /
+    (lambda_min(M0^T Q M0) + (T r_max + nu) / kappa), in [0, 1] (1: none taken; ~0: u ~ 0)."""
+    _, kappa = law_weights(rho, L.T)
+    m = M0.shape[0]
+    Q = np.diag([float(v) for v in _per(L.Q, m)])
+    lam = float(np.min(np.linalg.eigvalsh(M0.T @ Q @ M0)))
+    reg = (float(L.T) * max(float(v) for v in _per(L.R, m)) + nu) / float(kappa)
+    return lam / (lam + reg) if lam + reg > 0 else 0.0
 
 
 def _names(base: str, m: int) -> list[str]:

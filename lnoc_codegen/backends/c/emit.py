@@ -112,7 +112,11 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
             text = lp.print_plain(line.expr) if lb.large else lp._print(line.expr)
             lines.append({"name": name, "expr": text, "kind": line.kind, "unused": unused,
                           "ctype": ctype})
-        code_blocks.append({"name": lb.name, "doc": lb.doc, "lines": lines, "sincos": sincos})
+        block = {"name": lb.name, "doc": lb.doc, "lines": lines, "sincos": sincos}
+        if lb.gate is not None:   # an `if`: its next values are declared before it with their `else`
+            block["gate"] = printer._print(lb.gate)
+            block["otherwise"] = [{"name": printer._print(t), "expr": printer._print(e)} for t, e in lb.otherwise]
+        code_blocks.append(block)
 
     # Two phases: `output` runs the blocks up to the saturation and returns u as
     # early as possible (the firmware writes the PWM right after it); `update`
@@ -207,6 +211,7 @@ def emit(program: ir.StepProgram, flops: dict, config: CConfig = CConfig()) -> E
         "literal": literal,
         "status_bits": STATUS_BITS,
         "has_saturation": program.u_max > 0,
+        "output_first": any(getattr(b, "gate", None) is not None for b in program.blocks),
         "u_pairs": list(zip(program.u_names, program.u_raw_names)),
         "block_ids": [b.name for b in program.blocks],
         "tables_in_flash": config.tables_in_flash,
