@@ -1,6 +1,7 @@
 """Chapter 2 (issue 5): state-feedback LNOC, vessel (2.40)/(2.41) and the linear case (2.12)/(2.13)."""
 import dataclasses
 import json
+from pathlib import Path
 
 import pytest
 
@@ -154,3 +155,45 @@ def test_learning_margin_says_which_scheme(capsys):
     worst = max(m["max_ratio"] for m in r["learning_margin"])
     assert worst > 1.0  # h K ||phi||^2 beyond the damping: explicit Euler cannot hold it
     assert any("implicit" in f["message"] for f in r["design"]["findings"])
+
+
+POSITIONER = str(Path(__file__).parent / "plants" / "positioner.py")
+
+
+def _mean_abs_error(sets=()):
+    from lnoc_codegen.loader import load as load_ref
+
+    _, _, s = closed_loop_summary(load_ref(POSITIONER, sets=sets), 6.0)
+    return s["tracking"]["mean_abs_error"]
+
+
+def test_positioner_at_T_0_02_tracks_within_twice_its_best_design():
+    """A user's two-state positioning stage (tests/plants/positioner.py) at T = 0.02 s with nu left
+    to the family: mean |e| within 2 x the design procedure's (from T = h it picks the smallest
+    sampling-stable T on the series); the thesis's fixed nu = 1e-6 leaves the law 2e-4 of its gain
+    and sits still (mean |e| the size of the move)."""
+    from host_tools.sil.sampled_design import design
+
+    best = design(POSITIONER, sets=["law.T=0.001"])
+    assert best["sets"] == ["law.T=0.01"]
+    best_e = best["closed_loop"]["designed"]["mean_abs_error"]
+    assert best_e < 2e-5   # two counts of the 10 um encoder (measured 8.5e-6 m)
+    at_T = _mean_abs_error()
+    assert at_T <= 2.0 * best_e, (at_T, best_e)
+    assert _mean_abs_error(["law.nu=1e-6"]) > 100.0 * best_e
+
+
+def test_a_law_that_cannot_move_is_a_check_warning_and_a_failed_sil(capsys):
+    from lnoc_codegen.design import check
+    from lnoc_codegen.loader import load as load_ref
+
+    still = [f for f in check(load_ref(POSITIONER, sets=["law.nu=1e-6"])).findings if f.what == "law.nu"]
+    assert [f.level for f in still] == ["warning"] and "cannot move" in still[0].message
+    moving = [f for f in check(load_ref(POSITIONER)).findings if f.what == "law.nu"]
+    assert [f.level for f in moving] == ["info"]
+    assert main(["sil", POSITIONER, "--set", "law.nu=1e-6", "--json"]) == 1
+    r = json.loads(capsys.readouterr().out)
+    assert r["law"]["moved"] is False and r["law"]["authority_median"] < 1e-3
+    assert main(["sil", POSITIONER, "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["law"]["moved"] is True and r["law"]["authority_median"] > 0.99

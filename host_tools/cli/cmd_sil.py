@@ -57,7 +57,10 @@ def run(args) -> int:
     eq = r["equivalence"]
     if not eq["ok"]:
         info(f"equivalence {eq['verdict']}")
-    return 0 if eq["ok"] else 1
+    moved = (r.get("law") or {}).get("moved", True)
+    if not moved:
+        info(f"law {r['law']['verdict']}")
+    return 0 if eq["ok"] and moved else 1
 
 
 def format_comparison(rows: list[dict]) -> str:

@@ -133,6 +133,7 @@ def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool 
         "excitation": (exc := excitation(traj, gen.program, sc.final_window, seconds)),
         "identification": identification(traj, gen.program, sc.true_values, sc.final_window, exc),
         "bounds": bounds_report(model, traj, gen.program),
+        "law": law_activity(model, traj, gen.program),
         "variants": {},
     })
     runs = {}
@@ -155,6 +156,65 @@ def sil_report(ref, seconds: float | None = None, seed: int = 0, variants: bool 
     # the columns of format_report's table, in its order and with its labels
     report.runs = {("LNOC" if runs else name): (traj, gen.program), **runs}
     return report, traj
+
+
+MOVE_SHARE = 0.01   # of u_max: a law whose |u| never reaches it did not move
+
+
+def law_activity(model, traj, program) -> dict:
+    """Whether the law moved: max |u| over the run against u_max (below MOVE_SHARE of it: it did
+    not), and for the state-feedback law (2.26) its authority along the run
+    (state_feedback.authority with the estimated M at each sample: the share of its gain the
+    regularisation leaves; median below AUTHORITY_MIN: the regularisation held it still)."""
+    u = np.stack([np.asarray(traj.outputs[n], dtype=float) for n in program.u_names], axis=1)
+    peak = float(np.nanmax(np.abs(u))) if u.size else 0.0
+    out = {"max_abs_u": peak, "u_max": float(model.saturation or 0.0)}
+    moved = peak >= MOVE_SHARE * float(model.saturation) if model.saturation else peak > 0.0
+    why = (f"max |u| {peak:.4g}" + (f" = {peak / float(model.saturation):.3g} of u_max" if model.saturation else ""))
+    from lnoc_codegen.model import StateAux
+
+    if isinstance(getattr(model, "aux", None), StateAux):
+        from lnoc_codegen.families import state_feedback as sf
+
+        auth = _authority_along(model, traj, program)
+        if auth is not None:
+            out["authority_median"], out["authority_min"] = float(np.median(auth)), float(np.min(auth))
+            why += f", authority median {out['authority_median']:.3g} (min {out['authority_min']:.3g})"
+            moved = moved and out["authority_median"] >= sf.AUTHORITY_MIN
+    out["moved"] = bool(moved)
+    out["verdict"] = ("the law moved: " if moved else "FAILED: the law did not move: ") + why
+    return out
+
+
+def _authority_along(model, traj, program):
+    """state_feedback.authority at each sample, M = L_g^ L_f^^(rho-1) h from the law's M_i_j signals."""
+    import sympy as sp
+
+    from lnoc_codegen.families import state_feedback as sf
+    from lnoc_codegen.symbolic import law_weights
+
+    law = next((b for b in program.blocks if b.name == "law"), None)
+    if law is None:
+        return None
+    defs = dict(law.assigns)
+    m = len(program.u_names)
+    names = [sp.Symbol(f"M_{i}_{j}", real=True) for i in range(m) for j in range(m)]
+    if not all(n in defs for n in names):
+        return None
+    env = _signal_values(traj, program)
+    n = len(traj.t)
+    try:
+        vals = [_evaluate(sp.sympify(defs[s]), env, n) for s in names]
+    except (KeyError, TypeError, ValueError):
+        return None
+    M = np.stack(vals, axis=1).reshape(n, m, m)
+    rho = int(model.relative_degree)
+    Q = np.diag([float(v) for v in sf._per(model.law.Q, m)])
+    _, kappa = law_weights(rho, model.law.T)
+    nu = sf.effective_nu(model.law, rho, sf.model_initial_gain(model))
+    reg = (float(model.law.T) * max(float(v) for v in sf._per(model.law.R, m)) + nu) / float(kappa)
+    lam = np.array([np.min(np.linalg.eigvalsh(Mk.T @ Q @ Mk)) for Mk in M])
+    return lam / (lam + reg)
 
 
 def system_sil(model):
@@ -194,6 +254,8 @@ def format_report(r: dict) -> str:
     for f in r["design"]["findings"]:
         if f["what"].startswith("learning loop") or f["what"] == "scenario.final_window":
             lines.append(f"  {f['level'].upper()}: {f['what']}: {f['message']}")
+    if r.get("law"):
+        lines.append(f"  law: {r['law']['verdict']}")
     if r["true_values"]:
         lines.append("  estimates (final / true): " + ", ".join(
             f"{k} {r['estimates'].get(k, float('nan')):.4g} / {v:.4g}" for k, v in r["true_values"].items()))

@@ -35,7 +35,6 @@ LEARNING_RATIO = 0.5
 NOISE_SHARE = 0.25      # rule 1b: of u_max, what the differentiator's quantisation noise may take
 LEARNING_RATE = 16.0    # rule 3, filtered learning: 1/s on each regressor
 GAIN_TOLERANCE = 0.05   # rule 3: a gain within this of the rule's is kept
-AUTHORITY_MIN = 0.5     # rule 4: of the law's gain, what the regularisation must leave at x(0)
 T_SERIES = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 7.5)
 C_SERIES = (1.0, 2.0, 5.0)
 
@@ -260,7 +259,7 @@ def learnt_input_gain(model, run) -> float:
 def _regularisation_rule(model, T, rows, new_sets) -> None:
     """Rule 4 (state feedback): (2.26) adds (T R + nu I) / kappa to M^T Q M, kappa ~ T^(2 rho + 1):
     a fixed nu that is negligible at one T takes the law's authority at a smaller one.  The rule
-    keeps the authority at x(0) (state_feedback.authority) >= AUTHORITY_MIN by taking the family's
+    keeps the authority at x(0) (state_feedback.authority) >= state_feedback.AUTHORITY_MIN by taking the family's
     scaled default nu (LnocLaw.nu = None) when the model's own nu leaves less."""
     import dataclasses
 
@@ -274,7 +273,7 @@ def _regularisation_rule(model, T, rows, new_sets) -> None:
     law_T = dataclasses.replace(model.law, T=T)
     nu = sf.effective_nu(law_T, rho, M0)
     auth = sf.authority(law_T, rho, M0, nu)
-    if model.law.nu is not None and auth < AUTHORITY_MIN:
+    if model.law.nu is not None and auth < sf.AUTHORITY_MIN:
         scaled = sf.effective_nu(dataclasses.replace(law_T, nu=None), rho, M0)
         rows.append({"field": "law.nu", "was": float(model.law.nu), "now": scaled,
                      "why": f"at T = {T:g} s nu / kappa takes the law's authority to {auth:.3g} (u scaled by that at "
@@ -282,7 +281,7 @@ def _regularisation_rule(model, T, rows, new_sets) -> None:
         new_sets.append(f"law.nu={scaled:.6g}")
     else:
         rows.append({"field": "law.nu", "was": None, "now": None,
-                     "why": f"the law keeps {auth:.3g} of its authority at x(0) (>= {AUTHORITY_MIN:g}): unchanged"})
+                     "why": f"the law keeps {auth:.3g} of its authority at x(0) (>= {sf.AUTHORITY_MIN:g}): unchanged"})
 
 
 def _learning_rule(designed, run, rows) -> list:

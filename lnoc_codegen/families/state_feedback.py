@@ -97,9 +97,25 @@ def validate(model: LnocModel) -> Facts:
     return facts
 
 
+AUTHORITY_MIN = 0.5
+"""Of (2.26)'s gain, what the regularisation must leave at x(0) (`authority`): below it the law
+hardly moves (a WARNING in `lnoc check`, a failed law verdict in `lnoc sil`)."""
+
+
 def check(model: LnocModel, facts: Facts) -> design.DesignReport:
     rep = design.check_common(model, facts.rho)
     design.check_state_aux(rep, model.aux.Kx, float(model.h))
+    M0 = model_initial_gain(model)
+    nu = effective_nu(model.law, facts.rho, M0)
+    auth = authority(model.law, facts.rho, M0, nu)
+    _, kappa = law_weights(facts.rho, model.law.T)
+    what = (f"(T R + nu) / kappa = {(float(model.law.T) * max(float(v) for v in _per(model.law.R, facts.m)) + nu) / float(kappa):.4g}"
+            f" beside M0^T Q M0 at x(0) (nu = {nu:.4g}, T = {float(model.law.T):g} s)")
+    if auth < AUTHORITY_MIN:
+        rep.warn("law.nu", f"the law cannot move: {what} leaves it {auth:.3g} of its gain, u ~ {auth:.3g} of what the "
+                           f"near-optimal law asks; leave nu to the family (LnocLaw(nu=None), scaled with kappa) or raise T")
+    else:
+        rep.info("law.nu", f"{what}: the law keeps {auth:.3g} of its gain")
     design.check_robust(rep, model.aux.robust, estimate_table(model, facts), float(model.h),
                         [float(k) for k in model.aux.Kx], sup_phi=regressor_bounds(model))
     return rep
