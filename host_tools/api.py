@@ -63,7 +63,7 @@ def replay(model, inputs: list[dict], target: str = "host-float", seed: int = 0,
     return rows
 
 
-def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int = 10, baud: int = 115200,
+def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int | None = None, baud: int = 115200,
                    seed: int = 0, sets=(), allow_overrun: bool = False) -> dict:
     """The UNO firmware: flash, static RAM, stack against the budgets, the telemetry's line load,
     and the controller step's cycles against the control period (`budget`, see step_budget):
@@ -80,6 +80,7 @@ def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int
     from lnoc_codegen.backends import uno
 
     io, io_note = uno.resolve_io(fw_model, hdr.interface)
+    telemetry_period_ms = build.telemetry_period(fw_model, telemetry_period_ms)
     schema = frames.schema_for(hdr, io=io)
     frame_len = schema.wire_len
     budget = board_budget(budget, fw_model, hdr, io, frame_len, baud, allow_overrun)
@@ -102,10 +103,12 @@ def line_share(uart: dict, budget: dict) -> dict:
     """The firmware holds the UART's transmitter while the step runs (a clean cycle count), so the
     line carries a frame only in the rest of the period: {"bytes_beside_step": ..., "warning": ...}
     when the frame does not fit there (frames are then dropped now and then)."""
-    share = budget.get("step_share", budget.get("share"))
+    share = budget.get("mean_share", budget.get("step_share", budget.get("share")))
     if not isinstance(share, (int, float)):
         return {}
-    # the step's share, and ~5 % more for the loop's own work around it (sensors, actuators, checks)
+    # the steps' mean share (the frame goes out over the whole period; a step whose length
+    # varies, e.g. learning every 2nd step, leaves the line its mean), and ~5 % more for the
+    # loop's own work around it (sensors, actuators, checks)
     beside = int(uart["byte_budget_per_period"] * max(0.0, 1.0 - share - 0.05)) + 2   # + two bytes in flight
     out = {"bytes_beside_step": beside}
     if uart["frame_bytes"] > beside:
@@ -225,8 +228,9 @@ def step_budget(fw_model, hdr, gen_dir: pathlib.Path, build_dir=None, allow_over
     generation-time estimate.  Raises StepOverrun when the step alone does not fit, unless
     allow_overrun (board_budget then adds the I/O).  Returns {"source": "measured"|"estimate"|None,
     "cycles_max" or "cycles_estimate", "step_cycles", "period_cycles", "share", "share_max", "fits",
-    "costliest_block": {"name", "cycles"}, "allowed_overrun", "warning"} (source None, nothing
-    checked: generated files whose model is not at hand, never benched)."""
+    "costliest_block": {"name", "cycles"}, "allowed_overrun", "warning", "mean_share": the mean
+    step's share, measured or estimated} (source None, nothing checked: generated files whose model
+    is not at hand, never benched)."""
     from lnoc_codegen import budget as cycle_budget
 
     period = round(cycle_budget.F_CPU * hdr.h_seconds)
@@ -237,6 +241,7 @@ def step_budget(fw_model, hdr, gen_dir: pathlib.Path, build_dir=None, allow_over
         cycles = int(entry["step"]["max"])
         blocks = {b: int(c["max"]) for b, c in entry["blocks"].items()}
         out.update(source="measured", cycles_max=cycles, bench_steps=entry.get("steps"), measurement=str(path))
+        mean = entry["step"].get("mean") if isinstance(entry["step"], dict) else None
     elif fw_model is not None and fw_model.fingerprint() == hdr.model_hash:
         from lnoc_codegen.compose import compose
 
@@ -244,6 +249,7 @@ def step_budget(fw_model, hdr, gen_dir: pathlib.Path, build_dir=None, allow_over
         cycles = int(est["step"])
         blocks = dict(est["blocks"])
         out.update(source="estimate", cycles_estimate=cycles)
+        mean = est["step_mean"]
     else:
         out.update(step_cycles=None, share=None, fits=None, costliest_block=None, allowed_overrun=False,
                    warning=f"{hdr.name}: step cycles not checked against the period: the model of these generated "
@@ -251,6 +257,8 @@ def step_budget(fw_model, hdr, gen_dir: pathlib.Path, build_dir=None, allow_over
         return out
     decision = cycle_budget.step_budget(cycles, period)
     costliest = max(blocks, key=blocks.get) if blocks else None
+    if isinstance(mean, (int, float)) and mean > 0:   # the line carries bytes over many steps: their mean
+        out["mean_share"] = round(float(mean) / period, 4)
     out.update(step_cycles=cycles, share=round(decision["share"], 4), share_max=decision["share_max"],
                fits=decision["fits"],
                costliest_block={"name": costliest, "cycles": blocks[costliest]} if costliest else None,
@@ -322,7 +330,7 @@ def _budget_sentence(b: dict) -> str:
 
 
 def pil(model, seconds: float = 8.0, gen_dir=None, compare_sil: bool = True, seed: int = 0, sets=(),
-        telemetry_period_ms: int = 10, rx_noise_seed: int | None = None) -> dict:
+        telemetry_period_ms: int | None = None, rx_noise_seed: int | None = None) -> dict:
     """The firmware on a simulated ATmega328P against the model's own plant (its scenario's),
     through the peripherals of its I/O map: cycles per step, overruns, sizes, tracking, and the
     SIL beside it.  rx_noise_seed: random bytes on the receive line at its full rate for the whole

@@ -157,7 +157,9 @@ def estimate_cycles(program: ir.StepProgram, counts: dict | None = None, costs: 
 
     Returns {"blocks": {block: cycles}, "detail": {block: {"ops", "calls", "overhead", "total"}},
     "overhead": cycles outside the blocks' arithmetic (call, state commits, output copies, status),
-    "step": cycles per step, "period_cycles": 16e6 h, "load": step / period, "costliest": block,
+    "step": cycles per step (every block: the worst step), "step_mean": the mean step (a gated
+    block, ir.Block.every, counted on its share of the steps), "period_cycles": 16e6 h,
+    "load": step / period, "load_mean": step_mean / period, "costliest": block,
     "costs": the cycle constants used}.  `counts` is `flops.count_program(program)` (computed
     when None); a LayerBlock's learning loop is counted with the block, as the FLOP counter does."""
     if counts is None:
@@ -175,9 +177,12 @@ def estimate_cycles(program: ir.StepProgram, counts: dict | None = None, costs: 
                 + n_u * (ISFINITE + (OP_CYCLES["cmp"] + MOVE_PER_FLOP if program.u_max > 0 else 0)))
     blocks = {name: d["total"] for name, d in detail.items()}
     step = sum(blocks.values()) + overhead
+    every = {b.name: max(1, int(getattr(b, "every", 1))) for b in program.blocks}
+    step_mean = round(sum(c / every.get(name, 1) for name, c in blocks.items()) + overhead)
     period = F_CPU * float(program.h)
-    return {"blocks": blocks, "detail": detail, "overhead": overhead, "step": step,
+    return {"blocks": blocks, "detail": detail, "overhead": overhead, "step": step, "step_mean": step_mean,
             "period_cycles": round(period), "load": step / period if period > 0 else float("inf"),
+            "load_mean": step_mean / period if period > 0 else float("inf"),
             "costliest": max(blocks, key=blocks.get) if blocks else None, "costs": costs}
 
 

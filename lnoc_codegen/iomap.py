@@ -171,6 +171,9 @@ class IoMap:
     outputs: controller output name (u, or u_0, u_1 ...) -> HBridge | UnipolarPWM;
     pwm_hz: Timer0's fast-PWM frequency (16 MHz / (256 prescaler)): 62500, 7812.5,
     976.5625 (the default, as analogWrite on D5/D6), 244.140625 or 61.03515625.
+    telemetry_ms: one telemetry frame every this many ms on the rig's serial line (None: 10 ms,
+    section 3.6's; `--telemetry-period-ms` overrides it): a longer period for a controller whose
+    step leaves the line too little time for its frame (the firmware sends between steps).
 
     doc: free text (not part of the hash)."""
 
@@ -178,6 +181,7 @@ class IoMap:
     outputs: dict = field(default_factory=dict)
     pwm_hz: float = 976.5625
     doc: str = field(default="", compare=False)
+    telemetry_ms: Optional[int] = None
 
     @property
     def prescaler(self) -> int:
@@ -207,10 +211,10 @@ def dc_motor_rig(input_name: str = "theta", output_name: str = "u") -> IoMap:
     """The thesis's rig (section 3.6), the default for a one-input, one-output model without a map:
     the I/O map the shipped dc_motor example declares (lnoc_codegen/examples/dc_motor.py IO, the one
     place its pins, counts and supply are written), with the controller's own signal names."""
-    from lnoc_codegen.examples.dc_motor import IO
+    from lnoc_codegen.examples.dc_motor import RIG
 
-    (enc,), (bridge,) = IO.inputs.values(), IO.outputs.values()
-    return IoMap(inputs={input_name: enc}, outputs={output_name: bridge}, pwm_hz=IO.pwm_hz, doc=IO.doc)
+    (enc,), (bridge,) = RIG.inputs.values(), RIG.outputs.values()
+    return IoMap(inputs={input_name: enc}, outputs={output_name: bridge}, pwm_hz=RIG.pwm_hz, doc=RIG.doc)
 
 
 def _pin(value, where: str) -> str:
@@ -340,4 +344,8 @@ def validate_io(io, input_names, output_names, where: str = "io") -> IoMap:
     if not _finite(io.pwm_hz) or min(abs(fr - io.pwm_hz) / fr for fr in PWM_FREQUENCIES) > 0.01:
         raise ModelError(f"{where}.pwm_hz", f"{io.pwm_hz!r} Hz is not a Timer0 fast-PWM frequency",
                          "use one of " + ", ".join(f"{fr:g}" for fr in sorted(PWM_FREQUENCIES, reverse=True)))
+    if io.telemetry_ms is not None and (isinstance(io.telemetry_ms, bool) or not isinstance(io.telemetry_ms, int)
+                                        or io.telemetry_ms < 1):
+        raise ModelError(f"{where}.telemetry_ms", f"{io.telemetry_ms!r} is not a whole number of ms >= 1",
+                         "give telemetry_ms=20 (a frame every 20 ms), or leave it None for 10 ms")
     return io

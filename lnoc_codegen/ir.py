@@ -194,6 +194,9 @@ class Block:
     # or hold.  Its signals are its own: no later block reads them.  In C an `if`.
     gate: object = None
     else_updates: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    # a gated block's share of the steps: it runs one step in `every` (the cycle budget's mean
+    # step, lnoc_codegen/budget.py; the worst step counts it in full)
+    every: int = 1
 
     def assign(self, symbol: sp.Symbol, expr) -> sp.Symbol:
         self.assigns.append((symbol, sp.sympify(expr)))

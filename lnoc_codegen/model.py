@@ -182,12 +182,14 @@ class DeadZoneInverse:
     is W2 phi2 u - Wd phi2 sgn(u) with Wd = W2 d: the auxiliary system learns Wd^ (the state
     `Wd_0_0`) on the regressor -phi2 sgn~(u), and the law (3.13) inverts both terms,
 
-        u = (n + Wd^ phi2 sgn~(u_lin)) / (W2^ phi2),   u_lin = n / (W2^ phi2),
+        u = (n + Wd^ phi2 sgn~(n / M0)) / (W2^ phi2),   M0 = |W2(0) phi2(x0)|,
 
     so that the plant receives the input the law asked for, the dead-zone's width d^ =
     Wd^ / W2^ added in the direction of u.  sgn~(x) = min(max(x / width, -1), 1): the smooth
-    sign, linear within +-width (input units) so that u stays continuous through zero.
-    W0: the initial Wd^ (0: no dead-zone assumed); K: its learning gain."""
+    sign, linear within +-width (input units: n / M0 is the input the law asks for, scaled by
+    the initial input gain, so the sign does not move with the learnt W2^) so that u stays
+    continuous through zero.  W0: the initial Wd^ (0: no dead-zone assumed); K: its learning
+    gain."""
 
     W0: float = 0.0
     K: float = 0.0

@@ -154,17 +154,18 @@ def test_estimate_within_25_percent_of_the_bench(tmp_path, capsys):
     for name, r in measured.items():
         est = estimate_cycles(compose(load(name)))
         m = r["step"]["mean"]
-        err = est["step"] / m - 1.0
-        rows.append(f"{name:<14}{est['step']:>10,}{m:>12,.0f}{100 * err:>+9.1f} %   {est['costliest']}")
+        # the mean step: a gated block (dc_motor's learning, every 2nd step) on its share of the steps
+        err = est["step_mean"] / m - 1.0
+        rows.append(f"{name:<14}{est['step_mean']:>10,}{m:>12,.0f}{100 * err:>+9.1f} %   {est['costliest']}")
         if name in WORST_PATH:
             # the estimate counts the costlier branch of a Piecewise (lnoc_codegen/flops.py): the
             # network's sigmoid takes 1/2 + x/4 below |x| = 2^-7, the cubic below 1/32, expf beyond,
             # and on this reference every step takes the linear piece -- the estimate is an upper
             # bound here, not a prediction
-            if not (m <= est["step"] <= WORST_PATH[name] * m):
-                bad.append(f"{name}: estimate {est['step']} is not an upper bound within {WORST_PATH[name]}x of {m}")
+            if not (m <= est["step_mean"] <= WORST_PATH[name] * m):
+                bad.append(f"{name}: estimate {est['step_mean']} is not an upper bound within {WORST_PATH[name]}x of {m}")
         elif abs(err) > TOLERANCE:
-            bad.append(f"{name}: estimate {est['step']} vs measured {m} ({100 * err:+.1f} %)")
+            bad.append(f"{name}: estimate {est['step_mean']} vs measured {m} ({100 * err:+.1f} %)")
     table = "\n".join([f"{'example':<14}{'estimate':>10}{'measured':>12}{'error':>11}   costliest block", *rows])
     with capsys.disabled():
         print(f"\ncycles per step, estimate vs `lnoc bench` mean over {BENCH_STEPS} steps "

@@ -23,8 +23,9 @@ def register(subparsers) -> None:
                     "case (the step's bound, every float routine at its slowest) is printed beside.  Exit 1 when a flash/RAM budget is exceeded; exit 2 when the step does "
                     "not fit the period or the telemetry period/baud cannot carry the frame.")
     add_example(p)
-    p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
-                   help="one telemetry frame every this many ms (default 10, section 3.6)")
+    p.add_argument("--telemetry-period-ms", type=positive(int), default=None,
+                   help="one telemetry frame every this many ms (default: the I/O map's telemetry_ms, else 10, "
+                        "section 3.6)")
     p.add_argument("--baud", type=positive(int), default=115200, help="UART0 baud rate, 8N1 (default 115200)")
     p.add_argument("--gen-dir", type=pathlib.Path,
                    help="use already generated MODEL.h/.c from this directory instead of generating")

@@ -21,8 +21,9 @@ def register(sub) -> None:
     p.add_argument("--seconds", type=positive_float, default=None,
                    help="simulated seconds of the SIL (default: the model's scenario)")
     p.add_argument("--out", type=Path, default=Path("build/demo"), help="where results go (default build/demo)")
-    p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
-                   help="one telemetry frame every this many ms in the firmware (default 10, section 3.6)")
+    p.add_argument("--telemetry-period-ms", type=positive(int), default=None,
+                   help="one telemetry frame every this many ms in the firmware (default: the I/O map's "
+                        "telemetry_ms, else 10, section 3.6)")
     p.add_argument("--draws", type=non_negative_int, default=100,
                    help="perturbed motors of the robustness study run by the demo for dc_motor (default 100; 0 skips "
                         "it; the full study: lnoc sweep dc_motor-study --draws 500, docs/sweep.md)")

@@ -29,8 +29,9 @@ def register(subparsers) -> None:
                    help="simulated seconds, 0 < S <= 600 (default 8; 30 for a consensus model; the model's "
                         "seconds, 20, for a manipulator; 0.1 <= S for both)")
     p.add_argument("--gen-dir", type=pathlib.Path, help="use already generated C from this directory")
-    p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
-                   help="one telemetry frame every this many ms (default 10, section 3.6)")
+    p.add_argument("--telemetry-period-ms", type=positive(int), default=None,
+                   help="one telemetry frame every this many ms (default: the I/O map's telemetry_ms, else 10, "
+                        "section 3.6)")
     p.add_argument("--no-sil", action="store_true", help="skip the SIL comparison")
     p.add_argument("--loss", type=float, default=None,
                    help="consensus models: probability that a neighbour frame is lost, 0 <= P < 1 (default 0), "

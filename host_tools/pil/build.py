@@ -145,15 +145,29 @@ def check_uart(frame_bytes: int, period_ms: float, baud: int) -> dict:
 STEP_OPTS = ("-O2", "-Os", "-O3", "-O1")  # what the environment's STEP_OPT may set (firmware/Makefile)
 
 
+DEFAULT_TELEMETRY_MS = 10   # section 3.6: a frame every 10 ms
+
+
+def telemetry_period(model, given: int | None = None) -> int:
+    """The telemetry period in ms: `given` (--telemetry-period-ms), else the model's I/O map's
+    telemetry_ms, else DEFAULT_TELEMETRY_MS."""
+    if given is not None:
+        return given
+    io = getattr(model, "io", None)
+    return int(io.telemetry_ms) if getattr(io, "telemetry_ms", None) is not None else DEFAULT_TELEMETRY_MS
+
+
 def build_firmware(model, gen_dir: pathlib.Path | None = None, build_dir: pathlib.Path | None = None,
-                   targets: tuple[str, ...] = ("all",), telemetry_period_ms: int = 10,
+                   targets: tuple[str, ...] = ("all",), telemetry_period_ms: int | None = None,
                    baud: int = 115200) -> FirmwareBuild:
-    """model: an LnocModel or a model reference (with gen_dir, the name of generated files)."""
+    """model: an LnocModel or a model reference (with gen_dir, the name of generated files);
+    telemetry_period_ms None: telemetry_period's (the I/O map's, else 10 ms)."""
     step_opt = os.environ.get("STEP_OPT")
     if step_opt is not None and step_opt not in STEP_OPTS:
         raise ModelError("STEP_OPT", f"{step_opt!r} is not an optimisation level for the generated step",
                          f"use one of {', '.join(STEP_OPTS)} (firmware/Makefile's default is -O2), or unset it")
     model, example = model_and_name(model, gen_dir)
+    telemetry_period_ms = telemetry_period(model, telemetry_period_ms)
     build_dir = pathlib.Path(build_dir or DEFAULT_BUILD / "firmware" / example).resolve()
     if gen_dir is None:
         gen_dir = generate(model, build_dir / "gen")

@@ -177,7 +177,7 @@ def demo_stage(args) -> dict:
         return files
 
     print(f"\n=== firmware: {fw_name(pil_model)} (ATmega328P, avr-gcc -Os, the step -O2) " + "=" * 22)
-    fw = build.build_firmware(pil_model, telemetry_period_ms=getattr(args, "telemetry_period_ms", 10))
+    fw = build.build_firmware(pil_model, telemetry_period_ms=getattr(args, "telemetry_period_ms", None))
     sizes = build.sizes(fw.elf, fw.obj_dir)
     uart = build.uart_info(fw)
     print(f"  {fw.elf.with_suffix('.hex')}")

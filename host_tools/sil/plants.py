@@ -71,7 +71,7 @@ class ReferenceDCMotor:
     # estimates); the encoder's counts and the bridge's supply are its I/O map's (the rig).  The C motor
     # (host_tools/pil/motor.c, for the C closed loop and the PIL) gets all of them from here
     # (host_tools/sil/cloop_plant.py writes motor_reference_params).
-    from lnoc_codegen.examples.dc_motor import C1 as c1, C2 as c2, C3 as c3, IO as _rig
+    from lnoc_codegen.examples.dc_motor import C1 as c1, C2 as c2, C3 as c3, RIG as _rig
     from lnoc_codegen.examples.dc_motor import OMEGA_S as omega_s, TAU_C as tau_c, U_DZ as u_dz
     v_supply = _rig.outputs["u"].v_supply
     cpr = _rig.inputs["theta"].cpr

@@ -444,7 +444,7 @@ def build_extended(spec: SlidingAuxSpec, *, measured, y, yhat, u, f1, M, D=None,
                                f"steps since the estimates' last update (they update at 0, every {N})"))
         block.updates.append((counter, sp.Piecewise((num(0.0), counter > num(N - 1.5)), (counter + 1, True))))
         learn = ir.Block("learn", f"the estimates' update, every {N} steps, by {N} h (learn_every)",
-                         gate=counter < num(0.5))
+                         gate=counter < num(0.5), every=N)
         learn.else_updates.append(z_next)   # Z's own recursion goes on; the estimates hold
     hN = num(h * N)
     top_f = learn.assign(real("aux_rate_f"), pred - num(a) * s_f)

@@ -20,7 +20,7 @@ Ioannou & Sun 1996 section 4.3; not from the differentiator's omega_e, whose lag
 transients at the friction's and the dead-zone's jumps bias the estimates), each estimate's
 gain normalised to 16 /s on its own regressor (`lnoc check dc_motor --design`, rule 3).
 
-The design for the sampled loop (`lnoc check dc_motor --design`, host_tools/sil/sampled_design.py):
+The design for the sampled loop (`lnoc check dc_motor --design`, docs/discretisation.md):
 T = 40 ms, the smallest on the series where the differentiator's quantisation noise (C = 1000
 on a 1040-count encoder, ~2.6 rad/s) spends at most a quarter of the +-7 V (rule 1b); C = 1000
 for the reference's 316 rad/s^2 (rule 2); the gains of rule 3.  The differentiator is the
@@ -33,6 +33,8 @@ gain keeps its sign, 10 from zero), Wd in [0, 200] (a dead-zone below 2 V at c2 
 """
 from __future__ import annotations
 
+import dataclasses
+
 import sympy as sp
 
 from lnoc_codegen.iomap import Encoder, HBridge, IoMap
@@ -43,8 +45,8 @@ theta, omega, u = sp.symbols("theta omega u", real=True)
 
 # the reference motor's nominal (3.18) terms (its plant, the true values of the estimates)
 C1, C2, C3 = 5.0, 100.0, -2.0
-# the reference motor's own friction and dead-zone (docs/reference-motor.md; host_tools'
-# ReferenceDCMotor takes them from here): Coulomb level tau_c, its tanh speed, the dead-zone
+# the reference motor's own friction and dead-zone (docs/reference-motor.md: the SIL's and the
+# PIL's motor takes them from here): Coulomb level tau_c, its tanh speed, the dead-zone
 TAU_C, OMEGA_S, U_DZ = 15.0, 0.05, 0.3
 
 OMEGA_SIGN = 1.0        # rad/s: the smooth sign of the rate, linear within +-1 rad/s
@@ -71,10 +73,15 @@ def plant() -> Plant:
 
 
 # the rig of section 3.6: how the controller meets the UNO (lnoc_codegen/iomap.py), the one
-# place its pins, the encoder's counts and the bridge's supply are defined
-IO = IoMap(inputs={"theta": Encoder(cpr=1040, rate_name="omega_e")},   # D2/D3, rad
-           outputs={"u": HBridge(pwm="D6", direction=("D7", "D8"), v_supply=12.0)},
-           pwm_hz=976.5625, doc="section 3.6: 1040-count encoder, H-bridge from a 12 V supply")
+# place its pins, the encoder's counts and the bridge's supply are defined (a frame every
+# 10 ms, the thesis's telemetry: dc_motor_thesis, dc_motor_pid and dc_motor_nn use RIG)
+RIG = IoMap(inputs={"theta": Encoder(cpr=1040, rate_name="omega_e")},   # D2/D3, rad
+            outputs={"u": HBridge(pwm="D6", direction=("D7", "D8"), v_supply=12.0)},
+            pwm_hz=976.5625, doc="section 3.6: 1040-count encoder, H-bridge from a 12 V supply")
+# this controller's: a frame every 20 ms.  Its 58-byte frame (five estimates) does not fit the
+# 10 ms the line carries beside a step of ~60 % of the period (the firmware sends between steps:
+# at 10 ms a third of the frames are dropped, measured in the PIL)
+IO = dataclasses.replace(RIG, telemetry_ms=20)
 
 
 def true_values(c1=C1, c2=C2, c3=C3, tau_c=TAU_C, u_dz=U_DZ, v_supply=12.0, v_rig=12.0) -> dict:

@@ -43,7 +43,7 @@ def build(seed: int = 0, scheme: str = "implicit", **overrides) -> LnocModel:
         name="dc_motor_nn", h=1e-3, plant=dc_motor.plant(), relative_degree=2,
         reference=REFERENCE, output_name="theta",
         derivatives={1: Differentiator(C=100, scheme="euler")}, state_map={theta: Y[0], omega: Y[1]},
-        aux=aux, law=LnocLaw(T=0.001, Q=1000), saturation=7.0, io=dc_motor.IO, doc=__doc__,
+        aux=aux, law=LnocLaw(T=0.001, Q=1000), saturation=7.0, io=dc_motor.RIG, doc=__doc__,
     )
     args.update(overrides)
     return LnocModel(**args)

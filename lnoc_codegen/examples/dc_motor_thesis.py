@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from lnoc_codegen.examples.dc_motor import C1, C2, C3, IO, omega, plant, theta
+from lnoc_codegen.examples.dc_motor import C1, C2, C3, RIG as IO, omega, plant, theta
 from lnoc_codegen.model import Differentiator, LnocLaw, LnocModel, Robust, SlidingModeAux, Y, t
 
 __all__ = ["C1", "C2", "C3", "IO", "omega", "plant", "theta", "build", "SCENARIO", "VARIANTS", "ROBUST"]
