@@ -32,8 +32,8 @@ H = 1e-3
 
 @pytest.fixture(scope="module")
 def motor(tmp_path_factory):
-    """dc_motor: explicit differentiator C = 100, the law (3.13) for rho = 2, floor regularisation."""
-    return generate(load("dc_motor"), tmp_path_factory.mktemp("bm"))
+    """dc_motor_thesis: explicit differentiator C = 100, the law (3.13) for rho = 2, floor regularisation."""
+    return generate(load("dc_motor_thesis"), tmp_path_factory.mktemp("bm"))
 
 
 def controllers(gen):
@@ -69,7 +69,7 @@ def test_implicit_differentiator_one_step(tmp_path_factory, z1, z2, w):
     r^2 + h l1 r - (|a| - h^2 l0) = 0; inside: sigma = 0, z2+ = z2 - a / h.  z1+ = w + sigma."""
     C = 100.0
     if "imp" not in _PID:
-        _PID["imp"] = generate(load("dc_motor", derivatives={1: Differentiator(C=C, scheme="implicit")},
+        _PID["imp"] = generate(load("dc_motor_thesis", derivatives={1: Differentiator(C=C, scheme="implicit")},
                                     name="imp"), tmp_path_factory.mktemp("imp"))
     l0, l1 = 1.1 * C, math.sqrt(C)
     a = (z1 - w) + H * z2
@@ -93,7 +93,7 @@ def test_implicit_differentiator_on_a_ramp_and_a_sine(tmp_path):
     """Backward Euler of (3.16): in its sliding mode z2 is exact for a ramp; on a sine its error
     is bounded by the discretisation (|z2 - w'| <= 1.1 C h here, once converged)."""
     C = 100.0
-    gen = generate(load("dc_motor", derivatives={1: Differentiator(C=C, scheme="implicit")}), tmp_path)
+    gen = generate(load("dc_motor_thesis", derivatives={1: Differentiator(C=C, scheme="implicit")}), tmp_path)
     for kind in ("py", "double"):
         c = controllers(gen)[kind]
         c.reset()
@@ -167,7 +167,7 @@ def _pid_gen(tmp_path_factory):
     if "gen" not in _PID:
         from lnoc_codegen.model import Pid
 
-        _PID["gen"] = generate(load("dc_motor", law=Pid(Kp=1.0, Ki=0.0, Kd=0.0), aux=None, name="sat_table"),
+        _PID["gen"] = generate(load("dc_motor_thesis", law=Pid(Kp=1.0, Ki=0.0, Kd=0.0), aux=None, name="sat_table"),
                                tmp_path_factory.mktemp("sat"))
     return _PID["gen"]
 
@@ -283,8 +283,8 @@ def test_a_reference_of_the_phase_alone_is_its_exact_table(gen_cache):
 
     from host_tools.sil.build import CController
 
-    model, gen = gen_cache("dc_motor")
-    assert "dc_motor_phase0_ref1" in gen.c_file.read_text()
+    model, gen = gen_cache("dc_motor_thesis")
+    assert "dc_motor_thesis_phase0_ref1" in gen.c_file.read_text()
     ctrl = CController(gen, "double")
     w = 4 * math.pi
     for k in range(700):

@@ -49,7 +49,7 @@ def assert_same_windows(c, py, tol=1e-12):
 
 @pytest.fixture(scope="module")
 def dc_motor_float(gen_cache):
-    model, gen = gen_cache("dc_motor")
+    model, gen = gen_cache("dc_motor_thesis")   # the thesis's relay-like loop (saturated almost always)
     py = run_closed_loop(model, 8.0, controller="float", gen=gen)
     c = run_cloop(model, 8.0, "float", window_s=1.0, record=True, gen=gen)
     return model, gen, py, c

@@ -182,10 +182,10 @@ def _preprocessed(gen, real: str) -> str:
 
 
 def test_only_the_float_build_takes_the_fast_paths(gen_cache):
-    _, gen = gen_cache("dc_motor")
+    _, gen = gen_cache("dc_motor_thesis")
     fast = ("lnoc_lt_bits(", "lnoc_eq_bits(", "lnoc_mul2k(")
-    step_float = _preprocessed(gen, "float").split("dc_motor_output_(", 1)[1]
-    step_double = _preprocessed(gen, "double").split("dc_motor_output_(", 1)[1]
+    step_float = _preprocessed(gen, "float").split("dc_motor_thesis_output_(", 1)[1]
+    step_double = _preprocessed(gen, "double").split("dc_motor_thesis_output_(", 1)[1]
     assert all(f in step_float for f in fast)
     assert not any(f in step_double for f in fast)
     assert "((aux_t0) < (-100.0))" in step_double and "((-4.0)*(aux_k0))" in step_double

@@ -220,7 +220,7 @@ def test_a_record_is_used_only_while_its_files_are_unchanged(tmp_path, monkeypat
     assert creplay._reused("k") is None
 
 
-MODEL = """from lnoc_codegen.examples.dc_motor import build as _base
+MODEL = """from lnoc_codegen.examples.dc_motor_thesis import build as _base
 from lnoc_codegen.loader import apply_sets
 import helper
 

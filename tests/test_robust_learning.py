@@ -1,6 +1,6 @@
 """Learning that stays bounded (issue 11): the robustness modifications of aux.robust
 (docs/robust-learning.md), each against its equation for one step in the Python
-reference and in the C float build; the long run of dc_motor in float; the validation
+reference and in the C float build; the long run of dc_motor_thesis in float; the validation
 and the design check; what the SIL reports about identification and excitation."""
 import dataclasses
 import json
@@ -52,7 +52,7 @@ def dz(x, delta):
     return x - delta if x > delta else (x + delta if x < -delta else 0.0)
 
 
-# dc_motor (euler, order 1): s = y^1 - omega_e, regressors omega_e, 1 (W1) and u (W2),
+# dc_motor_thesis (euler, order 1): s = y^1 - omega_e, regressors omega_e, 1 (W1) and u (W2),
 # K = 0.2, 0.4, 0.1, nominal W0 = the initial estimates (0, 0, 50)
 DC_INIT = {"diff_z1": 0.0, "diff_z2": 3.0, "aux_yhat1": 5.0, "W1_0_0": 1.0, "W1_0_1": 2.0, "W2_0_0": 60.0}
 DC_K = {"W1_0_0": 0.2, "W1_0_1": 0.4, "W2_0_0": 0.1}
@@ -92,7 +92,7 @@ def dc_expected(o, robust: Robust):
     ("ball", Robust(ball=10.0)),  # W - W0 = (1, 2, 10): outside, projected radially
 ])
 def test_each_option_updates_as_its_equation_says(label, robust, tmp_path):
-    model = with_robust("dc_motor", robust)
+    model = with_robust("dc_motor_thesis", robust)
     for kind, (o, after) in one_step(model, tmp_path, DC_INIT, {"theta": 0.0}).items():
         assert o["s"] == pytest.approx(2.0, abs=1e-5)  # y^1 - omega_e = 5 - 3
         want = dc_expected(o, robust)
@@ -196,7 +196,7 @@ def test_the_modifications_cost_comparisons_not_divisions():
     """A clamp is two comparisons and no arithmetic; the e-modification adds one
     comparison (its saturation); neither divides."""
     def ops(robust) -> dict:
-        aux = count_program(compose(with_robust("dc_motor", robust)))["ops"]["aux"]
+        aux = count_program(compose(with_robust("dc_motor_thesis", robust)))["ops"]["aux"]
         return {k: aux[k] for k in ("add", "mul", "div", "cmp")}
 
     base = ops(None)
@@ -207,10 +207,10 @@ def test_the_modifications_cost_comparisons_not_divisions():
 
 
 def test_dc_motor_in_float_stays_bounded_for_400_s():
-    """Issue 11: the shipped dc_motor diverged in float after ~5 minutes (mean |e| per 50 s
-    window 0.144, 0.130, ... then 95.7 and 273 rad; W2 50 -> 221 -> 3.7e6).  With its
+    """Issue 11: the shipped dc_motor (now dc_motor_thesis) diverged in float after ~5 minutes
+    (mean |e| per 50 s window 0.144, 0.130, ... then 95.7 and 273 rad; W2 50 -> 221 -> 3.7e6).  With its
     defaults every window stays within 1.5x of the first and W2 within its declared bound."""
-    model = load("dc_motor")
+    model = load("dc_motor_thesis")
     traj = run_closed_loop(model, seconds=400.0, controller="float")
     e = np.abs(traj.error)
     n = int(round(50.0 / model.h))
@@ -225,24 +225,24 @@ def test_dc_motor_in_float_stays_bounded_for_400_s():
 
 
 @pytest.mark.parametrize("name,robust,field,fix", [
-    ("dc_motor", Robust(box={"W2_0_0": (100.0, 10.0)}), "aux.robust.box[W2_0_0]", "lo < hi"),
-    ("dc_motor", Robust(box={"W3_0_0": (0.0, 1.0)}), "aux.robust.box[W3_0_0]", "W2_0_0"),
-    ("dc_motor", Robust(box={"W2_0_0": (1.0, "x")}), "aux.robust.box[W2_0_0][1]", "number"),
-    ("dc_motor", Robust(box={"W2_0_0": 5.0}), "aux.robust.box[W2_0_0]", "(lo, hi)"),
-    ("dc_motor", Robust(box=[(0.0, 1.0)]), "aux.robust.box", "estimate name"),
+    ("dc_motor_thesis", Robust(box={"W2_0_0": (100.0, 10.0)}), "aux.robust.box[W2_0_0]", "lo < hi"),
+    ("dc_motor_thesis", Robust(box={"W3_0_0": (0.0, 1.0)}), "aux.robust.box[W3_0_0]", "W2_0_0"),
+    ("dc_motor_thesis", Robust(box={"W2_0_0": (1.0, "x")}), "aux.robust.box[W2_0_0][1]", "number"),
+    ("dc_motor_thesis", Robust(box={"W2_0_0": 5.0}), "aux.robust.box[W2_0_0]", "(lo, hi)"),
+    ("dc_motor_thesis", Robust(box=[(0.0, 1.0)]), "aux.robust.box", "estimate name"),
     ("vanderpol", Robust(box={"W1_0_1": (0.0, 2.0)}), "aux.robust.box[W1_0_1]", "learnt"),
-    ("dc_motor", Robust(sigma=-1.0), "aux.robust.sigma", ">= 0"),
-    ("dc_motor", Robust(sigma=1e4), "aux.robust.sigma", "sigma < 1/(h K)"),
-    ("dc_motor", Robust(e_mod=math.nan), "aux.robust.e_mod", "finite"),
-    ("dc_motor", Robust(dead_zone=-0.1), "aux.robust.dead_zone", ">= 0"),
-    ("dc_motor", Robust(dead_zone=[0.1]), "aux.robust.dead_zone", "one threshold"),
+    ("dc_motor_thesis", Robust(sigma=-1.0), "aux.robust.sigma", ">= 0"),
+    ("dc_motor_thesis", Robust(sigma=1e4), "aux.robust.sigma", "sigma < 1/(h K)"),
+    ("dc_motor_thesis", Robust(e_mod=math.nan), "aux.robust.e_mod", "finite"),
+    ("dc_motor_thesis", Robust(dead_zone=-0.1), "aux.robust.dead_zone", ">= 0"),
+    ("dc_motor_thesis", Robust(dead_zone=[0.1]), "aux.robust.dead_zone", "one threshold"),
     ("linear", Robust(dead_zone=[0.1]), "aux.robust.dead_zone", "2 values"),
-    ("dc_motor", Robust(ball=0.0), "aux.robust.ball", "> 0"),
+    ("dc_motor_thesis", Robust(ball=0.0), "aux.robust.ball", "> 0"),
     ("ch4_sim", Robust(ball=1.0), "aux.robust.ball", "box="),
-    ("dc_motor", Robust(box={"W2_0_0": (10.0, 100.0)}, nominal={"W2_0_0": 500.0}), "aux.robust.nominal[W2_0_0]",
+    ("dc_motor_thesis", Robust(box={"W2_0_0": (10.0, 100.0)}, nominal={"W2_0_0": 500.0}), "aux.robust.nominal[W2_0_0]",
      "inside the box"),
     ("ch4_sim", Robust(nominal={"net_wo": [0.0] * 3}), "aux.robust.nominal[net_wo]", "256 values"),
-    ("dc_motor", {"sigma": 0.1}, "aux.robust", "Robust("),
+    ("dc_motor_thesis", {"sigma": 0.1}, "aux.robust", "Robust("),
 ])
 def test_validation_names_the_field(name, robust, field, fix):
     with pytest.raises(ModelError) as err:
@@ -258,21 +258,21 @@ def test_unknown_option_names_itself():
 
 
 def test_design_check_reports_the_bounds():
-    rep = check(load("dc_motor"))
+    rep = check(load("dc_motor_thesis"))
     info = {f.what: f.message for f in rep.findings if f.level == "info"}
     assert "W2_0_0 in [10, 1000]" in info["aux.robust.box"]
     assert not [f for f in rep.findings if f.what.startswith("aux.robust") and f.level != "info"]
     # the e-modification's bound, where the model bounds the regressor: 1 (W1_0_1) and u_max = 7 (W2)
-    rep = check(with_robust("dc_motor", Robust(e_mod=0.2)))
+    rep = check(with_robust("dc_motor_thesis", Robust(e_mod=0.2)))
     info = {f.what: f.message for f in rep.findings if f.level == "info"}
     assert "|W2_0_0 - W0| <= 35" in info["aux.robust.e_mod"] and "|W1_0_1 - W0| <= 5" in info["aux.robust.e_mod"]
     assert "no hard bound on W1_0_0, W1_0_1, W2_0_0" in info["aux.robust"]
     # a dead zone alone bounds nothing: said so
-    rep = check(with_robust("dc_motor", Robust(dead_zone=0.1)))
+    rep = check(with_robust("dc_motor_thesis", Robust(dead_zone=0.1)))
     warn = {f.what: f.message for f in rep.findings if f.level == "warning"}
     assert "nothing bounds W1_0_0, W1_0_1, W2_0_0" in warn["aux.robust"]
     # an initial estimate outside its box is projected in by the first update: a warning, not an error
-    rep = check(with_robust("dc_motor", Robust(box={"W2_0_0": (60.0, 100.0)})))
+    rep = check(with_robust("dc_motor_thesis", Robust(box={"W2_0_0": (60.0, 100.0)})))
     assert any(f.what == "aux.robust.box[W2_0_0]" and f.level == "warning" for f in rep.findings)
 
 
@@ -323,8 +323,8 @@ def test_identification_and_excitation_are_reported(gen_cache):
 
 
 def test_excitation_of_a_constant_regressor_is_its_square():
-    """The Gram matrix of phi = 1 over any window is 1: lambda_min = 1 (dc_motor's W1_0_1)."""
-    model = load("dc_motor")
+    """The Gram matrix of phi = 1 over any window is 1: lambda_min = 1 (dc_motor_thesis's W1_0_1)."""
+    model = load("dc_motor_thesis")
     gen = generate(model)
     traj = run_closed_loop(model, 1.0, gen=gen, controller="float")
     from host_tools.sil.report import regressor_matrix

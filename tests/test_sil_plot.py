@@ -62,7 +62,7 @@ def test_axes_carry_the_plants_units(dc_motor):
     _, _, fig = dc_motor
     assert [a.get_ylabel() for a in fig.axes] == ["theta [rad]", "|e| [rad]", "u [V]", "estimates (LNOC)"]
     assert fig.axes[-1].get_xlabel() == "t [s]"
-    assert _labels(fig.axes[-1]) == ["W1_0_0", "W1_0_1", "W2_0_0"]
+    assert _labels(fig.axes[-1]) == ["W1_0_0", "W1_0_1", "W1_0_2", "W2_0_0", "Wd_0_0"]
 
 
 def test_a_model_without_units_gets_bare_names():

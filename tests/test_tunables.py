@@ -19,7 +19,7 @@ TUNE = {"law.T": (0.001, 0.05), "law.nu": (1e-7, 1e-3), "saturation": (1.0, 12.0
 
 @pytest.fixture(scope="module")
 def gen(tmp_path_factory):
-    return generate(load("dc_motor", tunable=TUNE), tmp_path_factory.mktemp("tun"))
+    return generate(load("dc_motor_thesis", tunable=TUNE), tmp_path_factory.mktemp("tun"))
 
 
 def test_tunables_are_states_and_the_gains_derived(gen):
@@ -32,15 +32,15 @@ def test_tunables_are_states_and_the_gains_derived(gen):
     assert math.isclose(init["law_g0"], 10 / (3 * 0.001 ** 2)) and math.isclose(init["law_g1"], 5 / (2 * 0.001))
     c = gen.c_file.read_text()
     assert "state->law_g0" in c and "3333333" not in c.split("_retune_(")[0].split("default_params")[0]
-    iface = __import__("json").loads((gen.out_dir / "dc_motor.interface.json").read_text())
+    iface = __import__("json").loads((gen.out_dir / "dc_motor_thesis.interface.json").read_text())
     assert [(t["id"], t["path"], t["field"]) for t in iface["tunables"]] == [
         (0, "law.T", "tune_law_T"), (1, "law.nu", "tune_law_nu"), (2, "saturation", "tune_saturation")]
 
 
 def test_a_model_without_tunables_is_unchanged():
-    assert not compose(load("dc_motor")).tunables
-    assert load("dc_motor").fingerprint() == load("dc_motor", tunable=None).fingerprint()
-    assert load("dc_motor").fingerprint() != load("dc_motor", tunable=TUNE).fingerprint()
+    assert not compose(load("dc_motor_thesis")).tunables
+    assert load("dc_motor_thesis").fingerprint() == load("dc_motor_thesis", tunable=None).fingerprint()
+    assert load("dc_motor_thesis").fingerprint() != load("dc_motor_thesis", tunable=TUNE).fingerprint()
 
 
 @pytest.mark.parametrize("real,tol", [("double", 1e-12), ("float", 2e-3)])
@@ -84,7 +84,7 @@ BAD = [
 @pytest.mark.parametrize("tunable,field,words", BAD)
 def test_bad_tunables_name_the_field(tunable, field, words):
     with pytest.raises(ModelError) as exc:
-        compose(load("dc_motor", tunable=tunable))
+        compose(load("dc_motor_thesis", tunable=tunable))
     assert exc.value.field == field and words in str(exc.value)
 
 
