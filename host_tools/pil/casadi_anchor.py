@@ -226,11 +226,20 @@ def translate(program: ir.StepProgram) -> Anchor:
         if isinstance(b, ir.LayerBlock):
             layers.append(_UnrolledLayer(b, tr, array_x, env))
             continue
+        if b.gate is not None:   # ir.Block.gate: its next values where the gate holds, else_updates or held
+            gate, own = tr(b.gate, env), dict(env)
+            for target, expr in b.assigns:   # its signals are its own: no later block reads them
+                own[target] = tr(expr, own)
+            other = dict(b.else_updates)
+            for target, expr in b.updates:
+                nxt[target] = _Gated(tr, gate, expr, own, other.get(target, target))
+            continue
         for target, expr in b.assigns:
             env[target] = tr(expr, env)
         for target, expr in b.updates:
             nxt[target] = (tr, expr)
-    x_next = [nxt[s.symbol][0](nxt[s.symbol][1], env) for s in x_states]
+    x_next = [nxt[s.symbol](env) if isinstance(nxt[s.symbol], _Gated) else nxt[s.symbol][0](nxt[s.symbol][1], env)
+              for s in x_states]
     for lb, a in arrays:
         x_next += next(layer.updated(a.name, env) for layer in layers if layer.block is lb)
     y = [env[o.symbol] for o in program.outputs]
@@ -242,6 +251,17 @@ def translate(program: ir.StepProgram) -> Anchor:
     return Anchor(program, fn, [i.name for i in program.inputs] + [_driven_name(d) for d in driven], driven,
                   names, x0, [s.name for s in held], [init[s.symbol] for s in held],
                   [o.name for o in program.outputs])
+
+
+class _Gated:
+    """A gated block's next value of one state: if_else(gate, its update, the else value)."""
+
+    def __init__(self, tr, gate, expr, own: dict, other):
+        self.tr, self.gate, self.expr, self.own, self.other = tr, gate, expr, own, other
+
+    def __call__(self, env: dict):
+        ran = self.tr(self.expr, {**env, **self.own})
+        return self.tr.ca.if_else(self.gate, ran, self.tr(self.other, env))
 
 
 def _driven_name(item) -> str:
