@@ -1,15 +1,17 @@
 """Generated C vs the Python reference, step by step, on a recorded input sequence.
 
 Tolerances: C double vs Python double <= 1e-9 of each signal's peak; C float
-<= 1e-3 for example1, example2 and vanderpol, and within the tolerance derived
-from the law's conditioning for dc_motor (see host_tools/sil/equivalence.py).
+<= 1e-3 for example1, example2, vanderpol and the designed dc_motor (T = 40 ms), and within
+the tolerance derived from the law's conditioning for dc_motor_thesis (T = 1 ms: see
+host_tools/sil/equivalence.py).
 """
 import pytest
 
 from host_tools.sil.equivalence import equivalence
 from host_tools.sil.run import run_closed_loop
 
-SECONDS = {"example1": 6.0, "example2": 6.0, "vanderpol": 6.0, "dc_motor": 3.0, "dc_motor_pid": 3.0}
+SECONDS = {"example1": 6.0, "example2": 6.0, "vanderpol": 6.0, "dc_motor": 3.0, "dc_motor_thesis": 3.0,
+           "dc_motor_pid": 3.0}
 
 
 @pytest.mark.parametrize("name", list(SECONDS))
@@ -19,7 +21,7 @@ def test_open_loop_equivalence(name, gen_cache):
     eq = equivalence(model, gen, traj.inputs)
     assert eq["steps"] >= 3000
     assert eq["c_double_vs_ref_double_max_rel"] <= 1e-9, eq
-    if name == "dc_motor":
+    if name == "dc_motor_thesis":
         assert eq["float_tolerance_derived"] > 1e-3  # the law's 3.3e6 gain shows in the bound
         assert eq["c_float_vs_ref_double_max_rel"] <= eq["float_tolerance_derived"], eq
     else:

@@ -25,7 +25,8 @@ def test_count_rules():
 def test_flops_json_contract(capsys):
     assert main(["flops", "dc_motor", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out["blocks"]) == {"reference", "differentiator", "law", "saturation", "aux"}
+    # learn: the filtered learning's update, every 2nd step (learn_every = 2), a block of its own
+    assert set(out["blocks"]) == {"reference", "differentiator", "law", "saturation", "aux", "learn"}
     assert out["total"] == sum(out["blocks"].values())
     # sin/cos of the reference come from a table (4 pi at 1 kHz is an exact phase)
     assert out["functions"] == {"copysign": 3, "sqrt": 1}
@@ -35,8 +36,10 @@ def test_flops_json_contract(capsys):
 # FLOPs per step of every shipped example, pinned: a change of the lowering (or of a block's
 # equations) that changes the count must change this table on purpose (`lnoc flops X --json`)
 # (dc_motor 35 -> 31 and dc_motor_pid 19 -> 15: y_d and its derivatives read from their tables;
-# vessel 209 -> 207: two products by 0.1 shared)
-FLOPS = {"dc_motor": 31, "example1": 41, "example2": 52, "vanderpol": 49, "linear": 71, "vessel": 207,
+# vessel 209 -> 207: two products by 0.1 shared; dc_motor 31 -> 74, issue 25: the thesis's setting is
+# dc_motor_thesis, the designed dc_motor learns five estimates from filtered regressors, its law
+# inverts the dead-zone: law 10 -> 20, aux 15 -> 16, learn 32, counted on the steps it runs)
+FLOPS = {"dc_motor": 74, "dc_motor_thesis": 31, "example1": 41, "example2": 52, "vanderpol": 49, "linear": 71, "vessel": 207,
          "vessel_noisy": 207, "dc_motor_nn": 291, "dc_motor_pid": 15, "ch4_sim": 6188}
 
 

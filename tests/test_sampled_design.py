@@ -10,7 +10,8 @@ from host_tools.cli import main
 from host_tools.sil import sampled_design as sd
 from lnoc_codegen.errors import ModelError
 
-PENDULUM = str(pathlib.Path(__file__).parent / "plants" / "pendulum.py")   # not relative: xdist workers run elsewhere
+PLANTS = pathlib.Path(__file__).parent / "plants"   # not relative: xdist workers run elsewhere
+PENDULUM = str(PLANTS / "pendulum.py")
 
 
 def test_series_rounding():
@@ -31,15 +32,17 @@ def test_horizon_rule_for_rho_2_at_1_khz():
     assert max(sd.sampled_poles(2, 0.01, 1e-3)) < 0.9
 
 
-def test_dc_motor_design_and_its_closed_loop():
-    # mutation caught: REACH_MARGIN 3 -> 1 (C stays 100... rounds to 500) or LEARNING_RATIO 0.5 -> 2
-    d = sd.design("dc_motor")
-    assert d["sets"] == ["law.T=0.01", "derivatives.1.C=1000", "aux.K1=[0.01, 0.02]", "aux.K2=[0.005]"]
+def test_dc_motor_thesis_design_and_its_closed_loop():
+    # mutation caught: REACH_MARGIN 3 -> 1 (C stays 100... rounds to 500) or LEARNING_RATIO 0.5 -> 2;
+    # the thesis's setting (T = h, C = 100): C for the reference, then T between the sampling rule's
+    # 10 ms and rule 1b's (the encoder's noise through C = 1000), the best-tracking of the series
+    d = sd.design("dc_motor_thesis")
+    assert d["sets"] == ["derivatives.1.C=1000", "law.T=0.015", "aux.K1=[0.01, 0.02]", "aux.K2=[0.005]"]
     a, b = d["closed_loop"]["model"], d["closed_loop"]["designed"]
-    # the thesis setting 0.2156 rad (a relay), the designed loop about 0.049 rad on the reference motor
-    assert a["mean_abs_error"] == pytest.approx(0.2156, rel=0.05)
-    assert b["mean_abs_error"] == pytest.approx(0.0491, rel=0.15)
-    assert b["J_final"] < a["J_final"] / 2
+    # the thesis setting 0.2128 rad (a relay), the designed loop about 0.042 rad on the reference motor
+    assert a["mean_abs_error"] == pytest.approx(0.2128, rel=0.05)
+    assert b["mean_abs_error"] == pytest.approx(0.04235, rel=0.15)
+    assert b["final_window_max_abs_error"] < a["final_window_max_abs_error"] / 2
     assert all(m["max_ratio"] <= sd.LEARNING_RATIO for m in d["learning_margin_designed"])
 
 
@@ -59,10 +62,24 @@ def test_design_refuses_a_model_without_an_lnoc_law(capsys):
 
 def test_a_users_model_file_goes_through_the_design(tmp_path):
     # tests/plants/pendulum.py (the user's own plant and I/O map) is sampling-safe as written;
-    # the same model with T = h gets the horizon rule's T (mutation caught: the rule applied
-    # only to shipped names)
+    # the same model with T = h gets a T between the horizon rule's 10 ms and rule 1b's (its
+    # 1040-count encoder through C = 100), 50 ms the best-tracking (mutation caught: the rule
+    # applied only to shipped names)
     d = sd.design(PENDULUM)
     assert d["sets"] == [] and d["closed_loop"]["model"] == d["closed_loop"]["designed"]
     d = sd.design(PENDULUM, sets=["law.T=0.001"])
-    assert d["sets"][0] == "law.T=0.01"
+    assert d["sets"][0] == "law.T=0.05"
     assert d["closed_loop"]["designed"]["mean_abs_error"] < d["closed_loop"]["model"]["mean_abs_error"]
+
+
+@pytest.mark.parametrize("ref", ["linear", "dc_motor_nn", *(str(PLANTS / f"{n}.py") for n in (
+    "pendulum", "positioner", "servo_pot", "tank", "tank_setpoint"))])
+def test_every_family_goes_through_the_design(ref, capsys):
+    """Issue 25: state feedback with a vector reference (linear: was a TypeError, `Cannot
+    represent derivative of <class 'list'>`), the model-free family (dc_motor_nn), a Setpoint
+    (tank_setpoint) and every user file under tests/plants: `lnoc check --design` exits 0 with
+    the T rule's row and a closed loop for each."""
+    assert main(["check", ref, "--design", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)["design"]
+    assert any(r["field"] == "law.T" for r in d["rules"])
+    assert set(d["closed_loop"]) == {"model", "designed"}
