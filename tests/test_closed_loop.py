@@ -42,20 +42,27 @@ def test_vanderpol_tracks_and_learns_eps(gen_cache):
 
 
 def test_dc_motor_lnoc_and_pid_run_bounded_within_saturation(gen_cache):
-    for name in ("dc_motor", "dc_motor_pid"):
+    for name in ("dc_motor", "dc_motor_thesis", "dc_motor_pid"):
         model, gen = gen_cache(name)
         _, traj, s = closed_loop_summary(model, 8.0, gen=gen)
         assert math.isfinite(s["tracking"]["max_abs_error"])
         assert max(abs(traj.outputs["u"])) <= 7.0
     # the thesis's Table 3.1 reports a signed average of 0.0108 rad: ours is of the same order
-    model, gen = gen_cache("dc_motor")
+    model, gen = gen_cache("dc_motor_thesis")
     _, _, s = closed_loop_summary(model, 8.0, gen=gen)
     assert abs(s["tracking"]["mean_error"]) < 0.05
     assert s["saturation_fraction"] > 0.9  # T = h: the law is a relay (see the design check)
-    # pinned, not only the signed mean a sine-like error averages away: mean |e| 0.2156 rad and
-    # final-window max |e| 0.295 rad (lnoc sil dc_motor, 8 s), within 15 %
-    assert s["tracking"]["mean_abs_error"] == pytest.approx(0.2156, rel=0.15)
+    # pinned, not only the signed mean a sine-like error averages away: mean |e| 0.2128 rad and
+    # final-window max |e| 0.295 rad (lnoc sil dc_motor_thesis, 8 s), within 15 %
+    assert s["tracking"]["mean_abs_error"] == pytest.approx(0.2128, rel=0.15)
     assert s["tracking"]["final_window_max_abs_error"] == pytest.approx(0.295, rel=0.15)
+    # the designed dc_motor (T = 40 ms, the dead-zone inverted, filtered learning): mean |e|
+    # 0.02189 rad, final-window max |e| 0.0131 rad, saturated 1.2 % of the run (lnoc sil dc_motor)
+    model, gen = gen_cache("dc_motor")
+    _, _, s = closed_loop_summary(model, 8.0, gen=gen)
+    assert s["tracking"]["mean_abs_error"] == pytest.approx(0.02189, rel=0.15)
+    assert s["tracking"]["final_window_max_abs_error"] == pytest.approx(0.0131, rel=0.15)
+    assert s["saturation_fraction"] < 0.05
 
 
 def test_example1_with_the_implicit_learning_scheme(gen_cache):

@@ -64,7 +64,7 @@ def test_nominal_draw_is_the_reference_motor(dc_motor_loop):
     nom = loop.run(draw_motor(0), 8.0).trajectory
     assert np.array_equal(nom.y, ref.y)
     assert np.mean(np.abs(nom.error)) == np.mean(np.abs(ref.error))
-    assert 0.1 < np.mean(np.abs(ref.error)) < 0.4   # the thesis setting's relay-like loop (0.2156 measured)
+    assert 0.01 < np.mean(np.abs(ref.error)) < 0.04   # the designed dc_motor (0.02189 measured)
 
 
 def test_perturbed_c_plant_is_the_python_plant(dc_motor_loop):

@@ -42,10 +42,19 @@ def test_firmware_schema_carries_the_bits(tmp_path):
     from lnoc_codegen.api import generate
     from lnoc_codegen.loader import load
 
-    gen = generate(load("dc_motor"), tmp_path)
+    from host_tools.logger.registry import builtin_schemas
+    from lnoc_codegen.telemetry import DC_MOTOR_ESTIMATES
+
+    gen = generate(load("dc_motor_thesis"), tmp_path)
     s = frames.schema_for(header.parse(gen.h_file))
     assert s.field("flags").bits == FLAG_BITS
-    assert s.schema_id == dc_motor_schema().schema_id       # the built-in default is the firmware's frame
+    # the built-in frames are the firmware's: the thesis's estimates under either name, and the
+    # shipped dc_motor's five
+    assert s.schema_id == dc_motor_schema(name="dc_motor_thesis").schema_id
+    gen = generate(load("dc_motor"), tmp_path / "designed")
+    d = frames.schema_for(header.parse(gen.h_file))
+    assert d.schema_id == dc_motor_schema(DC_MOTOR_ESTIMATES).schema_id
+    assert {s.schema_id, d.schema_id} <= {b.schema_id for b in builtin_schemas()}
 
 
 def test_docs_show_the_same_bits():

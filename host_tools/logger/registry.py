@@ -27,7 +27,7 @@ import tempfile
 from dataclasses import dataclass
 
 from lnoc_codegen.errors import LnocError
-from lnoc_codegen.telemetry import Schema, dc_motor_schema
+from lnoc_codegen.telemetry import DC_MOTOR_ESTIMATES, Schema, dc_motor_schema
 
 ENV_PATH = "LNOC_SCHEMA_PATH"
 ENV_CACHE = "LNOC_SCHEMA_CACHE"       # a directory to use instead of ~/.cache/lnoc/telemetry, or 0 for none
@@ -123,7 +123,11 @@ def _candidates(entry: pathlib.Path, schema_id: int, generated: bool) -> list[pa
 
 
 def builtin_schemas() -> list[Schema]:
-    return [dc_motor_schema()] + [dc_motor_schema(flag_bits=bits) for bits in LEGACY_FLAG_BITS]
+    """The frames of lnoc's DC-motor firmware: dc_motor's before issue 25 (the thesis's estimates,
+    the default schema), the shipped dc_motor's (five estimates), dc_motor_thesis's, and the
+    legacy flag layouts of old captures."""
+    return ([dc_motor_schema(), dc_motor_schema(DC_MOTOR_ESTIMATES), dc_motor_schema(name="dc_motor_thesis")]
+            + [dc_motor_schema(flag_bits=bits) for bits in LEGACY_FLAG_BITS])
 
 
 def lookup(schema_id: int, payload_len: int | None = None, version: int | None = None,

@@ -10,7 +10,7 @@ from lnoc_codegen.telemetry.schema import (  # noqa: F401
     CTYPES, PROTOCOL_VERSION, Field, Schema, bytes_per_period, check_budget, encode_frame, pack_payload,
 )
 from lnoc_codegen.telemetry.dc_motor import (  # noqa: F401
-    DEFAULT_ESTIMATES, FLAG_BITS, dc_motor_schema, schema_from_metadata,
+    DC_MOTOR_ESTIMATES, DEFAULT_ESTIMATES, FLAG_BITS, dc_motor_schema, schema_from_metadata,
 )
 from lnoc_codegen.telemetry.rig import (  # noqa: F401
     FAULT_BITS, Signal, rig_schema, rig_signals, roles_from_names, roles_of,

@@ -7,13 +7,16 @@ from lnoc_codegen.errors import ModelError
 from lnoc_codegen.telemetry.rig import FLAG_BITS  # noqa: F401  (the one definition of the status bits)
 from lnoc_codegen.telemetry.schema import Field, Schema
 
+# the thesis's estimates, (3.18)'s -c1, c3, c2: dc_motor_thesis's (and dc_motor's before issue 25);
+# DC_MOTOR_ESTIMATES: the shipped dc_motor's (-c1, the friction forward and backward, c2, the dead-zone's)
 DEFAULT_ESTIMATES = ("W1_0_0", "W1_0_1", "W2_0_0")
+DC_MOTOR_ESTIMATES = ("W1_0_0", "W1_0_1", "W1_0_2", "W2_0_0", "Wd_0_0")
 
 
 def dc_motor_schema(estimates: Sequence[str] = DEFAULT_ESTIMATES, name: str = "dc_motor",
                     tick_period_s: float = 0.001, u_max: float = 7.0, model_hash: str = "",
                     flag_bits: Sequence[str] = FLAG_BITS) -> Schema:
-    """Schema of the firmware's 10 ms frame: time, angles, input, estimates, timing and status."""
+    """Schema of the firmware's frame: time, angles, input, estimates, timing and status."""
     bad = [e for e in estimates if not str(e).isidentifier()]
     if bad:
         raise ModelError("telemetry.estimates", f"{bad[0]!r} is not a C identifier", "use the state field names")
