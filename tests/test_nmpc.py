@@ -86,7 +86,7 @@ def _j_mean(traj, T=1e-3, Q=1000.0):
 
 def test_nmpc_on_the_reference_motor_beats_the_thesis_lnoc_within_the_box():
     seconds = 1.0
-    model = load("dc_motor")
+    model = load("dc_motor_thesis")
     _, lnoc, _ = closed_loop_summary(model, seconds)
     ctrl = NmpcController(model, Horizon(T=0.01, Q=1000.0, intervals=10, u_max=7.0))
     traj = run_nmpc(model, ctrl, seconds)
@@ -111,8 +111,12 @@ def test_sil_vs_nmpc_json_has_the_comparison(capsys):
     assert main(["sil", "dc_motor", "--vs", "nmpc", "--json", "--seconds", "0.3", "--no-variants"]) == 0
     rows = json.loads(capsys.readouterr().out)["comparison"]
     names = [r["controller"] for r in rows]
-    assert any(n.startswith("LNOC (thesis") for n in names) and any(n.startswith("LNOC (designed") for n in names)
-    assert {"PID (thesis gains)", "PID (tuned, C=100)", "NMPC T=1ms", "NMPC T=10ms"} <= set(names)
+    assert names[0].startswith("LNOC (dc_motor: T=40ms") and names[1] == "LNOC (thesis: T=1ms)"
+    assert names[2].startswith("LNOC (thesis designed: T=15ms")
+    assert {"PID (thesis gains)", "PID (tuned, C=100)", "PID (tuned, C=1000)", "NMPC T=40ms", "NMPC T=40ms (encoder)",
+            "NMPC T=1ms"} <= set(names)
+    estimators = {r["controller"]: r["config"]["estimator"] for r in rows if r["controller"].startswith("NMPC")}
+    assert estimators == {"NMPC T=40ms": "true state", "NMPC T=40ms (encoder)": "encoder", "NMPC T=1ms": "true state"}
     for r in rows:
         assert {"controller", "mean_abs_error", "J_final", "saturation_fraction"} <= set(r)
         assert r["J_T"] == 0.001 and r["J_Q"] == 1000.0  # one J for every row
@@ -123,6 +127,22 @@ def test_sil_vs_nmpc_json_has_the_comparison(capsys):
     near = thesis["near_optimal"]
     assert near["nmpc"] == "NMPC T=1ms" and near["ratio"] > 0.0 and near["ratio_final_window"] > 0.0
     assert near["J_mean"] / near["J_mean_nmpc"] == pytest.approx(near["ratio"], rel=1e-12)
+    assert rows[0]["near_optimal"]["nmpc"] == "NMPC T=40ms"   # against the bound, not the encoder's row
+
+
+def test_the_encoder_estimator_is_the_embedded_differentiator(gen_cache):
+    """The NMPC row "(encoder)" gets the state the embedded controllers get: the encoder's angle
+    and the Levant differentiator's rate, equal to the generated block's dy1 on dc_motor's run
+    (C = 1000, explicit Euler; mutation caught: sqrt(C) -> C**0.25, or z2 updated before z1)."""
+    from host_tools.sil.nmpc import LevantEstimator
+    from host_tools.sil.run import run_closed_loop
+
+    model, gen = gen_cache("dc_motor")
+    traj = run_closed_loop(model, 1.0, controller="double", gen=gen)
+    est = LevantEstimator(model.derivatives[1].C, model.h)
+    rate = np.array([est(m["theta"])[1] for m in traj.inputs])
+    dy1 = np.asarray(traj.outputs["dy1"], dtype=float)
+    assert np.max(np.abs(rate - dy1)) <= 1e-9 * np.max(np.abs(dy1))
 
 
 def test_sil_vs_nmpc_refuses_an_unsupported_model(capsys):

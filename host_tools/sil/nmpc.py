@@ -30,11 +30,14 @@ a 1 ms horizon is ~1e-7 and Ipopt's tolerances are absolute, so unscaled it stop
 the optimum (measured, dc_motor's first second at T = h: unscaled, a mean |e| of 0.73 or
 3.2 rad depending on Ipopt's warm-start options; scaled, 0.707 at tol 1e-8 and 1e-12 alike).
 
-Estimator: the true plant state (theta, omega), not the encoder and differentiator the
-embedded controllers use.  With the true model, the true state and the exact optimum of
-(3.3) at every step, this row is an upper bound on what the receding-horizon problem that
-the law approximates can give with that horizon, box and sampling (not on every
-controller: a short horizon is myopic, and a well-tuned PID can beat it).
+Estimator (`estimator=`): "true state" (the default), the true plant state (theta, omega):
+with the true model, the true state and the exact optimum of (3.3) at every step, the row is
+an upper bound on what the receding-horizon problem that the law approximates can give with
+that horizon, box and sampling (not on every controller: a short horizon is myopic, and a
+well-tuned PID can beat it).  "encoder": what the embedded controllers are given, the
+sensor's reading (the encoder's count, plant.measure) and its rate from the same Levant
+differentiator (3.16), explicit Euler at h with the model's C (`LevantEstimator`, equal to
+the generated block's dy1): the optimum with the chip's information, its model still exact.
 """
 from __future__ import annotations
 
@@ -52,7 +55,7 @@ from host_tools.sil.run import Trajectory, _advance
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.model import t as t_sym
 
-SUPPORTED = ("dc_motor", "example1", "vanderpol")
+SUPPORTED = ("dc_motor", "dc_motor_thesis", "example1", "vanderpol")
 """The examples whose plant the NMPC predicts with (the reference motor, or the model's own plant)."""
 
 DEAD_ZONE_SMOOTHING = 0.01  # V: eps of dz_eps (module docstring)
@@ -61,6 +64,31 @@ IPOPT_OPTIONS = {"print_level": 0, "sb": "yes", "tol": 1e-8, "bound_relax_factor
                  # the warm start: the shifted primal-dual guess, taken nearly as it is
                  "warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start_bound_push": 1e-9,
                  "warm_start_mult_bound_push": 1e-9, "warm_start_slack_bound_push": 1e-9}
+
+
+ESTIMATORS = ("true state", "encoder")
+
+
+class LevantEstimator:
+    """The state (y, y') of a rho = 2 plant from its measured output: the output as measured and
+    the Levant differentiator (3.16) under explicit Euler at h, as lnoc_codegen/blocks/
+    differentiator.py's "euler" block: e = z1 - w, z3 = z2 - sqrt(C) |e|^(1/2) sign(e),
+    z1 += h z3, z2 -= h 1.1 C sign(e); z3 is the rate (z1, z2 start at 0)."""
+
+    def __init__(self, C: float, h: float):
+        self.C, self.h = float(C), float(h)
+        self.reset()
+
+    def reset(self) -> None:
+        self.z1 = self.z2 = 0.0
+
+    def __call__(self, w: float) -> list[float]:
+        e = self.z1 - w
+        sign = math.copysign(1.0, e) if e != 0.0 else 0.0
+        z3 = self.z2 - math.copysign(math.sqrt(self.C) * math.sqrt(abs(e)), e)
+        self.z1 += self.h * z3
+        self.z2 -= self.h * 1.1 * self.C * sign
+        return [w, z3]
 
 
 @dataclass(frozen=True)
@@ -232,24 +260,38 @@ class NmpcController:
 
     status = 0
 
-    def __init__(self, model, horizon: Horizon, scenario=None, predict=None):
+    def __init__(self, model, horizon: Horizon, scenario=None, predict=None, estimator: str = "true state"):
         """predict: (f, y) CasADi functions of the plant to predict with (default: the
-        scenario's plant, prediction_model)."""
+        scenario's plant, prediction_model); estimator: one of ESTIMATORS (module docstring)."""
         sc = scenario or scenario_of(model)
         f, y = predict or prediction_model(model, sc)
         self.h, self.horizon = float(model.h), horizon
         self.problem = ShootingProblem(f, y, len(model.plant.states), horizon, sc.latency, self.h)
         self._yd = sp.lambdify(t_sym, sp.sympify(model.reference), "numpy")
+        self.estimator = estimator
+        self._levant = None
+        if estimator == "encoder":
+            src = (getattr(model, "derivatives", None) or {}).get(1)
+            if len(model.plant.states) != 2 or src is None or not hasattr(src, "C"):
+                raise ModelError("--vs", f"{model.name}: the encoder estimator needs two states and a differentiator "
+                                         "(derivatives[1])", "compare with the true state")
+            self._levant = LevantEstimator(float(src.C), self.h)
+            self._output = model.output_name or str(model.plant.states[0])
+        elif estimator not in ESTIMATORS:
+            raise ModelError("--vs", f"unknown NMPC estimator {estimator!r}", f"use one of {', '.join(ESTIMATORS)}")
         self.reset()
 
     def reset(self, init: dict | None = None) -> None:
         self.k, self.u_prev, self.problem.guess = 0, 0.0, None
         self.solves: list[dict] = []
+        if self._levant is not None:
+            self._levant.reset()
 
     def step(self, meas: dict) -> dict:
         tk = self.k * self.h
         nodes = np.broadcast_to(np.asarray(self._yd(tk + self.problem.node_times), float), self.problem.node_times.shape)
-        sol = self.problem.solve(meas["state"], self.u_prev, nodes)
+        x0 = meas["state"] if self._levant is None else self._levant(float(meas[self._output]))
+        sol = self.problem.solve(x0, self.u_prev, nodes)
         self.solves.append({k: sol[k] for k in ("seconds", "success", "J")})
         self.k, self.u_prev = self.k + 1, sol["u"]
         return {"ref0": float(self._yd(tk)), "u": sol["u"]}
