@@ -51,7 +51,8 @@ def test_decision_boundary():
     assert step_budget(9_000, 10_000, share_max=0.9)["fits"] and not step_budget(9_001, 10_000, 0.9)["fits"]
 
 
-@pytest.mark.parametrize("name, fits", [("dc_motor", True), ("example1", True), ("example2", True),
+@pytest.mark.parametrize("name, fits", [("dc_motor", True), ("dc_motor_thesis", True), ("example1", True),
+                                        ("example2", True),
                                         ("vanderpol", True), ("dc_motor_pid", True),
                                         ("vessel", False), ("dc_motor_nn", False), ("linear", True)])
 def test_shipped_examples_against_the_period(name, fits):
@@ -115,7 +116,7 @@ def test_dc_motor_nn_refused_then_built_with_the_flag(capsys, dirs):
 
 @needs_avr
 def test_dc_motor_builds_within_the_period(capsys, dirs):
-    rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"), "--json")
+    rc, out, err = _build(capsys, "dc_motor_thesis", dirs("dc_motor_thesis"), "--json")
     assert rc == 0, err
     assert "warning" not in err
     b = json.loads(out)["budget"]
@@ -129,8 +130,27 @@ def test_dc_motor_builds_within_the_period(capsys, dirs):
     assert b["step_bound_cycles"] > b["step_cycles"]
     assert b["worst_case_cycles"] == b["step_bound_cycles"] + b["worst_case_io_cycles"] >= b["total_cycles"]
     assert b["costliest_block"]["name"] == "aux"
-    rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"))
+    rc, out, err = _build(capsys, "dc_motor_thesis", dirs("dc_motor_thesis"))
     assert rc == 0 and "step " in out and "/ 16,000 cycles" in out and "estimated" in out
+
+
+@needs_avr
+def test_the_shipped_dc_motor_builds_and_its_frame_fits_every_20_ms(capsys, dirs):
+    """Issue 25's dc_motor: ~12,600 cycles estimated for the worst step (lnoc bench: 12,021),
+    the learning every 2nd step (a mean ~10,200 estimated, 9,381 measured), its 58-byte frame
+    every 20 ms beside the mean step; every 10 ms it does not fit (the PIL dropped 109 of 300
+    frames in 3 s), and lnoc build says so (mutation caught: the line's share from the worst step)."""
+    rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"), "--json")
+    assert rc == 0, err
+    assert "warning" not in err
+    r = json.loads(out)
+    b, t = r["budget"], r["telemetry"]
+    assert b["source"] == "estimate" and b["fits"] is True
+    assert b["cycles_estimate"] == pytest.approx(12_600, rel=0.1) and b["costliest_block"]["name"] == "learn"
+    assert b["mean_share"] == pytest.approx(0.64, abs=0.05) and b["share"] == pytest.approx(0.79, abs=0.05)
+    assert t["period_ms"] == 20 and t["frame_bytes"] == 58 and t["bytes_beside_step"] >= 58
+    rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"), "--telemetry-period-ms", "10")
+    assert rc == 0 and "58-byte frame every 10 ms does not fit" in err, err
 
 
 @needs_avr
@@ -202,17 +222,17 @@ def test_a_measurement_of_the_same_code_decides_at_the_boundary(capsys, dirs):
 def test_bench_stores_what_build_uses(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(build, "DEFAULT_BUILD", tmp_path / "build")  # where bench builds and build looks
-    assert main(["bench", "dc_motor", "--steps", "50", "--out", str(tmp_path / "bench.json"), "--json"]) == 0
+    assert main(["bench", "dc_motor_thesis", "--steps", "50", "--out", str(tmp_path / "bench.json"), "--json"]) == 0
     measured = json.loads(capsys.readouterr().out)["results"][0]
-    assert (tmp_path / "build" / "firmware" / "dc_motor" / BENCH_STORE).exists()
-    rc = main(["build", "dc_motor", "--json"])
+    assert (tmp_path / "build" / "firmware" / "dc_motor_thesis" / BENCH_STORE).exists()
+    rc = main(["build", "dc_motor_thesis", "--json"])
     out = capsys.readouterr()
     assert rc == 0, out.err
     b = json.loads(out.out)["budget"]
     assert b["source"] == "measured" and b["cycles_max"] == measured["step"]["max"]
     # the estimate of the same step is within a few per cent of the measured worst step
-    assert b["cycles_max"] == pytest.approx(estimate_cycles(compose(load("dc_motor")))["step"], rel=0.05)
-    assert b["costliest_block"]["name"] == "law"   # measured: law 1,769, aux 1,634 (lnoc bench dc_motor)
+    assert b["cycles_max"] == pytest.approx(estimate_cycles(compose(load("dc_motor_thesis")))["step"], rel=0.05)
+    assert b["costliest_block"]["name"] == "law"   # measured: law 1,769, aux 1,634 (lnoc bench dc_motor_thesis)
 
 
 @needs_avr

@@ -13,7 +13,6 @@ from host_tools.pil import build, demo
 pytestmark = pytest.mark.slow
 
 SECONDS = 3.0
-FRAME_PERIOD_S = 0.01
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +31,7 @@ def test_logged_pil_writes_csv_raw_and_report_png(fw, tmp_path):
     assert lp.csv == tmp_path / "pil_dc_motor.csv" and lp.raw == tmp_path / "pil_dc_motor.bin"
     assert lp.log.stop_reason == "device_gone"          # the harness closed its pty at the end
     header, rows = _csv(lp.csv)
-    expected = SECONDS / FRAME_PERIOD_S
+    expected = SECONDS / (fw.telemetry_period_ms * 1e-3)   # dc_motor: a frame every 20 ms
     assert expected - 3 <= len(rows) <= expected + 1, len(rows)
     assert lp.log.frames == len(rows) == lp.harness_frames
     assert lp.csv_matches_harness                        # same frames as the harness's own capture

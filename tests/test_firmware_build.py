@@ -44,8 +44,9 @@ def test_dc_motor_fits_budgets(dc_motor_fw):
     s = build.sizes(dc_motor_fw.elf, dc_motor_fw.obj_dir)
     assert 2000 < s["flash_bytes"] <= DC_MOTOR_FLASH_MAX
     assert 100 < s["static_ram_bytes"] <= DC_MOTOR_STATIC_RAM_MAX
-    # the deepest path goes through the controller's step into libm
-    assert "main" == s["main_path"][0] and "dc_motor_step" in s["main_path"]
+    # the deepest path goes through the controller's step into libm (its output part, then its
+    # update: dc_motor's step defines DC_MOTOR_OUTPUT_FIRST, the learning every 2nd step)
+    assert "main" == s["main_path"][0] and s["main_path"][1] in ("dc_motor_step", "dc_motor_output", "dc_motor_update")
     assert 60 < s["stack_bytes"] and s["static_ram_bytes"] + s["stack_bytes"] <= build.SRAM_BUDGET
     assert not s["lower_bound"]
     assert build.check_budgets(s) == []
@@ -57,12 +58,16 @@ def test_budget_check_reports_each_excess():
     assert problems == ["flash 40000 B > 32256 B", "static RAM 1900 B + stack 200 B = 2100 B > 2048 B"]
 
 
-def test_uart_budget_accepts_thesis_settings(dc_motor_fw):
-    assert dc_motor_fw.schema.wire_len == 50            # COBS frame of docs/telemetry.md, 3 estimates
+def test_uart_budget_accepts_the_shipped_settings(dc_motor_fw):
+    # dc_motor: 5 estimates, a frame every 20 ms (its I/O map's telemetry_ms)
+    assert dc_motor_fw.schema.wire_len == 58 and dc_motor_fw.telemetry_period_ms == 20
     info = build.uart_info(dc_motor_fw)
-    assert info["frame_bytes"] == 50
-    assert info["byte_budget_per_period"] == 115     # 11,520 B/s at 8N1, 10 ms
-    assert info["line_load"] == pytest.approx(50 / 115)
+    assert info["frame_bytes"] == 58
+    assert info["byte_budget_per_period"] == 230     # 11,520 B/s at 8N1, 20 ms
+    assert info["line_load"] == pytest.approx(58 / 230)
+    # the thesis's: the COBS frame of docs/telemetry.md, 3 estimates, every 10 ms
+    info = build.check_uart(50, 10, 115200)
+    assert info["byte_budget_per_period"] == 115 and info["line_load"] == pytest.approx(50 / 115)
 
 
 def test_uart_budget_rejects_a_period_too_short():
@@ -93,7 +98,8 @@ def test_cli_build_json(capsys):
     assert main(["build", "dc_motor", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert r["fits"] and r["flash_budget"] == 32256 and r["sram_budget"] == 2048
-    assert r["flash_bytes"] <= DC_MOTOR_FLASH_MAX and r["telemetry"]["byte_budget_per_period"] == 115
+    assert r["flash_bytes"] <= DC_MOTOR_FLASH_MAX and r["telemetry"]["byte_budget_per_period"] == 230
+    assert r["telemetry"]["period_ms"] == 20 and "warning" not in r["telemetry"]
 
 
 def test_cli_build_fails_with_exit_1_over_budget(monkeypatch, capsys):

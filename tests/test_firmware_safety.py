@@ -1,4 +1,5 @@
-"""Firmware safety in PIL (real avr-gcc, real simavr): persistent overruns and encoder noise
+"""Firmware safety in PIL (real avr-gcc, real simavr; the thesis's dc_motor_thesis, whose step and
+10 ms frame the timings below were measured on): persistent overruns and encoder noise
 latch faults that lock the drive off and are reported in telemetry; a watchdog reset
 leaves the plant running and is counted; the cycle sums do not wrap at 2^32.
 
@@ -27,7 +28,7 @@ SLOW_FROM = 1.5              # s: tick 1500
 
 @pytest.fixture(scope="module")
 def fw():
-    return build.build_firmware("dc_motor")
+    return build.build_firmware("dc_motor_thesis")
 
 
 def _flag(f, name):
@@ -56,13 +57,13 @@ def _frames_alive(f, until_tick):
 @pytest.fixture(scope="module")
 def slow(fw):
     """Every step from tick 1500 on takes 10 ms more (the issue's case)."""
-    return run.run_pil("dc_motor", 2.5, fw=fw, faults=run.Faults(slow_step=(SLOW_FROM, 0.010)))
+    return run.run_pil("dc_motor_thesis", 2.5, fw=fw, faults=run.Faults(slow_step=(SLOW_FROM, 0.010)))
 
 
 @pytest.mark.parametrize("n", [2, OVERRUN_FAULT_N])
 def test_persistent_overrun_locks_the_drive_within_n_plus_1_periods(fw, slow, n):
     r = slow if n == OVERRUN_FAULT_N else run.run_pil(
-        "dc_motor", 2.0, fw=fw, faults=run.Faults(slow_step=(SLOW_FROM, 0.010), defines=(f"LNOC_OVERRUN_FAULT_N={n}",)))
+        "dc_motor_thesis", 2.0, fw=fw, faults=run.Faults(slow_step=(SLOW_FROM, 0.010), defines=(f"LNOC_OVERRUN_FAULT_N={n}",)))
     k0 = round(SLOW_FROM / H)                      # the first slow step starts at tick k0
     u = np.abs(r.plant_applied[:, 0])
     first_off = _row(r, _tick_time(r, k0 + n + 1))
@@ -97,7 +98,7 @@ def test_persistent_overrun_is_reported_and_telemetry_goes_on(slow):
 def test_telemetry_keeps_its_slot_while_steps_run_back_to_back(fw):
     """Steps of 1.7 ms, every tick an overrun, the fault held off (N = 255): a frame still
     goes out every telemetry period, none dropped, and the overrun count in them grows."""
-    r = run.run_pil("dc_motor", 2.0, fw=fw, faults=run.Faults(slow_step=(SLOW_FROM, 0.0012),
+    r = run.run_pil("dc_motor_thesis", 2.0, fw=fw, faults=run.Faults(slow_step=(SLOW_FROM, 0.0012),
                                                                 defines=("LNOC_OVERRUN_FAULT_N=255",)))
     f = r.frames
     late = (f.tick >= 1500) & ~_flag(f, "fault_overrun")
@@ -112,7 +113,7 @@ def test_telemetry_keeps_its_slot_while_steps_run_back_to_back(fw):
 def test_transient_overruns_are_counted_not_latched(fw):
     """One step in 100 takes 1.5 ms more: two or three overruns in a row each time, and the
     loop catches up; counted, never latched."""
-    r = run.run_pil("dc_motor", 2.5, fw=fw, faults=run.Faults(slow_step=(SLOW_FROM, 0.0015, 0.1)))
+    r = run.run_pil("dc_motor_thesis", 2.5, fw=fw, faults=run.Faults(slow_step=(SLOW_FROM, 0.0015, 0.1)))
     st, f = r.stats, r.frames
     assert 2 <= st["overrun_run_max"] < OVERRUN_FAULT_N
     assert st["overruns"] >= 10 * 2
@@ -126,7 +127,7 @@ def test_transient_overruns_are_counted_not_latched(fw):
 def test_encoder_noise_latches_the_encoder_fault(fw):
     """The issue's 0.5 s noise burst: before, a -17 rad offset with the motor still driven;
     now the fault latches within a few ms of the burst and the motor stays off."""
-    r = run.run_pil("dc_motor", 3.0, fw=fw, faults=run.Faults(noise=(2.0, 0.5, 12345)))
+    r = run.run_pil("dc_motor_thesis", 3.0, fw=fw, faults=run.Faults(noise=(2.0, 0.5, 12345)))
     f = r.frames
     _frames_alive(f, 3000)
     err = _flag(f, "encoder_error")
@@ -150,7 +151,7 @@ def test_encoder_noise_latches_the_encoder_fault(fw):
 
 def test_a_few_illegal_transitions_do_not_latch(fw):
     """A 0.5 ms burst gives 5 illegal transitions (<= LNOC_ENC_ERR_FAULT_N): counted, no fault."""
-    r = run.run_pil("dc_motor", 2.5, fw=fw, faults=run.Faults(noise=(2.0, 0.0005, 1)))
+    r = run.run_pil("dc_motor_thesis", 2.5, fw=fw, faults=run.Faults(noise=(2.0, 0.0005, 1)))
     assert 1 <= r.stats["encoder_errors"] <= ENC_ERR_FAULT_N
     assert r.stats["faults"] == []
     assert not _flag(r.frames, "encoder_error").any()
@@ -167,7 +168,7 @@ def _segments(f):
 
 @pytest.fixture(scope="module")
 def wdt(fw):
-    return run.run_pil("dc_motor", 4.0, fw=fw, faults=run.Faults(wdt_hang=SLOW_FROM))
+    return run.run_pil("dc_motor_thesis", 4.0, fw=fw, faults=run.Faults(wdt_hang=SLOW_FROM))
 
 
 def test_watchdog_reset_the_plant_keeps_running(wdt):
@@ -210,7 +211,7 @@ def test_watchdog_reset_is_reported_and_the_run_continues(wdt):
 
 def test_watchdog_resets_are_counted_across_resets(fw):
     """The count lives in .noinit: two hangs, two resets, three boots; the last says 2."""
-    r = run.run_pil("dc_motor", 4.5, fw=fw, faults=run.Faults(wdt_hang=SLOW_FROM, defines=("LNOC_TEST_WDT_HANGS=2",)))
+    r = run.run_pil("dc_motor_thesis", 4.5, fw=fw, faults=run.Faults(wdt_hang=SLOW_FROM, defines=("LNOC_TEST_WDT_HANGS=2",)))
     assert len(r.harness["resets"]) == 2
     assert len(_segments(r.frames)) == 3
     assert r.stats["wdt_resets"] == 2 and r.stats["faults"] == []
@@ -221,7 +222,7 @@ def test_watchdog_resets_are_counted_across_resets(fw):
 
 def test_cycle_sums_do_not_wrap_at_2_to_the_32(fw):
     start = 2**32 - 1000
-    r = run.run_pil("dc_motor", 1.0, fw=fw, faults=run.Faults(defines=(f"LNOC_TEST_SUMS_START={start}ULL",)))
+    r = run.run_pil("dc_motor_thesis", 1.0, fw=fw, faults=run.Faults(defines=(f"LNOC_TEST_SUMS_START={start}ULL",)))
     st = r.stats
     assert st["cycles_sum"] > 2**32 and st["latency_sum"] > 2**32
     mean = (st["cycles_sum"] - start) / st["steps"]
@@ -250,7 +251,7 @@ def test_parse_stats_layout_matches_the_firmware(fw):
 
 
 def test_nominal_run_has_no_fault_and_no_test_code(fw):
-    r = run.run_pil("dc_motor", 3.0, fw=fw)
+    r = run.run_pil("dc_motor_thesis", 3.0, fw=fw)
     st = r.stats
     assert st["faults"] == [] and st["overruns"] == 0 and st["overrun_run_max"] == 0
     assert st["encoder_errors"] == 0 and st["wdt_resets"] == 0 and r.harness["resets"] == []

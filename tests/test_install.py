@@ -146,7 +146,8 @@ def test_installed_lnoc_build_and_pil_outside_the_repository(installed):
     assert b["static_ram_bytes"] > 0 and b["stack_bytes"] > 0
 
     p = json.loads(_run([lnoc, "pil", "dc_motor", "--seconds", "2", "--json", "--no-sil"], wd, "lnoc pil dc_motor"))
-    assert abs(p["steps"] - 2000) <= 1, p["steps"]
+    # 1,999 ticks in 2 s; dc_motor's last step and frame end after the run (1,998 counted)
+    assert abs(p["steps"] - 2000) <= 2, p["steps"]
     assert p["overruns"] == 0
     assert len(list((wd / "build" / "pil").glob("*/pil"))) == 1   # the harness (one per plant), from the package's sources
     assert 0 < p["cycles_per_step"]["mean"] < p["period_cycles"]

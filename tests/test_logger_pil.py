@@ -64,7 +64,7 @@ def test_logger_reads_the_pil_over_a_pty(tmp_path):
     assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
     assert summary.stop_reason == "device_gone"
     expected = StreamDecoder(schema).feed(uart.read_bytes())
-    assert len(expected) >= 3.0 / 0.01 - 1
+    assert len(expected) >= 3.0 / (fw.telemetry_period_ms * 1e-3) - 1   # dc_motor: a frame every 20 ms
     st = summary.stats
     assert st["crc_errors"] == st["cobs_errors"] == st["bad_length"] == st["unknown_schema"] == 0
     assert st["dropped_frames"] == 0 and summary.frames == len(expected)

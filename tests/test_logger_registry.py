@@ -184,7 +184,7 @@ def test_the_demos_own_capture_decodes_without_schema(isolated, tmp_path):
     from host_tools.pil import demo
 
     lp = demo.logged_pil(demo.PIL_EXAMPLE, 1.0, tmp_path / "demo", plot=False)
-    assert lp.log.frames >= 90
+    assert lp.log.frames >= 1.0 / (lp.run.fw.telemetry_period_ms * 1e-3) - 5 and lp.log.stats["dropped_frames"] == 0
     env = dict(isolated, LNOC_SCHEMA_CACHE="0")
     r = subprocess.run([sys.executable, "-m", "host_tools.cli", "log", "--replay", str(lp.raw), "--out",
                         str(tmp_path / "x.csv"), "--json", "--quiet"], cwd=tmp_path, env=env,

@@ -1,8 +1,10 @@
 """PIL in simavr: the unmodified DC-motor firmware against the reference motor.
 
-Requirements of issue 3: over 8 s zero overruns, at most 8,000 cycles per step
-(half the 16,000-cycle budget of 1 ms at 16 MHz), |u| <= 7 V; under injected faults
-the loop keeps running, reports its flag and keeps |u| <= 7 V.
+Requirements of issue 3, on the thesis's setting (dc_motor_thesis, which dc_motor was then):
+over 8 s zero overruns, at most 8,000 cycles per step (half the 16,000-cycle budget of 1 ms
+at 16 MHz), |u| <= 7 V; under injected faults the loop keeps running, reports its flag and
+keeps |u| <= 7 V.  The shipped dc_motor (issue 25: its step ~10,800 cycles, a frame every
+20 ms): zero overruns, every frame, the PIL within 20 % of the SIL.
 
 The firmware measures wall-clock cycles from the encoder read to the PWM write,
 interrupts included: encoder edges still interrupt the step; UART transmission is
@@ -22,15 +24,23 @@ U_MAX = 7.0
 # input check (~10 cycles); the frames-dropped and overrun tests hold the real line
 CYCLES_MAX = 8800
 FRAME_PERIOD_TICKS = 10
+THESIS = "dc_motor_thesis"
 
 
 @pytest.fixture(scope="module")
 def fw():
-    return build.build_firmware("dc_motor")
+    return build.build_firmware(THESIS)
 
 
 @pytest.fixture(scope="module")
 def nominal(fw):
+    return run.run_pil(THESIS, 8.0, fw=fw)
+
+
+@pytest.fixture(scope="module")
+def designed():
+    fw = build.build_firmware("dc_motor")
+    assert fw.telemetry_period_ms == 20   # its I/O map's telemetry_ms
     return run.run_pil("dc_motor", 8.0, fw=fw)
 
 
@@ -38,15 +48,15 @@ def _flag(r, name):
     return (r.frames.flags.astype(int) & frames.FLAG[name]) != 0
 
 
-def _assert_loop_alive(r, seconds):
-    """Every step ran (a tick lost to an overrun is counted), every 10th sent a frame."""
+def _assert_loop_alive(r, seconds, every=FRAME_PERIOD_TICKS):
+    """Every step ran (a tick lost to an overrun is counted), every 10th (`every`) sent a frame."""
     f = r.frames
     assert f.bad_crc == 0 and f.skipped_bytes == 0
     assert r.stats["steps"] + r.stats["overruns"] >= seconds * 1000 - 2
-    assert abs(len(f) - r.stats["steps"] / FRAME_PERIOD_TICKS) <= 1
+    assert abs(len(f) - r.stats["steps"] / every) <= 1
     assert np.all(np.diff(f.seq.astype(int)) == 1)           # no frame lost
-    assert np.all(np.diff(f.tick.astype(int)) >= FRAME_PERIOD_TICKS)
-    assert f.tick[-1] >= seconds * 1000 - 2 * FRAME_PERIOD_TICKS  # still running at the end
+    assert np.all(np.diff(f.tick.astype(int)) >= every)
+    assert f.tick[-1] >= seconds * 1000 - 2 * every  # still running at the end
 
 
 def test_nominal_telemetry_is_complete(nominal):
@@ -94,15 +104,34 @@ def test_pil_matches_the_sil_that_models_the_chips_latency(nominal):
 
     from host_tools.scenario import scenario_of
 
-    declared = scenario_of(load("dc_motor")).latency
+    declared = scenario_of(load(THESIS)).latency
     measured = nominal.stats["latency_mean"] / build.F_CPU
     assert abs(measured - declared) <= 0.05e-3, (measured, declared)
-    s = run.summarise(nominal, None, compare.sil_mean_abs_error("dc_motor", 8.0))
+    s = run.summarise(nominal, None, compare.sil_mean_abs_error(THESIS, 8.0))
+    assert 0.8 <= s["pil_vs_sil"]["mean_abs_error_ratio"] <= 1.2, s["pil_vs_sil"]
+
+
+def test_the_shipped_dc_motor_on_the_chip(designed):
+    """Issue 25's dc_motor: every 20 ms frame over 8 s, none dropped, zero overruns, the worst
+    step within 90 % of the period (measured 13,573 cycles, mean 10,782), its latency the one its
+    scenario declares (0.34 ms), the PIL within 20 % of the SIL (measured 1.053)."""
+    from host_tools.pil import compare
+    from host_tools.scenario import scenario_of
+    from lnoc_codegen.examples import load
+
+    _assert_loop_alive(designed, 8.0, every=20)
+    assert designed.frames.dropped[-1] == 0 and designed.stats["overruns"] == 0
+    assert designed.stats["cycles_max"] <= 0.9 * 16000
+    assert np.abs(designed.frames.u).max() <= U_MAX and np.isfinite(designed.frames.estimates).all()
+    assert designed.frames.estimates.shape[1] == 5
+    measured = designed.stats["latency_mean"] / build.F_CPU
+    assert abs(measured - scenario_of(load("dc_motor")).latency) <= 0.05e-3, measured
+    s = run.summarise(designed, None, compare.sil_mean_abs_error("dc_motor", 8.0))
     assert 0.8 <= s["pil_vs_sil"]["mean_abs_error_ratio"] <= 1.2, s["pil_vs_sil"]
 
 
 def test_stuck_encoder_latches_stall_and_stops_the_motor(fw):
-    r = run.run_pil("dc_motor", 4.0, fw=fw, faults=run.Faults(stuck_at=1.5))
+    r = run.run_pil(THESIS, 4.0, fw=fw, faults=run.Faults(stuck_at=1.5))
     _assert_loop_alive(r, 4.0)
     t = r.frames.tick * 1e-3
     stall = _flag(r, "fault_stall")
@@ -118,7 +147,7 @@ def test_stuck_encoder_latches_stall_and_stops_the_motor(fw):
 
 
 def test_noise_burst_is_flagged_and_output_stays_bounded(fw):
-    r = run.run_pil("dc_motor", 4.0, fw=fw, faults=run.Faults(noise=(2.0, 0.02, 12345)))
+    r = run.run_pil(THESIS, 4.0, fw=fw, faults=run.Faults(noise=(2.0, 0.02, 12345)))
     _assert_loop_alive(r, 4.0)
     t = r.frames.tick * 1e-3
     err = _flag(r, "encoder_error")
@@ -129,7 +158,7 @@ def test_noise_burst_is_flagged_and_output_stays_bounded(fw):
 
 
 def test_nan_in_state_latches_fault_and_zero_volts(fw):
-    r = run.run_pil("dc_motor", 4.0, fw=fw, faults=run.Faults(nan=(2.0, "W2_0_0")))
+    r = run.run_pil(THESIS, 4.0, fw=fw, faults=run.Faults(nan=(2.0, "W2_0_0")))
     _assert_loop_alive(r, 4.0)
     t = r.frames.tick * 1e-3
     fault = _flag(r, "fault_nonfinite")
@@ -153,8 +182,10 @@ def test_cli_pil_json_has_the_issue_keys(capsys):
     c = s["cycles_per_step"]
     assert 1000 < c["min"] <= c["mean"] <= c["max"] < 65535
     assert s["cpu_load"] == pytest.approx(c["mean"] / 16000, abs=1e-4)
-    assert s["overruns"] == 0 and s["steps"] == 1999        # 2 s of 1 ms ticks, the first at h
-    assert 5_500 <= c["mean"] <= 7_500                      # measured 6,548 (lnoc pil dc_motor, 8 s)
+    # 2 s of 1 ms ticks, the first at h: 1,999 started; the last one's step and frame end after
+    # 2 s (measured: --seconds 2.0009 counts 1,999)
+    assert s["overruns"] == 0 and s["steps"] == 1998
+    assert 9_500 <= c["mean"] <= 12_000                     # measured 10,782 (lnoc pil dc_motor, 8 s)
     assert 2000 < s["flash_bytes"] <= 16384 and 100 < s["static_ram_bytes"] <= 1024 and s["stack_bytes"] > 60
     tr = s["tracking"]
     assert set(tr) >= {"max_abs_error", "mean_abs_error", "std_error", "final_window_max_abs_error",

@@ -20,7 +20,8 @@ def test_bench_blocks_add_up_to_the_step(tmp_path, capsys):
     assert "dc_motor" in table and "reference" in table
     r = json.loads(out.read_text())["results"][0]
     assert r["example"] == "dc_motor" and r["steps"] == 200 and r["period_cycles"] == 16000
-    assert set(r["blocks"]) == {"reference", "differentiator", "law", "saturation", "aux"}
+    # learn: the estimates' update, a block of its own (every 2nd step: its mean is half its max)
+    assert set(r["blocks"]) == {"reference", "differentiator", "law", "saturation", "aux", "learn"}
     blocks = sum(b["mean"] for b in r["blocks"].values())
     assert r["outside_blocks_mean"] == pytest.approx(r["step"]["mean"] - blocks, abs=0.2)
     assert 0 < r["outside_blocks_mean"] <= OUTSIDE_BLOCKS_MAX

@@ -1,7 +1,7 @@
 """Tuning on the running chip (Monitor & Tune): parameter-write frames over UART0's receive side
 of the unmodified firmware in simavr (firmware/params.c, host_tools/tune.py, docs/tuning.md).
 
-- law.T of dc_motor changed mid-run: applied between two steps within 2 control periods of the
+- law.T of dc_motor_thesis (the thesis's setting: its step takes ~40 % of the period) changed mid-run: applied between two steps within 2 control periods of the
   frame's arrival, telemetry carries the new revision and request id, and the tracking before
   and after is what the SIL predicts for the two values (within 20 %);
 - 1,000 malformed frames (each reason) during the run: every one refused and counted by reason,
@@ -36,7 +36,7 @@ def tuned(tmp_path_factory):
     from lnoc_codegen.loader import load
 
     wd = tmp_path_factory.mktemp("tune")
-    model = load("dc_motor", tunable=TUNABLE)
+    model = load("dc_motor_thesis", tunable=TUNABLE)
     # frames every 20 ms: the 65-byte frame of a controller with tunables does not fit every 10 ms
     # beside a step that holds the UART for half the period (lnoc build warns)
     fw = build.build_firmware(model, build_dir=wd / "fw", telemetry_period_ms=20)
