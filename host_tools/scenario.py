@@ -33,6 +33,8 @@ class Scenario:
     measured signal.  seconds, final_window: run length and the final window of
     the tracking measures.  performance: (T, Q) of J(t) (3.3) when the law is not
     LNOC.  true_values: estimate name -> true value, to compare the estimates with.
+    true_values_of: for a perturbed reference motor (the sweep's draws), a function of its terms
+    (c1, c2, c3, tau_c, u_dz, v_supply, v_rig as keywords) -> {estimate name: true value}.
 
     sensor_noise: in each signal's unit.  seconds: s.  final_window: s."""
 
@@ -44,6 +46,7 @@ class Scenario:
     final_window: float = 5.0
     performance: tuple = (1.0, 1.0)
     true_values: dict = dataclasses.field(default_factory=dict)
+    true_values_of: Any = None
 
     def replace(self, **changes) -> "Scenario":
         return dataclasses.replace(self, **changes)
@@ -133,6 +136,9 @@ def validate_scenario(sc: Scenario, model) -> None:
         raise ModelError("scenario.performance", f"{sc.performance!r} is not (T, Q)", "give (T, Q), e.g. (0.001, 1000)")
     if not isinstance(sc.true_values, dict):
         raise ModelError("scenario.true_values", f"{sc.true_values!r} is not a dict", "give {estimate name: value}")
+    if sc.true_values_of is not None and not callable(sc.true_values_of):
+        raise ModelError("scenario.true_values_of", f"{sc.true_values_of!r} is not a function",
+                         "give a function of the motor's terms returning {estimate name: value}, or None")
 
 
 def check_seconds(model, seconds: float, field: str = "--seconds") -> float:

@@ -59,7 +59,8 @@ ID_COLUMNS = ["key", "sweep", "controller", "model", "sets", "overrides", "targe
               "plant", "draw_seed"]
 PLANT_COLUMNS = ["draw", "inertia", "viscous", "c1", "c2", "c3", "tau_c", "u_dz", "v_supply", "load", "load_at",
                  "noise_counts", "noise_seed"]
-MEASURES = ["mean_abs_error", "std_error", "final_window_max_abs_error", "J_final", "saturation_fraction"]
+MEASURES = ["mean_abs_error", "std_error", "final_window_max_abs_error", "J_final", "saturation_fraction",
+            "estimate_error"]
 RESULT_COLUMNS = [*MEASURES, "T", "Q", "diverged", "diverged_at", "error", "wall_s", "setup_s", "worker",
                   "finished_at"]
 COLUMNS = ID_COLUMNS + PLANT_COLUMNS + RESULT_COLUMNS
@@ -220,12 +221,31 @@ def _sil_measures(entry: _Entry, cell: Cell) -> dict:
         u = np.stack([traj.outputs[n] for n in entry.gen.program.u_names], axis=1)
         sat = float(np.mean(np.any(np.abs(u) >= entry.model.saturation * (1 - 1e-6), axis=1)))
     diverged_at = run.windows.diverged_at
-    return {**{m: tm[m] for m in MEASURES if m in tm}, "saturation_fraction": sat,
+    est = estimate_error(entry, cell, traj) if cell.draw is not None else ""
+    return {**{m: tm[m] for m in MEASURES if m in tm}, "saturation_fraction": sat, "estimate_error": est,
             "diverged": int(diverged_at is not None or not math.isfinite(tm["mean_abs_error"])),
             "diverged_at": "" if diverged_at is None else diverged_at}
 
 
 BOARD_FAILED = "board failed: "   # the start of a PIL row's error when the firmware overran or faulted
+MOTOR_TERMS = ("c1", "c2", "c3", "tau_c", "u_dz", "v_supply", "v_rig")
+
+
+def estimate_error(entry: _Entry, cell: Cell, traj):
+    """The worst estimate's relative error at the end of the run, |W^ - W| / |W|, against the
+    draw's own true values (the scenario's true_values_of, with the load step in c3 once it is
+    on); "" for a controller without learnt estimates or without true_values_of."""
+    fn = entry.scenario.true_values_of
+    names = [s.name for s in entry.gen.program.estimates()]
+    if fn is None or not names:
+        return ""
+    p = cell.draw.params(float(entry.model.h), cell.seconds)
+    terms = {k: p[k] for k in MOTOR_TERMS}
+    if p["load_time"] <= cell.seconds - 0.5 * float(entry.model.h):
+        terms["c3"] = p["c3"] - p["load"]
+    true = fn(**terms)
+    errs = [abs(float(traj.states[n][-1]) - v) / abs(v) for n, v in true.items() if n in names and v != 0]
+    return max(errs) if errs else ""
 
 
 def _pil_measures(entry: _Entry, cell: Cell) -> dict:
@@ -242,7 +262,8 @@ def _pil_measures(entry: _Entry, cell: Cell) -> dict:
     # a board that failed (overruns, a latched fault) is the row's error: lnoc sweep exits 3 on it
     failed = {} if s["ok"] else {"error": f"{BOARD_FAILED}{s['board_failure']}"}
     return {**{m: tm[m] for m in MEASURES if m in tm}, "J_final": "", "saturation_fraction": sat,
-            "diverged": int(not math.isfinite(tm["mean_abs_error"])), "diverged_at": "", **failed}
+            "estimate_error": "", "diverged": int(not math.isfinite(tm["mean_abs_error"])), "diverged_at": "",
+            **failed}
 
 
 def _worker_name() -> str:

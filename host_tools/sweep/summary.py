@@ -17,10 +17,11 @@ from host_tools.sweep.engine import MEASURES
 from lnoc_codegen.files import naming
 
 UNITS = {"mean_abs_error": "rad", "std_error": "rad", "final_window_max_abs_error": "rad",
-         "J_final": "Q rad² s", "saturation_fraction": "1"}
+         "J_final": "Q rad² s", "saturation_fraction": "1", "estimate_error": "1"}
 LOST_RAD = 1.0  # half the DC-motor reference's 2 rad amplitude
 LABELS = {"mean_abs_error": "mean |e|", "std_error": "std e", "final_window_max_abs_error": "final-window max |e|",
-          "J_final": "J_final (3.3)", "saturation_fraction": "saturated fraction"}
+          "J_final": "J_final (3.3)", "saturation_fraction": "saturated fraction",
+          "estimate_error": "worst estimate's relative error at the end (vs the draw's true values)"}
 
 
 def _float(v) -> float:

@@ -97,7 +97,7 @@ def true_values(c1=C1, c2=C2, c3=C3, tau_c=TAU_C, u_dz=U_DZ, v_supply=12.0, v_ri
 # what the SIL and PIL close the loop around (the host tools' Scenario): the reference
 # motor, the firmware's measured input-to-actuation delay, the true values of the estimates
 SCENARIO = dict(plant="reference_dc_motor", latency=0.34e-3, seconds=8.0, final_window=2.0,
-                true_values=true_values())
+                true_values=true_values(), true_values_of=true_values)
 
 
 def build(seed: int = 0, **overrides) -> LnocModel:

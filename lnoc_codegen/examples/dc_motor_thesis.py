@@ -60,10 +60,16 @@ VARIANTS = {
 }
 
 
+def true_values(c1=C1, c2=C2, c3=C3, tau_c=0.0, u_dz=0.0, v_supply=12.0, v_rig=12.0) -> dict:
+    """(3.18)'s terms on a motor: -c1, c3 and the input gain the bridge delivers (the thesis's
+    basis has no term for the friction or the dead-zone: they bias these)."""
+    return {"W1_0_0": -c1, "W1_0_1": c3, "W2_0_0": c2 * v_supply / v_rig}
+
+
 # what the SIL and PIL close the loop around (the host tools' Scenario): the reference
 # motor, the firmware's measured input-to-actuation delay, the true (3.18) terms
 SCENARIO = dict(plant="reference_dc_motor", latency=0.41e-3, seconds=8.0, final_window=2.0,
-                true_values={"W1_0_0": -C1, "W1_0_1": C3, "W2_0_0": C2})
+                true_values=true_values(), true_values_of=true_values)
 
 
 def build(seed: int = 0, scheme: str = "euler", **overrides) -> LnocModel:
