@@ -83,7 +83,7 @@ def build_firmware(model, gen_dir=None, build_dir=None, telemetry_period_ms: int
     telemetry_period_ms = build.telemetry_period(fw_model, telemetry_period_ms)
     schema = frames.schema_for(hdr, io=io)
     frame_len = schema.wire_len
-    budget = board_budget(budget, fw_model, hdr, io, frame_len, baud, allow_overrun)
+    budget = board_budget(budget, fw_model, hdr, io, frame_len, baud, allow_overrun, telemetry_period_ms)
     uart = build.check_uart(frame_len, build.frame_period_ms(telemetry_period_ms, hdr.h_seconds), baud)
     uart.update(line_share(uart, budget))
     fw = build.build_firmware(fw_model if fw_model is not None else name, gen_dir=gen_dir, build_dir=build_dir,
@@ -273,7 +273,7 @@ def step_budget(fw_model, hdr, gen_dir: pathlib.Path, build_dir=None, allow_over
 
 
 def board_budget(step: dict, fw_model, hdr, io, frame_len: int, baud: int = 115200,
-                 allow_overrun: bool = False) -> dict:
+                 allow_overrun: bool = False, telemetry_ms: int | None = None) -> dict:
     """step_budget's result with the firmware's I/O in the period (lnoc_codegen.budget.board_budget):
     the period holds the step and its I/O within STEP_SHARE_MAX, else StepOverrun naming both
     (unless allow_overrun); the worst case (the step's bound and the I/O) is reported beside,
@@ -290,7 +290,7 @@ def board_budget(step: dict, fw_model, hdr, io, frame_len: int, baud: int = 1152
     tunables = bool(hdr.interface.get("tunables"))
     b = cycle_budget.board_budget(program, io, frame_len, step["step_cycles"], plan.period_cycles,
                                   plan.hardware_cycles, plan.divider, baud, tunables,
-                                  hdr.interface.get("input_ranges"))
+                                  hdr.interface.get("input_ranges"), telemetry_ms=telemetry_ms)
     out = dict(step, step_share=step["share"], **{k: v for k, v in b.items() if k not in ("share_max",)})
     out["allowed_overrun"] = bool(not b["fits"] and allow_overrun)
     if not b["fits"] and step["fits"]:

@@ -46,12 +46,13 @@ from __future__ import annotations
 
 import math
 
-from lnoc_codegen import board, ir
+from lnoc_codegen import board, ir, tick
 from lnoc_codegen.backends.c.interface import build as interface_of
 from lnoc_codegen.design import Finding
 from lnoc_codegen.telemetry.rig import rig_schema
 
 F_CPU = board.F_CPU  # Hz, the UNO's crystal
+DEFAULT_TELEMETRY_MS = 10   # an I/O map's telemetry_ms None: a frame every 10 ms (host_tools.pil.build's)
 
 # measured cycles of the float routines (avr-libc 2.0, avr-gcc 5.4; avr-facts.md)
 OP_CYCLES = {"add": 120, "mul": 130, "div": 470, "cmp": 15}  # cmp: against a constant on the bit pattern (_fastpaths.j2)
@@ -316,13 +317,14 @@ def frame_bytes(program: ir.StepProgram, io) -> int:
 
 
 def io_budget(io, step_cycles: float, frame_len: int, period_cycles: int, hardware_cycles: int, divider: int,
-              baud: int = 115200, tunables: bool = False, edge_rate: float | None = None) -> dict:
+              baud: int = 115200, tunables: bool = False, edge_rate: float | None = None, frame: bool = True) -> dict:
     """The cycles of the busiest period around a step of `step_cycles`: {"parts": {...}, "interrupts":
     {source: {"count", "cycles"}}, "io_cycles": all but the step, "total_cycles": the step and
     everything else, "busy_window": the part the PIL times (busy_cycles_max: from the loop's first
     timestamp, without the tick interrupt and the wake-up)}.  The busiest period reads every
-    sensor, runs the step, writes every actuator, packs a telemetry frame (or, with tunables,
-    decodes a parameter frame, the costlier of the two) and does the loop's own work; the
+    sensor, runs the step, writes every actuator, packs a telemetry frame (unless `frame` is False:
+    a period whose frame the firmware sends beside a lighter step) or, with tunables, decodes a
+    parameter frame (the costlier of the two), and does the loop's own work; the
     interrupts that fall into it -- the tick's divider matches, the encoder's counts at
     `edge_rate` a second, the UART's bytes -- are counted for the length of the window they fall
     into, which they lengthen (a fixed point)."""
@@ -331,7 +333,7 @@ def io_budget(io, step_cycles: float, frame_len: int, period_cycles: int, hardwa
         "tick": isr["timer2_compa"]["max"] + ISR_ENTRY + WAKE,
         "read": sum(_input_cycles(s) for s in io.inputs.values()),
         "post": sum(_output_cycles(s) for s in io.outputs.values()),
-        "frame": round(IO_COSTS["frame"]["fixed"] + IO_COSTS["frame"]["per_byte"] * frame_len),
+        "frame": round(IO_COSTS["frame"]["fixed"] + IO_COSTS["frame"]["per_byte"] * frame_len) if frame else 0,
         "params": IO_COSTS["params_poll"] if tunables else 0,
         "loop": IO_COSTS["loop_tunables"] if tunables else IO_COSTS["loop"],
     }
@@ -365,12 +367,23 @@ def io_budget(io, step_cycles: float, frame_len: int, period_cycles: int, hardwa
     total = parts["tick"] + window
     return {"parts": parts, "telemetry": "params" if parts["params"] > parts["frame"] else "frame",
             "interrupts": interrupts, "busy_window": window, "total_cycles": total,
-            "io_cycles": total - step_cycles}
+            "io_cycles": total - step_cycles, "step_cycles": step_cycles}
+
+
+def _gated_cycles(program: ir.StepProgram, costs: dict) -> tuple[int, int]:
+    """(the cycles of the blocks that run only every N-th step (ir.Block.every), the largest N)."""
+    every = {b.name: max(1, int(getattr(b, "every", 1))) for b in program.blocks}
+    n = max(every.values(), default=1)
+    if n < 2:
+        return 0, 1
+    blocks = estimate_cycles(program, None, costs)["blocks"]
+    return sum(c for name, c in blocks.items() if every.get(name, 1) > 1), n
 
 
 def board_budget(program: ir.StepProgram | None, io, frame_len: int, step_cycles: float, period_cycles: int,
                  hardware_cycles: int, divider: int, baud: int = 115200, tunables: bool = False,
-                 input_ranges: dict | None = None, share_max: float = STEP_SHARE_MAX) -> dict:
+                 input_ranges: dict | None = None, share_max: float = STEP_SHARE_MAX,
+                 telemetry_ms: int | None = None) -> dict:
     """The period's budget on the board: the step (`step_cycles`: lnoc bench's worst step or the
     estimate) and the firmware's I/O around it, against the period, and the worst case.
 
@@ -380,7 +393,14 @@ def board_budget(program: ir.StepProgram | None, io, frame_len: int, step_cycles
      period), "worst_case_cycles" (step_bound_cycles and the I/O around it, whose window holds
      more interrupts: the period's bound), "worst_case_io_cycles",
      "period_cycles", "share", "worst_case_share", "share_max", "fits", "io": io_budget's parts and
-     interrupts, "encoder_rate": counts a second (or None) and "notes"}."""
+     interrupts, "encoder_rate": counts a second (or None) and "notes"}.
+
+    A step with gated blocks (learning every N-th step) is light in N - 1 periods of N; the
+    firmware sends a frame in the first period it fits into (firmware/main.c, deferring it up to
+    a frame period less one), so with frames at least N periods apart (telemetry_ms, else the I/O
+    map's, else 10 ms) the frame goes beside a light step: the busiest period is then the heavier
+    of the full step with the I/O but no frame (a parameter poll with tunables) and the light step
+    with the frame, and io_cycles is what that period holds besides step_cycles."""
     bound = None
     notes = []
     if program is not None:
@@ -393,18 +413,38 @@ def board_budget(program: ir.StepProgram | None, io, frame_len: int, step_cycles
     if rate is None and why:
         notes.append(why)
     # the interrupts that fall into the window depend on its length: counted around each step
-    io_b = io_budget(io, step_cycles, frame_len, period_cycles, hardware_cycles, divider, baud, tunables, rate)
     worst_step = bound if bound is not None else step_cycles
-    io_w = io_budget(io, worst_step, frame_len, period_cycles, hardware_cycles, divider, baud, tunables, rate)
-    io_cycles = io_b["io_cycles"]
-    total = step_cycles + io_cycles
-    worst = worst_step + io_w["io_cycles"]
+    gated, gated_bound, n = 0, 0, 1
+    if program is not None:
+        gated, n = _gated_cycles(program, COSTS)
+        gated_bound = _gated_cycles(program, WORST_COSTS)[0]
+    ms = telemetry_ms if telemetry_ms is not None else (getattr(io, "telemetry_ms", None) or DEFAULT_TELEMETRY_MS)
+    every = tick.frames_every(ms, period_cycles)
+    beside_light = n > 1 and every >= n
+
+    def busiest(step: float, gated_part: float) -> dict:
+        """io_budget of the busiest period around `step` (its frame beside a light step if it can be)."""
+        full = io_budget(io, step, frame_len, period_cycles, hardware_cycles, divider, baud, tunables, rate,
+                         frame=not beside_light)
+        if not beside_light:
+            return full
+        light = io_budget(io, step - gated_part, frame_len, period_cycles, hardware_cycles, divider, baud,
+                          tunables, rate)
+        return max((full, light), key=lambda b: b["total_cycles"])
+
+    io_b, io_w = busiest(step_cycles, gated), busiest(worst_step, gated_bound)
+    total, worst = io_b["total_cycles"], io_w["total_cycles"]
+    io_cycles = total - step_cycles
+    if beside_light:
+        which = "the light step's with the frame" if io_b["step_cycles"] < step_cycles else "the full step's"
+        notes.append(f"the learning runs every {n} steps ({gated:,} cycles of the step) and frames are {every} "
+                     f"periods apart: the firmware sends each beside a light step; the busiest period is {which}")
     limit = round(share_max * period_cycles)
     return {"step_cycles": round(step_cycles), "step_bound_cycles": None if bound is None else round(bound),
             "io_cycles": round(io_cycles) if math.isfinite(io_cycles) else None,
             "total_cycles": round(total) if math.isfinite(total) else None,
             "worst_case_cycles": round(worst) if math.isfinite(worst) else None,
-            "worst_case_io_cycles": round(io_w["io_cycles"]) if math.isfinite(io_w["io_cycles"]) else None,
+            "worst_case_io_cycles": round(worst - worst_step) if math.isfinite(worst) else None,
             "period_cycles": period_cycles, "limit_cycles": limit,
             "share": round(total / period_cycles, 4) if math.isfinite(total) else None,
             "worst_case_share": round(worst / period_cycles, 4) if math.isfinite(worst) else None,
@@ -419,8 +459,9 @@ def io_phrase(b: dict) -> str:
     p, names = b["io"]["parts"], {"read": "sensors", "post": "checks and actuators", "loop": "loop"}
     words = [f"{names[k]} {p[k]:,}" for k in ("read", "post") if p[k]]
     tel = b["io"]["telemetry"]
-    words.append(f"{'parameter frame' if tel == 'params' else 'telemetry frame'} {p[tel]:,}"
-                 + (f" ({b['io']['frame_bytes']} B)" if tel == "frame" else ""))
+    if p[tel]:   # 0: the frame goes beside a lighter step (board_budget's notes)
+        words.append(f"{'parameter frame' if tel == 'params' else 'telemetry frame'} {p[tel]:,}"
+                     + (f" ({b['io']['frame_bytes']} B)" if tel == "frame" else ""))
     words.append(f"tick {p['tick']:,}")
     words.append(f"loop {p['loop']:,}")
     for k, v in b["io"]["interrupts"].items():

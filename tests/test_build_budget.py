@@ -138,19 +138,30 @@ def test_dc_motor_builds_within_the_period(capsys, dirs):
 def test_the_shipped_dc_motor_builds_and_its_frame_fits_every_20_ms(capsys, dirs):
     """Issue 25's dc_motor: ~12,600 cycles estimated for the worst step (lnoc bench: 12,021),
     the learning every 2nd step (a mean ~10,200 estimated, 9,381 measured), its 58-byte frame
-    every 20 ms beside the mean step; every 10 ms it does not fit (the PIL dropped 109 of 300
-    frames in 3 s), and lnoc build says so (mutation caught: the line's share from the worst step)."""
+    every 20 ms beside the mean step; every 10 ms it does not fit the line (the PIL dropped 109 of
+    300 frames in 3 s), and lnoc build says so (mutation caught: the line's share from the worst
+    step).  The period's budget: the firmware sends a frame in a period it fits into, so with the
+    learning every 2nd step each goes beside a light step, and the busiest period is the full step
+    with its I/O but no frame: 14,585 cycles, 91 % (lnoc pil dc_motor --seconds 3: busiest 14,217;
+    counted with the frame, 19,033, it was refused: mutation caught).  With a frame every period
+    (--telemetry-period-ms 1) no light step is there to take it, and lnoc build refuses it."""
     rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"), "--json")
     assert rc == 0, err
-    assert "warning" not in err
+    warnings = [ln for ln in err.splitlines() if ln.startswith("lnoc build: warning")]
+    assert len(warnings) == 2 and "the step and its I/O take 91%" in warnings[0] and "little room" in warnings[0]
+    assert "the worst case, " in warnings[1] and "above the 16,000-cycle period" in warnings[1]
+    assert "the firmware sends each beside a light step; the busiest period is the full step's" in err
     r = json.loads(out)
     b, t = r["budget"], r["telemetry"]
     assert b["source"] == "estimate" and b["fits"] is True
     assert b["cycles_estimate"] == pytest.approx(12_600, rel=0.1) and b["costliest_block"]["name"] == "learn"
-    assert b["mean_share"] == pytest.approx(0.64, abs=0.05) and b["share"] == pytest.approx(0.79, abs=0.05)
+    assert b["mean_share"] == pytest.approx(0.64, abs=0.05) and b["step_share"] == pytest.approx(0.79, abs=0.05)
+    assert b["total_cycles"] == pytest.approx(14_217, rel=0.05) and b["io"]["parts"]["frame"] == 0
     assert t["period_ms"] == 20 and t["frame_bytes"] == 58 and t["bytes_beside_step"] >= 58
     rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"), "--telemetry-period-ms", "10")
     assert rc == 0 and "58-byte frame every 10 ms does not fit" in err, err
+    rc, out, err = _build(capsys, "dc_motor", dirs("dc_motor"), "--telemetry-period-ms", "1")
+    assert rc == 2 and "telemetry frame 4,2" in err, err
 
 
 @needs_avr
