@@ -170,14 +170,15 @@ def _mean_abs_error(sets=()):
 def test_positioner_at_T_0_02_tracks_within_twice_its_best_design():
     """A user's two-state positioning stage (tests/plants/positioner.py) at T = 0.02 s with nu left
     to the family: mean |e| within 2 x the design procedure's (from T = h it picks the smallest
-    sampling-stable T on the series); the thesis's fixed nu = 1e-6 leaves the law 2e-4 of its gain
-    and sits still (mean |e| the size of the move)."""
+    sampling-stable T on the series: at h = 2 ms that is the user's 0.02 s, 1.289e-5 m against
+    3.784e-5 m at T = h); the thesis's fixed nu = 1e-6 leaves the law 2e-4 of its gain and sits
+    still (mean |e| the size of the move)."""
     from host_tools.sil.sampled_design import design
 
-    best = design(POSITIONER, sets=["law.T=0.001"])
-    assert best["sets"] == ["law.T=0.01"]
+    best = design(POSITIONER, sets=["law.T=0.002"])
+    assert best["sets"] == ["law.T=0.02"]
     best_e = best["closed_loop"]["designed"]["mean_abs_error"]
-    assert best_e < 2e-5   # two counts of the 10 um encoder (measured 8.5e-6 m)
+    assert best_e < 2e-5   # two counts of the 10 um encoder (measured 1.289e-5 m)
     at_T = _mean_abs_error()
     assert at_T <= 2.0 * best_e, (at_T, best_e)
     assert _mean_abs_error(["law.nu=1e-6"]) > 100.0 * best_e

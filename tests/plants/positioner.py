@@ -13,9 +13,14 @@ The law's horizon T = 0.02 s (the user's choice: fast for a positioning loop) wi
 the family (LnocLaw(nu=None)): (2.26) adds (T R + nu) / kappa to M^T Q M with kappa ~ T^5, so the
 thesis's fixed nu = 1e-6 would leave the law 2e-4 of its gain at this T (`lnoc check` warns,
 `lnoc sil` fails the law verdict: it sits still, mean |e| 0.04 m); the family's default scales
-nu with kappa.  Measured (`lnoc sil tests/plants/positioner.py`): mean |e| 1.3e-5 m at T = 0.02 s,
-8.5e-6 m at the design procedure's T = 0.01 s (`lnoc check ... --design --set law.T=0.001`):
-both near the encoder's count.  tests/test_state_feedback.py holds it to 2 x the design's.
+nu with kappa.  Measured (`lnoc sil tests/plants/positioner.py`): mean |e| 1.289e-5 m at T = 0.02 s,
+near the encoder's count; the design procedure from T = h (`lnoc check ... --design --set
+law.T=0.002`) picks the same T (3.784e-5 m at T = h).  tests/test_state_feedback.py holds it to
+2 x the design's.
+
+h = 2 ms: at 1 ms the step (~7,300 cycles) and its I/O (~9,500: the tachometer's ADC read 4,154
+and a 46-byte frame) take 105 % of the period; `lnoc build` refuses it, and its PIL overran 80
+times in 2 s (tests/test_budget_bound.py).
 """
 from __future__ import annotations
 
@@ -43,7 +48,7 @@ def build(seed: int = 0, **overrides) -> LnocModel:
                    Wf_0=[[0.0, 1.0], [0.0, -0.7 * B]], Wg_0=[[0.0], [1.3 * K]],
                    Wf_adapt=[[False, False], [False, True]], Wg_adapt=[[False], [True]],
                    robust=Robust(box={"Wf_1_1": (-100.0, 0.0), "Wg_1_0": (0.05, 20.0)}))
-    args = dict(name="positioner", h=1e-3, plant=plant, relative_degree=2,
+    args = dict(name="positioner", h=2e-3, plant=plant, relative_degree=2,
                 reference=[sp.Rational(1, 20) * (1 - sp.cos(2 * sp.pi * t))], aux=aux,
                 law=LnocLaw(T=0.02, Q=1, R=0), saturation=12.0, io=IO, doc=__doc__)
     args.update(overrides)
