@@ -189,6 +189,7 @@ def test_killed_sweep_resumes_without_recomputing(tmp_path, capsys, cluster):
     (["vanderpol", "--draws", "3"], "--draws"),
     (["consensus10", "--seconds", "0.2"], "consensus10"),       # a traceback (no legacy_scenario) before
     (["puma_repetitive", "--seconds", "0.2"], "puma_repetitive"),
+    (["dc_motor", "--reference", "gentle"], "--reference"),
 ])
 def test_bad_options_are_refused_in_one_line(tmp_path, capsys, args, field):
     code = main(["sweep", *args, "--out", str(tmp_path / "x.csv")])
@@ -207,14 +208,24 @@ def test_results_table_header_is_the_columns(tmp_path, capsys):
 
 def test_nmpc_on_the_nominal_draw_is_the_nominal_nmpc():
     # draw 0 is the reference motor: the NMPC closed around it, predicting with the draw's own
-    # motor, gives tests/test_nmpc.py's nominal NMPC T = 10 ms (1 s: mean |e| 0.3407); a draw's
-    # motor changes it (mutation caught: the loop closed around the reference motor whatever the draw)
-    from host_tools.sweep.nmpc_draws import nmpc_draw
+    # motor, is the nominal NMPC at dc_motor's T = 40 ms (the scenario's reference motor and its
+    # own prediction model, host_tools.sil.nmpc; 1 s: mean |e| 0.1451); a draw's motor changes it
+    # (mutation caught: the loop closed around the reference motor whatever the draw)
+    from host_tools.sil.nmpc import Horizon, NmpcController, run_nmpc
+    from host_tools.sil.run import tracking_measures
+    from host_tools.sweep.nmpc_draws import INTERVALS, RK4_STEPS, nmpc_draw
 
     r0 = nmpc_draw(0, seconds=1.0)
-    assert r0["mean_abs_error"] == pytest.approx(0.3407, rel=0.05) and r0["solve_ms"]["failed"] == 0
+    model = load("dc_motor")
+    sc = scenario_of(model)
+    horizon = Horizon(T=float(model.law.T), Q=1000.0, intervals=INTERVALS, u_max=float(model.saturation),
+                      rk4_steps=RK4_STEPS)
+    nominal = tracking_measures(run_nmpc(model, NmpcController(model, horizon, sc), 1.0, sc), sc.final_window,
+                                0.001, 1000.0)["mean_abs_error"]
+    assert r0["mean_abs_error"] == pytest.approx(nominal, rel=1e-3) and r0["solve_ms"]["failed"] == 0
+    assert r0["mean_abs_error"] == pytest.approx(0.1451, rel=0.02)
     r3 = nmpc_draw(3, seconds=1.0)
-    assert abs(r3["mean_abs_error"] - r0["mean_abs_error"]) > 0.05
+    assert abs(r3["mean_abs_error"] - r0["mean_abs_error"]) > 0.01
 
 
 def test_nmpc_option_is_for_the_study_only(capsys):
@@ -322,3 +333,41 @@ def test_two_seeds_are_two_runs(tmp_path):
         todo = [x for x in unique_cells(cells) if x.key not in table.keys]
     assert [x.seed for x in todo] == [1]
     assert c.load(0).aux.W1_0 != c.load(1).aux.W1_0
+
+
+def test_the_studys_gentle_reference_reaches_every_controller():
+    """--reference gentle (1 - cos 2 pi t) replaces each controller's reference, gains kept: the PID
+    tuned at C = 100 tracks the nominal motor to mean |e| 0.02063 rad on it (0.122 on the thesis's
+    2 sin 4 pi t + 1) and never saturates (inside the actuator's capacity: 0.1076 on the thesis's)."""
+    from host_tools.sweep import study
+    from host_tools.sweep.engine import run_cell
+
+    def nominal(reference):
+        cells, _ = study.cells(0, 8.0, reference=reference)
+        return run_cell(next(c for c in cells if c.controller.label == "PID tuned C=100"))
+
+    gentle, thesis = nominal("gentle"), nominal("thesis")
+    assert gentle["mean_abs_error"] == pytest.approx(0.02063, rel=0.02) and gentle["saturation_fraction"] < 0.2
+    assert thesis["mean_abs_error"] == pytest.approx(0.122, rel=0.02) and thesis["saturation_fraction"] > 0.1
+    assert gentle["estimate_error"] == ""   # a PID learns nothing
+
+
+def test_estimate_error_is_against_the_draws_own_motor():
+    """The sweep's estimate_error: the worst estimate's relative error at the end against the draw's
+    own true values (dc_motor.true_values of the draw's terms, c3 less the load once the step is on);
+    on the nominal motor the 10.6 % of docs/learning.md (mutation caught: the nominal motor's true
+    values on every draw; the load step left out of c3)."""
+    from host_tools.sweep import engine, study
+    from lnoc_codegen.examples import dc_motor
+
+    cells, _ = study.cells(2, 8.0)
+    nominal, drawn = (next(c for c in cells if c.controller.label == study.SHIPPED and c.draw.index == i)
+                      for i in (0, 2))
+    entry = engine._Entry(drawn)
+    traj = entry.loop.run(drawn.draw, drawn.seconds, record=True).trajectory
+    p = drawn.draw.params(float(entry.model.h), drawn.seconds)
+    assert p["load_time"] < drawn.seconds and p["load"] != 0
+    true = dc_motor.true_values(**{k: p[k] for k in engine.MOTOR_TERMS if k != "c3"}, c3=p["c3"] - p["load"])
+    want = max(abs(float(traj.states[n][-1]) - v) / abs(v) for n, v in true.items())
+    assert engine.estimate_error(entry, drawn, traj) == pytest.approx(want, rel=1e-12)
+    assert engine.run_cell(nominal)["estimate_error"] == pytest.approx(0.1062, abs=0.002)

@@ -1,10 +1,10 @@
 """lnoc sweep: a grid of closed-loop runs on a Dask cluster, summarised per controller.
 
-    lnoc sweep dc_motor-study [--draws 500] [--out results.csv] [--plot fig.png]
+    lnoc sweep dc_motor-study [--draws 500] [--reference thesis|gentle] [--out results.csv] [--plot fig.png]
     lnoc sweep MODEL [MODEL ...] [--grid FIELD=V1,V2,...] [--set FIELD=VALUE] [--draws N] [--seeds 0-9]
 
-The DC-motor study (host_tools/sweep/study.py) runs five controllers on the perturbed
-reference motor; a MODEL sweep runs each model at every point of the --grid (the
+The DC-motor study (host_tools/sweep/study.py) runs six controllers on the perturbed
+reference motor, on one of two references (--reference thesis|gentle); a MODEL sweep runs each model at every point of the --grid (the
 cartesian product of its values) on the nominal plant and --draws perturbed motors (when
 the model's scenario runs the reference motor).  Each run is a row of the CSV, written as
 it completes; a rerun with the same --out skips the rows already there.  The cluster is
@@ -64,6 +64,9 @@ def register(sub) -> None:
                         f"{CELL_TIMEOUT_S:g}); a run that takes longer is a row with the error, and a model whose "
                         f"build() does not return within S is refused before the cluster starts")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--reference", default=None, choices=("thesis", "gentle"),
+                   help="the study only: thesis (section 3.6's 2 sin(4 pi t) + 1 rad, the default) or gentle "
+                        "(1 - cos(2 pi t) rad, inside the actuator's capacity); every controller keeps its gains")
     p.add_argument("--nmpc", type=non_negative_int, default=0, metavar="K",
                    help="the study only: also the receding-horizon optimum (NMPC, CasADi/Ipopt, the draw's own motor "
                         "and the true state) on draws 0..K-1, in this process, beside the embedded controllers "
@@ -224,6 +227,10 @@ def run(args) -> int:
     _check(args)
     if args.nmpc and study.NAME not in args.targets:
         raise ModelError("--nmpc", "runs on the DC-motor study's draws only", f"use it with {study.NAME}")
+    if args.reference is not None and study.NAME not in args.targets:
+        raise ModelError("--reference", "chooses the DC-motor study's reference only",
+                         f"use it with {study.NAME}, or --set reference=... for a MODEL")
+    reference = args.reference or "thesis"
     draws = study.DRAWS if args.draws is None else args.draws
     if args.nmpc > draws + 1:
         raise ModelError("--nmpc", f"{args.nmpc} draws asked, the sweep has {draws + 1} (the nominal and {draws})",
@@ -232,7 +239,8 @@ def run(args) -> int:
     if study.NAME in args.targets:
         name = study.NAME
         cells, notes = study.cells(study.DRAWS if args.draws is None else args.draws,
-                                   8.0 if args.seconds is None else args.seconds, seeds, args.draw_seed, args.real)
+                                   8.0 if args.seconds is None else args.seconds, seeds, args.draw_seed, args.real,
+                                   reference=reference)
     else:
         name = Path(args.targets[0].partition(":")[0]).stem or "sweep"
         cells, notes = _model_cells(args, seeds), []
@@ -251,18 +259,28 @@ def run(args) -> int:
         summary.plot(r.rows, args.plot, f"{name}: {len(r.rows)} runs")
         info(f"wrote {args.plot}")
     errors = sum(bool(row.get("error")) for row in r.rows)
+    # where learning beats a fixed-gain PID: the shipped LNOC against each tuned PID, draw by draw
+    pairs = [p for b in study.PID_BASELINES if (p := study.paired(r.rows, study.SHIPPED, b))] \
+        if study.NAME in args.targets else []
     nmpc = []
     if args.nmpc:
-        from host_tools.sweep.nmpc_draws import nmpc_draw, table
+        from host_tools.sweep.nmpc_draws import ESTIMATORS, nmpc_draw, table
 
-        nmpc = [nmpc_draw(k, 8.0 if args.seconds is None else args.seconds, draw_seed=args.draw_seed)
-                for k in range(args.nmpc)]
+        nmpc = [nmpc_draw(k, 8.0 if args.seconds is None else args.seconds, draw_seed=args.draw_seed,
+                          reference=reference, estimator=est) for est in ESTIMATORS for k in range(args.nmpc)]
     if args.json:
         print_json({"sweep": name, "out": str(out), "runs": len(r.rows), "computed": r.computed, "skipped": r.skipped,
                     "wall_seconds": r.wall_seconds, "runs_per_second": rate, "workers": r.workers,
-                    "scheduler": r.scheduler, "errors": errors, "notes": notes, "summary": s, "nmpc": nmpc})
+                    "scheduler": r.scheduler, "errors": errors, "notes": notes, "summary": s, "nmpc": nmpc,
+                    **({"reference": reference, "paired": pairs, "goal": study.goal_lines(s)}
+                       if study.NAME in args.targets else {})})
     else:
         print(summary.format_summary(s))
+        if study.NAME in args.targets:
+            print()
+            for line in (study.verdict_lines(s, draws) + study.goal_lines(s)
+                         + [ln for p in pairs for ln in study.paired_lines(p)]):
+                print(line)
         if nmpc:
             print(f"\nthe receding-horizon optimum on draws 0..{args.nmpc - 1} (host_tools/sweep/nmpc_draws.py)")
             print(table(nmpc, r.rows))

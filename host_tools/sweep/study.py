@@ -58,6 +58,8 @@ def designed(reference: str = "thesis") -> Controller:
 
 
 PID = "lnoc_codegen.examples.dc_motor_pid"
+SHIPPED = "LNOC dc_motor"
+PID_BASELINES = ("PID tuned C=100", "PID tuned C=1000")   # what `lnoc sweep dc_motor-study` pairs SHIPPED with
 
 
 def controllers(reference: str = "thesis") -> tuple[list[Controller], list[str]]:
@@ -69,7 +71,7 @@ def controllers(reference: str = "thesis") -> tuple[list[Controller], list[str]]
              "PID tuned: dc_motor_pid.TUNED (C = 100, the thesis's sensor path) and TUNED_C1000 (C = 1000, the "
              "designed LNOC's), each minimising mean |e| on the nominal motor (host_tools/sil/pid_tuning.py)",
              f"reference: {reference} ({'each model' + chr(39) + 's own' if over == () else over[0][1]})"]
-    return [Controller("LNOC dc_motor", "dc_motor", overrides=over, performance=PERFORMANCE),
+    return [Controller(SHIPPED, "dc_motor", overrides=over, performance=PERFORMANCE),
             Controller("LNOC thesis", "dc_motor_thesis", overrides=over, performance=PERFORMANCE),
             designed(reference),
             Controller("PID thesis", "dc_motor_pid", overrides=over, performance=PERFORMANCE),
@@ -109,6 +111,23 @@ def verdict_lines(summary: dict, draws: int) -> list[str]:
             f"{best_lnoc_nom}, {v['nominal_mean_abs_error'][best_lnoc_nom]:.4g} rad)",
             f"over {draws} drawn motors: {s} wins (lost {100 * lost:.1f} %, 95th percentile of mean |e| {p95:.4g} rad; "
             f"the best LNOC, {best_lnoc_sweep}: lost {100 * lost_l:.1f} %, {p95_l:.4g} rad)"]
+
+
+def goal_lines(summary: dict) -> list[str]:
+    """Issue 25's goal, per tuned PID: the shipped LNOC's mean |e| at most the PID's on the nominal
+    motor and at the sweep's 95th percentile."""
+    a = summary.get(SHIPPED)
+    out = []
+    for b in PID_BASELINES:
+        s = summary.get(b)
+        if not (a and s and a.get("nominal") and s.get("nominal")):
+            continue
+        na, nb = a["nominal"]["mean_abs_error"], s["nominal"]["mean_abs_error"]
+        pa, pb = a["measures"]["mean_abs_error"]["p95"], s["measures"]["mean_abs_error"]["p95"]
+        met = na <= nb and pa <= pb
+        out.append(f"{SHIPPED} against {b}: mean |e| nominal {na:.4g} vs {nb:.4g} rad ({na / nb:.3g} x), 95th "
+                   f"percentile {pa:.4g} vs {pb:.4g} rad ({pa / pb:.3g} x): goal {'met' if met else 'not met'}")
+    return out
 
 
 FACTORS = ("inertia", "viscous", "tau_c", "u_dz", "v_supply", "load", "noise_counts")
