@@ -371,3 +371,30 @@ def test_estimate_error_is_against_the_draws_own_motor():
     want = max(abs(float(traj.states[n][-1]) - v) / abs(v) for n, v in true.items())
     assert engine.estimate_error(entry, drawn, traj) == pytest.approx(want, rel=1e-12)
     assert engine.run_cell(nominal)["estimate_error"] == pytest.approx(0.1062, abs=0.002)
+
+
+def test_the_study_pairs_the_shipped_lnoc_with_each_pid_draw_by_draw():
+    """study.paired: the share of drawn motors where the shipped LNOC's mean |e| is the smaller and
+    the median ratio, overall and on each half of a drawn factor; goal_lines: the issue's goal
+    (nominal and 95th percentile both at most the PID's).  Rows as the sweep writes them."""
+    from host_tools.sweep import study, summary
+
+    def row(ctrl, draw, e, inertia):
+        return {"controller": ctrl, "draw": str(draw), "mean_abs_error": str(e), "error": "", "diverged": "0",
+                "final_window_max_abs_error": "0.01", **{f: "1" for f in study.FACTORS}, "inertia": str(inertia)}
+
+    pid = study.PID_BASELINES[0]
+    lnoc_e = [0.01, 0.01, 0.03, 0.01, 0.05]      # draw 0 (nominal) .. 4
+    pid_e = [0.02, 0.02, 0.02, 0.04, 0.10]
+    rows = [row(study.SHIPPED, d, e, 1.0 + d / 10) for d, e in enumerate(lnoc_e)]
+    rows += [row(pid, d, e, 1.0 + d / 10) for d, e in enumerate(pid_e)]
+    p = study.paired(rows, study.SHIPPED, pid)
+    assert p["draws"] == 4 and p["wins"] == 0.75                     # draw 3 lost, draw 0 left out
+    assert p["median_ratio"] == pytest.approx(np.median([0.5, 1.5, 0.25, 0.5]))
+    heavy = p["factors"]["inertia"]["high"]                          # draws 3, 4 (inertia 1.3, 1.4)
+    assert heavy["draws"] == 2 and heavy["wins"] == 1.0 and heavy["median_ratio"] == pytest.approx(0.375)
+    s = summary.summarise(rows)
+    (line,) = study.goal_lines(s)
+    assert "nominal 0.01 vs 0.02 rad" in line and line.endswith("goal met")
+    rows[0]["mean_abs_error"] = "0.03"                               # nominal now above the PID's
+    assert study.goal_lines(summary.summarise(rows))[0].endswith("goal not met")

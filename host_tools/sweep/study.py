@@ -175,3 +175,36 @@ def paired_lines(p: dict) -> list[str]:
         lines.append(f"  {f:<16}{d['split']:>9.3g}   {100 * lo['wins']:>16.1f} % / {lo['median_ratio']:<8.3g}"
                      f"   {100 * hi['wins']:>16.1f} % / {hi['median_ratio']:<8.3g}")
     return lines
+
+
+def markdown(rows) -> str:
+    """docs/dc-motor-study.md's tables of a study's results table (`python -m host_tools.sweep.study
+    CSV`): per controller, runs, lost, nominal / median / p95 / worst of mean |e|, final-window
+    max |e|, saturated fraction and the worst estimate's error; then the goal and the pairings."""
+    from host_tools.sweep import summary as summ
+
+    s = summ.summarise(rows)
+
+    def four(d, nom) -> str:
+        return " / ".join(summ._g(v) for v in (nom, d["median"], d["p95"], d["worst"]))
+
+    cols = ("mean_abs_error", "final_window_max_abs_error", "saturation_fraction", "estimate_error")
+    lines = ["| controller | runs | lost | mean \\|e\\| [rad] | final-window max \\|e\\| [rad] | saturated fraction "
+             "| worst estimate's error |", "|---|---|---|---|---|---|---|"]
+    for label, v in s.items():
+        lines.append(f"| {label} | {v['runs']} | {100 * v['lost_rate']:.1f} % | "
+                     + " | ".join(four(v["measures"][m], v["nominal"][m] if v["nominal"] else float("nan"))
+                                  for m in cols) + " |")
+    draws = max(v["runs"] for v in s.values()) - 1
+    lines += ["", *[f"- {ln}" for ln in verdict_lines(s, draws) + goal_lines(s)], ""]
+    for b in PID_BASELINES:
+        lines += ["```", *paired_lines(paired(rows, SHIPPED, b)), "```"]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    import csv
+    import sys
+
+    with open(sys.argv[1], newline="") as f:
+        print(markdown(list(csv.DictReader(f))))
