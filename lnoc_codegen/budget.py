@@ -52,7 +52,7 @@ from lnoc_codegen.design import Finding
 from lnoc_codegen.telemetry.rig import rig_schema
 
 F_CPU = board.F_CPU  # Hz, the UNO's crystal
-DEFAULT_TELEMETRY_MS = 10   # an I/O map's telemetry_ms None: a frame every 10 ms (host_tools.pil.build's)
+DEFAULT_TELEMETRY_MS = 10   # a frame every 10 ms (section 3.6) when the I/O map's telemetry_ms is None
 
 # measured cycles of the float routines (avr-libc 2.0, avr-gcc 5.4; avr-facts.md)
 OP_CYCLES = {"add": 120, "mul": 130, "div": 470, "cmp": 15}  # cmp: against a constant on the bit pattern (_fastpaths.j2)

@@ -11,7 +11,7 @@ import subprocess
 import sys
 from types import SimpleNamespace
 
-from lnoc_codegen import tick
+from lnoc_codegen import budget, tick
 from lnoc_codegen.errors import ModelError, ToolError
 
 from . import header, telemetry_files
@@ -145,7 +145,7 @@ def check_uart(frame_bytes: int, period_ms: float, baud: int) -> dict:
 STEP_OPTS = ("-O2", "-Os", "-O3", "-O1")  # what the environment's STEP_OPT may set (firmware/Makefile)
 
 
-DEFAULT_TELEMETRY_MS = 10   # section 3.6: a frame every 10 ms
+DEFAULT_TELEMETRY_MS = budget.DEFAULT_TELEMETRY_MS   # section 3.6: a frame every 10 ms
 
 
 def telemetry_period(model, given: int | None = None) -> int:
