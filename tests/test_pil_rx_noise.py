@@ -1,5 +1,5 @@
 """Random bytes on the board's receive line at its full rate (`lnoc pil --rx-noise`, docs/tuning.md):
-the unmodified firmware of dc_motor with two tunables, in simavr, gets 20 pseudo-random bytes and a
+the unmodified firmware of dc_motor_thesis with two tunables, in simavr, gets 20 pseudo-random bytes and a
 0x00 over and over, a byte every line-byte time, for the whole run.  The issue's probe (the same
 pattern every 2 ms) corrupted the firmware's static RAM through params.c's 8-bit COBS bound: a
 latched non-finite fault, lost telemetry, garbage counters.  Here: no fault, no overrun, every
@@ -24,7 +24,11 @@ def noisy(tmp_path_factory):
     wd = tmp_path_factory.mktemp("rx_noise")
     # frames every 20 ms, as tests/test_pil_tune.py: the 65-byte frame of a controller with tunables
     # does not fit every 10 ms beside a step that holds the UART for half the period
-    fw = build.build_firmware(load("dc_motor", tunable=TUNABLE), build_dir=wd / "fw", telemetry_period_ms=PERIOD_MS)
+    # (dc_motor_thesis: the shipped dc_motor's learning step, ~12,600 cycles, with a parameter poll
+    # in every period without a frame and the receive interrupt at the line's full rate overran
+    # 747 times in 3 s; lnoc check refuses it with tunables at 1 ms)
+    fw = build.build_firmware(load("dc_motor_thesis", tunable=TUNABLE), build_dir=wd / "fw",
+                              telemetry_period_ms=PERIOD_MS)
     noise = run.RxNoise(0.02, SECONDS - 0.02, 20, seed=7)
     r = run.run_pil(fw.example, SECONDS, fw=fw, rx_noise=noise, workdir=wd)
     return r, run.rx_noise_summary(r, noise), fw
