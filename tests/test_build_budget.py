@@ -201,20 +201,23 @@ def _store(bdir, name, max_cycles, blocks):
 
 @needs_avr
 def test_a_measurement_of_the_same_code_decides_at_the_boundary(capsys, dirs):
-    bdir = dirs("dc_motor")
-    rc, out, err = _build(capsys, "dc_motor", bdir, "--json")  # generates bdir/gen
+    # dc_motor_thesis: its step runs every block every period, so its busiest period holds the
+    # telemetry frame (the shipped dc_motor's frame goes beside a light step: the costliest I/O
+    # part of its busiest period is the actuators)
+    bdir = dirs("dc_motor_thesis")
+    rc, out, err = _build(capsys, "dc_motor_thesis", bdir, "--json")  # generates bdir/gen
     assert rc == 0, err
     io = json.loads(out)["budget"]["io_cycles"]   # here the same for any step: its interrupts fall outside the step
-    _store(bdir, "dc_motor", 15_201, {"law": 9_000, "aux": 5_000})  # the step alone 1 cycle over 95 % of 16,000
-    rc, out, err = _build(capsys, "dc_motor", bdir)
+    _store(bdir, "dc_motor_thesis", 15_201, {"law": 9_000, "aux": 5_000})  # the step alone 1 cycle over 95 % of 16,000
+    rc, out, err = _build(capsys, "dc_motor_thesis", bdir)
     assert rc == 2 and "15,201 cycles (the worst of 50 steps lnoc bench measured)" in err
     assert "the costliest block is law with 9,000 cycles" in err and "95%" in err and "its I/O" not in err
-    _store(bdir, "dc_motor", 15_200 - io + 1, {"law": 5_000, "aux": 3_000})  # with its I/O 1 cycle over
-    rc, out, err = _build(capsys, "dc_motor", bdir)
+    _store(bdir, "dc_motor_thesis", 15_200 - io + 1, {"law": 5_000, "aux": 3_000})  # with its I/O 1 cycle over
+    rc, out, err = _build(capsys, "dc_motor_thesis", bdir)
     assert rc == 2 and f"{15_200 - io + 1:,} cycles (the worst of 50 steps lnoc bench measured) and its I/O {io:,}" in err
     assert "15,201 cycles, but the period is 16,000 cycles" in err and "telemetry frame" in err
-    _store(bdir, "dc_motor", 15_200 - io, {"law": 5_000, "aux": 3_000})  # exactly at it: builds, near the limit
-    rc, out, err = _build(capsys, "dc_motor", bdir, "--json")
+    _store(bdir, "dc_motor_thesis", 15_200 - io, {"law": 5_000, "aux": 3_000})  # exactly at it: builds, near the limit
+    rc, out, err = _build(capsys, "dc_motor_thesis", bdir, "--json")
     assert rc == 0, err
     b = json.loads(out)["budget"]
     assert b["source"] == "measured" and b["cycles_max"] == 15_200 - io and b["share"] == 0.95
@@ -223,7 +226,7 @@ def test_a_measurement_of_the_same_code_decides_at_the_boundary(capsys, dirs):
     assert "the step and its I/O take 95% of the period" in err and "little room left" in err
     # other code (a stale digest): the measurement is not this code's, the estimate decides
     (bdir / BENCH_STORE).write_text((bdir / BENCH_STORE).read_text().replace('"code_sha256": "', '"code_sha256": "0'))
-    rc, out, err = _build(capsys, "dc_motor", bdir, "--json")
+    rc, out, err = _build(capsys, "dc_motor_thesis", bdir, "--json")
     assert rc == 0 and json.loads(out)["budget"]["source"] == "estimate"
     (bdir / BENCH_STORE).unlink()
 
