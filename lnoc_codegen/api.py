@@ -113,7 +113,9 @@ def generate(model: LnocModel, out_dir: str | Path | None = None, real: str = "f
     final = Path(out_dir if out_dir is not None else BUILD_ROOT / model.name / "gen")
     with atomic_dir(final) as tmp:           # the model's directory whole, or as it was
         written = [emit_program(p, model, tmp, config, out_hint) for p in progs]
-    codes = [GeneratedCode(c.program, c.flops, final / c.c_file.name, final / c.h_file.name, final) for c in written]
+    # the texts too: the host builds compile them (sil.build.source_dir), not the files read back
+    codes = [GeneratedCode(c.program, c.flops, final / c.c_file.name, final / c.h_file.name, final, texts=c.texts)
+             for c in written]
     if isinstance(model, SystemModel) and len(codes) > 1:
         return GeneratedSystem(codes, final)
     return codes[0]
