@@ -1,15 +1,15 @@
 """Host-side tools: SIL harness, PIL harness, serial logger, reports, and the `lnoc` CLI.
 
 Public API (each returns what the command's --json prints): `sil`, `replay`,
-`build_firmware`, `pil` (host_tools/api.py); `Scenario`, `scenario_of`
+`build_firmware`, `pil`, `flash` (host_tools/api.py); `Scenario`, `scenario_of`
 (host_tools/scenario.py).
 """
 
-__all__ = ["sil", "replay", "build_firmware", "pil", "Scenario", "scenario_of"]
+__all__ = ["sil", "replay", "build_firmware", "pil", "flash", "Scenario", "scenario_of"]
 
 
 def __getattr__(name):
-    if name in ("sil", "replay", "build_firmware", "pil"):
+    if name in ("sil", "replay", "build_firmware", "pil", "flash"):
         from host_tools import api
 
         return getattr(api, name)

@@ -8,14 +8,17 @@ the same dict that the command's --json prints.
     host_tools.replay("plant.py", rows, target="avr-sim")  -> rows of outputs and states
     host_tools.build_firmware("plant.py")                  -> lnoc build plant.py --json
     host_tools.pil("plant.py", seconds=2)                  -> lnoc pil plant.py --json
+    host_tools.flash("plant.py", port="/dev/ttyACM0")      -> lnoc flash plant.py --port ... --json
 """
 from __future__ import annotations
 
 import math
 import pathlib
+import tempfile
 
+from host_tools.board import upload
 from lnoc_codegen import tick
-from lnoc_codegen.errors import ModelError
+from lnoc_codegen.errors import CheckFailed, ModelError
 from lnoc_codegen.loader import load
 
 TARGETS = ("host-float", "host-double", "python", "avr-sim")
@@ -415,3 +418,40 @@ def check_budget(model, baud: int = 115200) -> dict | None:
             "step_share": round(est["step"] / plan.period_cycles, 4), "tick": plan.describe(),
             "costliest_block": {"name": costliest, "cycles": est["blocks"][costliest]} if costliest else None,
             "allowed_overrun": False, "io_note": note, **b}
+
+
+# --- the board on a serial port ---------------------------------------------------------------
+
+FLASH_OVER_BUDGET_FIX = ("a smaller model (`lnoc build MODEL` shows where the bytes go), or the generated step "
+                         "compiled for size: STEP_OPT=-Os lnoc flash ...")
+
+
+def flash(target, port: str, seed: int = 0, sets=(), telemetry_period_ms: int = 10, baud: int = 115200,
+          attempts: int = 3, allow_overrun: bool = False) -> dict:
+    """A model's firmware (built when needed, as build_firmware builds it: refused over its budget)
+    or a .hex/.elf, uploaded through the bootloader of the UNO on `port` (a real one, or the link of
+    `lnoc board`) with avrdude, which reads it back to verify.  The port is checked before anything
+    is built, the image before anything is sent."""
+    upload.check_port(port)
+    if not 1 <= attempts <= 99:
+        raise ModelError("--attempts", f"{attempts} is outside 1 .. 99", "give 1 .. 99 (avrdude's range)")
+    out = {"port": port}
+    suffix = pathlib.Path(str(target)).suffix.lower()
+    field = suffix[1:].upper() if suffix in (".hex", ".elf") else "HEX"
+    with tempfile.TemporaryDirectory(prefix="lnoc_flash_") as tmp:
+        if suffix in (".hex", ".elf"):
+            path = pathlib.Path(target)
+            if not path.is_file():
+                raise ModelError(field, f"{target} does not exist", f"give the path of the firmware's {suffix} "
+                                 "(lnoc build prints it)")
+            hex_path = upload.elf_to_hex(path, pathlib.Path(tmp)) if suffix == ".elf" else path
+        else:
+            report = build_firmware(target, telemetry_period_ms=telemetry_period_ms, baud=baud, seed=seed, sets=sets,
+                                    allow_overrun=allow_overrun)
+            if report["problems"]:
+                raise CheckFailed(f"{report['example']} is over budget, nothing flashed: "
+                                  f"{'; '.join(report['problems'])}. Fix: {FLASH_OVER_BUDGET_FIX}")
+            hex_path, out["build"] = pathlib.Path(report["hex"]), report
+        out.update({"hex": str(hex_path), **upload.check_image(hex_path, field)})
+        out.update(upload.avrdude(hex_path, port, attempts))
+    return out

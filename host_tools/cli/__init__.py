@@ -114,7 +114,7 @@ def refuse_system_models(args) -> None:
     from lnoc_codegen.examples import NAMES
 
     for ref in refs:
-        if not isinstance(ref, str) or ref in NAMES:
+        if not isinstance(ref, str) or ref in NAMES or ref.lower().endswith((".hex", ".elf")):   # lnoc flash's images
             continue
         from lnoc_codegen.loader import load
         from lnoc_codegen.model import SystemModel

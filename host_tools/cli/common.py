@@ -33,9 +33,10 @@ def model_help(command: str) -> str:
     return f"the model: {shipped_help(command)}, {MODEL_FILE_HELP}"
 
 
-def add_example(parser: argparse.ArgumentParser, seed: bool = True, nargs=None) -> None:
+def add_example(parser: argparse.ArgumentParser, seed: bool = True, nargs=None, metavar: str = "MODEL",
+                help: str | None = None) -> None:
     """The model reference, --seed and --set (the name `example` is kept for the scripts that read args)."""
-    parser.add_argument("example", metavar="MODEL", help=model_help(parser.prog.split()[-1]),
+    parser.add_argument("example", metavar=metavar, help=help or model_help(parser.prog.split()[-1]),
                         **({"nargs": nargs} if nargs else {}))
     if seed:
         parser.add_argument("--seed", type=non_negative_int, default=0,

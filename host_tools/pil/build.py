@@ -11,7 +11,7 @@ import subprocess
 import sys
 from types import SimpleNamespace
 
-from lnoc_codegen import budget, tick
+from lnoc_codegen import board, budget, tick
 from lnoc_codegen.errors import ModelError, ToolError
 
 from . import header, telemetry_files
@@ -34,9 +34,9 @@ FIRMWARE_DIR = _package_dir("host_tools.firmware", pathlib.Path(__file__).resolv
 PIL_DIR = _package_dir(__package__, pathlib.Path(__file__).resolve().parent)
 DEFAULT_BUILD = pathlib.Path(os.environ.get("LNOC_BUILD_DIR") or "build")
 
-F_CPU = 16_000_000
-FLASH_BUDGET = 32_256      # 32 KiB minus the UNO's 512 B bootloader
-SRAM_BUDGET = 2_048
+F_CPU = board.F_CPU
+FLASH_BUDGET = board.APP_FLASH_BYTES   # 32 KiB minus the UNO's 512 B bootloader section: 32,256
+SRAM_BUDGET = board.SRAM_BYTES
 BITS_PER_BYTE = 10          # 8N1: start + 8 data + stop
 BAUD_ERROR_MAX = 0.025      # beyond ~2.5 % UART framing becomes unreliable
 BITS_PER_BYTE_SIM = 11      # simavr counts a byte as 11 bit times (docs/network-pil.md)

@@ -29,6 +29,13 @@
  *                    what a program writes to LINK reaches UART0's receiver (as --rx);
  *                    waits for a reader to open LINK, then runs paced to real time and
  *                    closes the pty at the end (a serial logger sees the device go away).
+ *   pil --boot BOOT.bin --boot-start ADDR --pty LINK|- [--flash-file APP.bin] [--mcu NAME] [--seconds S]
+ *                    the virtual UNO (`lnoc board`, "The virtual UNO" below): no --elf; the
+ *                    bootloader's bytes at ADDR (the boot section, BOOTRST: every reset starts
+ *                    there), the application from APP.bin (else blank) and written back to it,
+ *                    UART0 on the pty as the UNO's USB bridge; runs paced to real time until
+ *                    SIGINT/SIGTERM (or S simulated seconds), prints {"ready": ...} on stdout once
+ *                    the port exists and its summary {"board": ...} at the end.
  *
  * The plant log has one row per control period of the firmware (N cycles, default
  * 16000), from its first tick: Timer2's start is seen when TCCR2B gets a clock.  A row is
@@ -45,6 +52,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
+#include <signal.h>
 #include <termios.h>
 #include <unistd.h>
 #include <math.h>
@@ -73,6 +81,9 @@
 #define ADDR_PIND 0x29
 #define ADDR_TCCR0A 0x44
 #define ADDR_TCCR2B 0xB1   /* Timer2 clock select: the firmware's control tick starts */
+#define ADDR_MCUSR 0x54    /* reset flags: PORF 0, EXTRF 1 (BORF 2, WDRF 3: simavr's watchdog sets it) */
+#define PORF_BIT 0
+#define EXTRF_BIT 1
 #define ADDR_UCSR0B 0xC1
 #define RXEN0_BIT 4
 #define ENC_A_PIN 2 /* PD2 = INT0: every encoder is on D2/D3 */
@@ -305,11 +316,234 @@ static avr_cycle_count_t plant_tick(avr_t *avr, avr_cycle_count_t when, void *pa
 
 static void rx_noise_arm(avr_t *avr);
 
+/* --- The virtual UNO (--boot) ------------------------------------------------------------------
+ * The chip with the UNO's bootloader in its boot section (BOOTRST: every reset starts there) and
+ * UART0 on a pty in the place of the board's USB-serial bridge (the ATmega16U2).
+ *
+ * A USB-connected UNO resets when the host opens its port: opening a tty raises DTR, the 16U2
+ * pulls its DTR output low, and a 100 nF capacitor turns that edge into a pulse on RESET (an
+ * external reset: EXTRF in MCUSR).  optiboot then waits for avrdude (STK500v1, 115200 baud) for
+ * about a second of its watchdog, and otherwise starts the application through a watchdog reset,
+ * after which it jumps to 0 at once (no EXTRF); after an upload it does the same.
+ * A pty has no DTR: the TIOCMSET that avrdude and pyserial send to the slave fails (ENOTTY) and
+ * nothing of it reaches the master.  What the master sees is whether any process holds the slave
+ * open: poll() reports POLLHUP while none does (once it has been opened and closed, as pty_open
+ * does).  So the board takes POLLHUP going away -- the port's first open -- as DTR falling and
+ * resets the chip with EXTRF; the last close does nothing, as DTR rising does nothing on the
+ * UNO.  (TIOCPKT was the other candidate: its packets report flushes and flow control, not an
+ * open.)  A second process opening a port that is already open resets nothing, as on the UNO.
+ * The bridge while the port is closed: the application's bytes are dropped, none wait for the
+ * next open.  While it is open, the host's bytes go to simavr's UART at most as fast as its
+ * 64-byte FIFO takes them (UART_IRQ_OUT_XOFF), and are dropped while the receiver is off (the
+ * chip's own behaviour: the bytes avrdude sends during a reset are lost on a UNO too).
+ * The flash persists across resets (simavr's reset leaves it alone); the application section
+ * goes to --flash-file at every reset that finds it changed and at the end.  The boot section
+ * is put back at every reset: the UNO's lock bits keep SPM from writing it (simavr 1.6 lets
+ * SPM write anywhere).  A halted core (cli; sleep, or a crash) and a blank application wait for
+ * the next reset. */
+static struct {
+    int on;
+    uint32_t boot_start;                 /* = the application section's size */
+    uint8_t *boot;                       /* the bootloader section's bytes, boot_start .. flashend */
+    uint32_t boot_len;
+    uint8_t *app;                        /* the application section at the last reset */
+    const char *flash_file;
+    int port_open, by_port, xoff, halted;
+    volatile sig_atomic_t stop;
+    unsigned long long resets_port, resets_other, uploads, to_host, from_host;
+    unsigned long long dropped_closed, dropped_full, dropped_rx_off;
+    double behind_max;                   /* the simulation's worst lag behind real time, s */
+} board;
+
+static void on_stop(int sig)
+{
+    board.stop = sig;
+}
+
+/* The flash above the chip's 32 KiB (mirror_flash) follows the flash below it. */
+static void mirror_copy(avr_t *avr)
+{
+    uint32_t size = avr->flashend + 1u;
+    if (size < 0x10000u)
+        for (uint32_t a = size; a < 0x10000u; a += size) memcpy(avr->flash + a, avr->flash, a + size <= 0x10000u ? size : 0x10000u - a);
+}
+
+static void board_save(void)
+{
+    if (!board.flash_file) return;
+    char tmp[4096];
+    snprintf(tmp, sizeof tmp, "%s.tmp", board.flash_file);
+    FILE *f = fopen(tmp, "wb");
+    if (!f || fwrite(g.avr->flash, 1, board.boot_start, f) != board.boot_start || fclose(f) || rename(tmp, board.flash_file))
+        fail("cannot write --flash-file");
+}
+
+/* From on_reset, after simavr has zeroed the I/O registers (the watchdog's reset sets WDRF after it). */
+static void board_on_reset(avr_t *avr)
+{
+    memcpy(avr->flash + board.boot_start, board.boot, board.boot_len);
+    if (memcmp(avr->flash, board.app, board.boot_start)) {
+        board.uploads++;
+        memcpy(board.app, avr->flash, board.boot_start);
+        board_save();
+    }
+    mirror_copy(avr);
+    if (board.by_port) {
+        avr->data[ADDR_MCUSR] |= 1u << EXTRF_BIT;
+        board.resets_port++;
+        board.by_port = 0;
+    } else {
+        board.resets_other++;
+    }
+    g.rx_q_head = g.rx_q_tail = 0;       /* bytes on their way to the receiver are lost */
+    board.halted = 0;
+}
+
+static void board_xoff(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)param;
+    board.xoff = value != 0;
+}
+
+static void board_tx(uint8_t b)
+{
+    if (!board.port_open) board.dropped_closed++;
+    else if (write(g.pty, &b, 1) == 1) board.to_host++;
+    else board.dropped_full++;           /* the host does not read: the bridge's buffer is full */
+}
+
+/* Every simulated millisecond (every wall millisecond while the core is halted): the port's open
+ * (a reset), the host's bytes into the receiver. */
+static void board_service(void)
+{
+    struct pollfd p = {g.pty, POLLIN, 0};
+    poll(&p, 1, 0);
+    int open = !(p.revents & POLLHUP);
+    if (open && !board.port_open) {
+        board.by_port = 1;
+        avr_reset(g.avr);
+    }
+    board.port_open = open;
+    if (!open) return;
+    int rxen = (g.avr->data[ADDR_UCSR0B] >> RXEN0_BIT) & 1;
+    if (p.revents & POLLIN) {
+        uint8_t buf[256];
+        ssize_t got = read(g.pty, buf, sizeof buf);
+        for (ssize_t k = 0; k < got; k++) {
+            size_t next = (g.rx_q_head + 1) % sizeof g.rx_q;
+            if (!rxen) board.dropped_rx_off++;
+            else if (next == g.rx_q_tail) board.dropped_full++;
+            else {
+                g.rx_q[g.rx_q_head] = buf[k];
+                g.rx_q_head = next;
+            }
+        }
+    }
+    while (rxen && !board.xoff && g.rx_q_tail != g.rx_q_head) {
+        avr_raise_irq(g.irq_uart_in, g.rx_q[g.rx_q_tail]);
+        g.rx_q_tail = (g.rx_q_tail + 1) % sizeof g.rx_q;
+        board.from_host++;
+    }
+}
+
+static uint8_t *read_file(const char *path, size_t *len);   /* below, with the replay's */
+
+/* The chip at power-on: the bootloader in its section, the application (if any), PORF. */
+static void board_power_on(const char *boot_path, const char *flash_file)
+{
+    avr_t *avr = g.avr;
+    board.on = 1;
+    size_t n;
+    board.boot = read_file(boot_path, &n);
+    if (board.boot_start == 0 || board.boot_start + n > avr->flashend + 1u) fail("--boot does not fit between --boot-start and the end of flash");
+    board.boot_len = (uint32_t)n;
+    memcpy(avr->flash + board.boot_start, board.boot, n);
+    board.flash_file = flash_file;
+    if (flash_file && access(flash_file, F_OK) == 0) {
+        uint8_t *app = read_file(flash_file, &n);
+        if (n != board.boot_start) fail("--flash-file is not the size of the application section");
+        memcpy(avr->flash, app, n);
+        free(app);
+    }
+    board.app = malloc(board.boot_start);
+    if (!board.app) fail("out of memory");
+    memcpy(board.app, avr->flash, board.boot_start);
+    avr->codeend = avr->flashend;
+    avr->reset_pc = avr->pc = board.boot_start;
+    avr->data[ADDR_MCUSR] = 1u << PORF_BIT;
+    mirror_copy(avr);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), board_xoff, NULL);
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_stop;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+}
+
+static double wall_now(void);
+
+/* Until a signal (or `end` cycles): paced to real time; a simulation that falls behind (a busy
+ * host) does not race to catch up, it goes on from where it is. */
+static int board_run(avr_cycle_count_t end)
+{
+    avr_t *avr = g.avr;
+    double real0 = wall_now();
+    avr_cycle_count_t cyc0 = avr->cycle, next_pace = 0, next_service = 0;
+    while (!board.stop && avr->cycle < end) {
+        if (board.halted) {
+            usleep(1000);
+            board_service();
+            real0 = wall_now();
+            cyc0 = avr->cycle;
+            continue;
+        }
+        int state = avr_run(avr);
+        if (state == cpu_Done || state == cpu_Crashed) board.halted = 1;
+        /* Entering a blank application (erased flash at 0): the chip would run through the erased
+         * words to the bootloader, which (no EXTRF) jumps to 0 again, and so on with nothing to see
+         * until the next reset.  The board waits for that reset instead of simulating it at full
+         * speed (the plant then holds too). */
+        if (avr->pc == 0 && avr->flash[0] == 0xFF && avr->flash[1] == 0xFF) board.halted = 2;
+        if (avr->cycle >= next_service) {
+            next_service = avr->cycle + CYCLES_PER_MS;
+            board_service();
+        }
+        if (avr->cycle >= next_pace) {
+            next_pace = avr->cycle + 65536;
+            double ahead = (avr->cycle - cyc0) / (double)F_CPU - (wall_now() - real0);
+            if (ahead > 0.005) usleep((useconds_t)(ahead * 1e6));
+            else if (ahead < -0.1) {
+                if (-ahead > board.behind_max) board.behind_max = -ahead;
+                real0 = wall_now();
+                cyc0 = avr->cycle;
+            }
+        }
+    }
+    board_save();
+    return board.stop;
+}
+
+static void board_summary(double wall)
+{
+    printf("{\"board\": {\"stopped_by\": \"%s\", \"resets_by_port\": %llu, \"resets_other\": %llu, \"uploads\": %llu, "
+           "\"bytes_to_host\": %llu, \"bytes_from_host\": %llu, \"dropped_port_closed\": %llu, "
+           "\"dropped_buffer_full\": %llu, \"dropped_receiver_off\": %llu, \"behind_max_seconds\": %.3f, "
+           "\"halted\": \"%s\"}, \"cycles\": %llu, \"sim_seconds\": %.6f, \"wall_seconds\": %.3f, \"plant\": \"%s\"}\n",
+           board.stop == SIGINT ? "SIGINT" : board.stop == SIGTERM ? "SIGTERM" : "seconds",
+           board.resets_port, board.resets_other, board.uploads, board.to_host, board.from_host,
+           board.dropped_closed, board.dropped_full, board.dropped_rx_off, board.behind_max,
+           board.halted == 2 ? "blank" : board.halted ? "stopped" : "",
+           (unsigned long long)g.avr->cycle, g.avr->cycle / (double)F_CPU, wall, pil_kind);
+}
+
+
 /* After simavr's avr_reset has zeroed the I/O registers and dropped the cycle timers
  * (the MCU's own reset hook runs after both): the plant keeps running. */
 static void on_reset(avr_t *avr)
 {
     if (g.mcu_reset) g.mcu_reset(avr);
+    if (board.on) board_on_reset(avr);
     if (g.n_resets < MAX_EVENTS) g.resets[g.n_resets] = avr->cycle;
     g.n_resets++;
     g.timer_on = 0;
@@ -349,8 +583,11 @@ static void pty_write(uint8_t b)
     }
 }
 
-/* A raw pty; returns when a reader has opened the slave (through `link`). */
-static int pty_open(const char *link)
+/* A raw pty (its slave's name in pty_name), LINK a symlink to its slave (none when "-"); returns
+ * when a reader has opened the slave, or at once when !wait_reader. */
+static char pty_name[256];
+
+static int pty_open(const char *link, int wait_reader)
 {
     int m = posix_openpt(O_RDWR | O_NOCTTY);
     if (m < 0 || grantpt(m) || unlockpt(m)) fail("cannot create a pseudo-terminal");
@@ -362,9 +599,12 @@ static int pty_open(const char *link)
     cfmakeraw(&t);
     tcsetattr(s, TCSANOW, &t);
     close(s);
-    unlink(link);
-    if (symlink(slave, link)) fail("cannot create the --pty link");
-    for (;;) {
+    snprintf(pty_name, sizeof pty_name, "%s", slave);
+    if (strcmp(link, "-")) {
+        unlink(link);
+        if (symlink(slave, link)) fail("cannot create the --pty link");
+    }
+    while (wait_reader) {
         struct pollfd p = {m, 0, 0};
         poll(&p, 1, 20);
         if (!(p.revents & POLLHUP)) break;
@@ -387,7 +627,8 @@ static void uart_byte(struct avr_irq_t *irq, uint32_t value, void *param)
     uint8_t b = (uint8_t)value;
     g.uart_bytes++;
     if (g.uart_out) fputc(b, g.uart_out);
-    if (g.pty >= 0) pty_write(b);
+    if (board.on) board_tx(b);
+    else if (g.pty >= 0) pty_write(b);
     if (!g.replay) return;
     if (g.hello_got < HELLO_BYTES) {
         if (++g.hello_got == HELLO_BYTES) g.replay_ready = 1;
@@ -574,7 +815,8 @@ static int openloop(void)
 int main(int argc, char **argv)
 {
     const char *elf = NULL, *uart_path = NULL, *plant_path = NULL, *replay_path = NULL, *pty_link = NULL;
-    double seconds = 1.0;
+    const char *boot_path = NULL, *flash_file = NULL, *mcu = "atmega328p";
+    double seconds = -1.0;   /* not given: 1 s, a board until stopped */
     unsigned dump_addr[MAX_DUMPS], dump_len[MAX_DUMPS];
     int n_dumps = 0;
     g.stuck_t = g.noise_t = g.nan_t = INFINITY;
@@ -602,6 +844,10 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--replay")) replay_path = v;
         else if (!strcmp(a, "--pty")) pty_link = v;
         else if (!strcmp(a, "--isr-stats")) { g.isr_stats = atoi(v); }
+        else if (!strcmp(a, "--boot")) boot_path = v;
+        else if (!strcmp(a, "--boot-start")) board.boot_start = (uint32_t)strtoul(v, NULL, 0);
+        else if (!strcmp(a, "--flash-file")) flash_file = v;
+        else if (!strcmp(a, "--mcu")) mcu = v;
         else if (!strcmp(a, "--rx")) read_rx_schedule(v);
         else if (!strcmp(a, "--rx-noise")) {
             unsigned long long cyc;
@@ -614,23 +860,28 @@ int main(int argc, char **argv)
         else { fprintf(stderr, "pil: unknown option %s\n", a); return 2; }
         i++;
     }
-    if (!elf) fail("--elf is required");
+    if (boot_path ? elf || replay_path || !pty_link : !elf)
+        fail(boot_path ? "--boot takes --pty and no --elf or --replay (the application comes through the bootloader)"
+                       : "--elf is required");
 
-    elf_firmware_t fw;
-    memset(&fw, 0, sizeof fw);
-    if (elf_read_firmware(elf, &fw) != 0) fail("cannot read the ELF");
-    strcpy(fw.mmcu, "atmega328p");
-    fw.frequency = F_CPU;
-    g.avr = avr_make_mcu_by_name(fw.mmcu);
-    if (!g.avr) fail("simavr does not know atmega328p");
+    g.avr = avr_make_mcu_by_name(mcu);
+    if (!g.avr) fail("simavr does not know the --mcu");
     avr_init(g.avr);
     g.avr->frequency = F_CPU;
-    avr_load_firmware(g.avr, &fw);
+    if (elf) {
+        elf_firmware_t fw;
+        memset(&fw, 0, sizeof fw);
+        if (elf_read_firmware(elf, &fw) != 0) fail("cannot read the ELF");
+        snprintf(fw.mmcu, sizeof fw.mmcu, "%s", mcu);
+        fw.frequency = F_CPU;
+        avr_load_firmware(g.avr, &fw);
+    }
     mirror_flash(g.avr);
     g.avr->sleep = no_sleep;
     g.avr->log = 0;
     g.mcu_reset = g.avr->reset;   /* avr_init has run it already: only later resets reach on_reset */
     g.avr->reset = on_reset;
+    if (boot_path) board_power_on(boot_path, flash_file);
 
     uint32_t flags = 0;
     avr_ioctl(g.avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
@@ -678,7 +929,20 @@ int main(int argc, char **argv)
         rx_noise_arm(g.avr);
     }
 
-    if (pty_link) g.pty = pty_open(pty_link);
+    if (board.on) {
+        g.pty = pty_open(pty_link, 0);
+        printf("{\"ready\": true, \"pty\": \"%s\", \"link\": \"%s\", \"plant\": \"%s\"}\n", pty_name, pty_link, pil_kind);
+        fflush(stdout);
+        double wall0 = wall_now();
+        board_run(seconds < 0 ? ~(avr_cycle_count_t)0 : (avr_cycle_count_t)(seconds * F_CPU));
+        close(g.pty);
+        if (strcmp(pty_link, "-")) unlink(pty_link);
+        if (g.uart_out) fclose(g.uart_out);
+        board_summary(wall_now() - wall0);
+        return 0;
+    }
+    if (seconds < 0) seconds = 1.0;
+    if (pty_link) g.pty = pty_open(pty_link, 1);
 
     avr_cycle_count_t end = (avr_cycle_count_t)(seconds * F_CPU);
     clock_t wall0 = clock();
