@@ -6,9 +6,8 @@ float routines and the firmware's I/O (written by the measuring command the file
 runs the probes in simavr) are data there, not constants scattered through the modules that
 use them: lnoc_codegen/tick.py plans the tick from them, lnoc_codegen/budget.py prices a
 step and its I/O with them.  Its chip, its memory, its bootloader (where it comes from, where it
-lives on the chip) and how a host uploads through it are data there too: the firmware's budgets
-(host_tools/pil/build.py), the virtual UNO (`lnoc board`, host_tools/board/) and the upload
-(`lnoc flash`) read them from here.
+lives on the chip) and how a host uploads through it are data there too: the firmware's flash
+and RAM budgets, the virtual UNO (`lnoc board`) and the upload (`lnoc flash`) read them from here.
 """
 from __future__ import annotations
 
