@@ -4,12 +4,13 @@
 #   make GEN_DIR=... replay                               # BUILD/replay.elf (lnoc replay --target avr-sim)
 #   make GEN_DIR=... bench                                # BUILD/bench.elf (per-block cycles)
 #   make GEN_DIR=... size [SIZE_JSON=1]                   # flash, .data+.bss, worst-case stack
-#   make GEN_DIR=... flash PORT=/dev/ttyACM0              # avrdude -c arduino -b 115200
 #
 # GEN_DIR holds MODEL.h and MODEL.c from `lnoc generate MODEL --out GEN_DIR`, the adapter
 # lnoc_io.h/.c and the telemetry packer MODEL_telemetry.h/.c (both written by `lnoc build`
 # from the model's I/O map; made here from MODEL.h with the default rig when missing).
 # A relative GEN_DIR (or BUILD) is taken from where make was called: make -C firmware GEN_DIR=gen works.
+# Upload: lnoc flash MODEL --port /dev/ttyACM0, or lnoc flash BUILD/lnoc_fw.hex --port ... (avrdude through
+# the bootloader, after checking the port and that the image leaves the boot section free).
 
 MODEL    ?= dc_motor
 BUILD    ?= build/$(MODEL)
@@ -24,7 +25,6 @@ endif
 ifneq ($(origin BUILD),file)
 override BUILD := $(call from_caller,$(BUILD))
 endif
-PORT     ?= /dev/ttyACM0
 MCU       = atmega328p
 F_CPU     = 16000000UL
 PYTHON   ?= python3
@@ -51,7 +51,7 @@ FW_SRC     = main.c encoder.c adc.c params.c wire.c uart.c timing.c
 REPLAY_SRC = replay.c uart.c timing.c
 BENCH_SRC  = replay.c uart.c timing.c bench.c
 
-.PHONY: all replay bench size flash clean
+.PHONY: all replay bench size clean
 all: $(BUILD)/lnoc_fw.elf $(BUILD)/lnoc_fw.hex
 replay: $(BUILD)/replay.elf
 bench: $(BUILD)/bench.elf
@@ -101,9 +101,6 @@ $(BUILD)/fw $(BUILD)/replay $(BUILD)/bench:
 
 size: all
 	$(PYTHON) tools/size_report.py $(BUILD)/lnoc_fw.elf $(BUILD)/fw $(if $(SIZE_JSON),--json)
-
-flash: all
-	avrdude -p $(MCU) -c arduino -P $(PORT) -b 115200 -U flash:w:$(BUILD)/lnoc_fw.hex:i
 
 clean:
 	rm -rf $(BUILD)

@@ -116,7 +116,7 @@ def test_board_flash_log_on_the_tank_adc_plant(tmp_path):
     b = s["board"]
     # opens: the blank log, avrdude, the log, the first serial.Serial (not the second)
     assert b["resets_by_port"] == 4 and b["uploads"] == 1 and b["stopped_by"] == "SIGTERM", b
-    assert b["dropped_buffer_full"] == 0 and b["dropped_receiver_off"] == 0, b
+    assert b["dropped_buffer_full"] == b["dropped_receive_queue_full"] == b["dropped_receiver_off"] == 0, b
     assert err[-1].startswith("lnoc board: stopped (SIGTERM) after ") and "1 upload(s)" in err[-1], err
     assert all(ln.startswith("lnoc board: note: ") for ln in err[:-1]), err   # the bootloader's origin, if rebuilt
     assert not link.exists()   # the link goes with the board

@@ -351,7 +351,7 @@ static struct {
     int port_open, by_port, xoff, halted;
     volatile sig_atomic_t stop;
     unsigned long long resets_port, resets_other, uploads, to_host, from_host;
-    unsigned long long dropped_closed, dropped_full, dropped_rx_off;
+    unsigned long long dropped_closed, dropped_full, dropped_rx_full, dropped_rx_off;
     double behind_max;                   /* the simulation's worst lag behind real time, s */
 } board;
 
@@ -410,7 +410,8 @@ static void board_tx(uint8_t b)
 {
     if (!board.port_open) board.dropped_closed++;
     else if (write(g.pty, &b, 1) == 1) board.to_host++;
-    else board.dropped_full++;           /* the host does not read: the bridge's buffer is full */
+    else if (errno == EAGAIN) board.dropped_full++;   /* the host does not read: the bridge's buffer is full */
+    else board.dropped_closed++;                      /* closed since the last look */
 }
 
 /* Every simulated millisecond (every wall millisecond while the core is halted): the port's open
@@ -433,7 +434,7 @@ static void board_service(void)
         for (ssize_t k = 0; k < got; k++) {
             size_t next = (g.rx_q_head + 1) % sizeof g.rx_q;
             if (!rxen) board.dropped_rx_off++;
-            else if (next == g.rx_q_tail) board.dropped_full++;
+            else if (next == g.rx_q_tail) board.dropped_rx_full++;
             else {
                 g.rx_q[g.rx_q_head] = buf[k];
                 g.rx_q_head = next;
@@ -528,11 +529,11 @@ static void board_summary(double wall)
 {
     printf("{\"board\": {\"stopped_by\": \"%s\", \"resets_by_port\": %llu, \"resets_other\": %llu, \"uploads\": %llu, "
            "\"bytes_to_host\": %llu, \"bytes_from_host\": %llu, \"dropped_port_closed\": %llu, "
-           "\"dropped_buffer_full\": %llu, \"dropped_receiver_off\": %llu, \"behind_max_seconds\": %.3f, "
+           "\"dropped_buffer_full\": %llu, \"dropped_receive_queue_full\": %llu, \"dropped_receiver_off\": %llu, \"behind_max_seconds\": %.3f, "
            "\"halted\": \"%s\"}, \"cycles\": %llu, \"sim_seconds\": %.6f, \"wall_seconds\": %.3f, \"plant\": \"%s\"}\n",
            board.stop == SIGINT ? "SIGINT" : board.stop == SIGTERM ? "SIGTERM" : "seconds",
            board.resets_port, board.resets_other, board.uploads, board.to_host, board.from_host,
-           board.dropped_closed, board.dropped_full, board.dropped_rx_off, board.behind_max,
+           board.dropped_closed, board.dropped_full, board.dropped_rx_full, board.dropped_rx_off, board.behind_max,
            board.halted == 2 ? "blank" : board.halted ? "stopped" : "",
            (unsigned long long)g.avr->cycle, g.avr->cycle / (double)F_CPU, wall, pil_kind);
 }
