@@ -152,3 +152,25 @@ def test_board_flash_log_on_the_pendulum_encoder_plant(tmp_path):
     assert rc == 130 and s["board"]["uploads"] == 2 and s["board"]["resets_by_port"] == 4, (rc, s, err)
     assert err[-1].startswith("lnoc board: stopped (Ctrl-C) after ") and sum("stopped" in ln for ln in err) == 1, err
     assert all(ln.startswith("lnoc board: note: ") for ln in err[:-1]), err
+
+
+def test_board_ends_after_its_seconds_and_with_its_parent(tmp_path):
+    """--seconds ends a board by itself, a blank one too (its time goes on while it waits for a
+    reset); a `lnoc board` killed outright (SIGKILL: nothing to forward) takes its harness with it,
+    link and all."""
+    p = lnoc("board", TANK, "--seconds", "0.5", "--json")
+    assert p.returncode == 0, p.stderr
+    first, last = (json.loads(ln) for ln in (p.stdout.splitlines()[0], p.stdout.splitlines()[-1]))
+    assert first["port"].startswith("/dev/pts/") and last["board"]["stopped_by"] == "seconds"
+    assert last["board"]["halted"] == "blank" and 0.5 <= last["sim_seconds"] < 0.6, last
+    assert p.stderr.splitlines()[-1].startswith("lnoc board: stopped (--seconds) after 0.5 s simulated")
+
+    link = tmp_path / "uno2"
+    with virtual_uno(TANK, link) as (proc, ready):
+        assert link.exists() and ready["port"] == str(link)
+        proc.kill()
+        proc.wait()
+        deadline = time.monotonic() + 30
+        while link.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not link.exists()

@@ -58,8 +58,7 @@ def run(args) -> int:
               file=sys.stderr, flush=True)
     summary = b.wait()
     s = summary["board"]
-    how = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM"}.get(received[0], "a signal") if received else \
-        f"after its --seconds"
+    how = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM"}.get(received[0], "a signal") if received else "--seconds"
     if args.json:
         print(json.dumps(summary), flush=True)
     print(f"lnoc board: stopped ({how}) after {summary['sim_seconds']:.1f} s simulated ({summary['wall_seconds']:.1f} s "

@@ -53,6 +53,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <termios.h>
 #include <unistd.h>
 #include <math.h>
@@ -480,6 +481,10 @@ static void board_power_on(const char *boot_path, const char *flash_file)
     sa.sa_handler = on_stop;
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
+    /* `lnoc board` forwards its signals; killed outright, it leaves no board running behind it */
+    pid_t parent = getppid();
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() != parent) board.stop = SIGTERM;
 }
 
 static double wall_now(void);
@@ -493,7 +498,11 @@ static int board_run(avr_cycle_count_t end)
     avr_cycle_count_t cyc0 = avr->cycle, next_pace = 0, next_service = 0;
     while (!board.stop && avr->cycle < end) {
         if (board.halted) {
+            /* time goes on (the summary's seconds, --seconds) with no instruction and no plant step:
+             * the reset that ends the halt drops every cycle timer and re-arms the plant's */
+            double t0 = wall_now();
             usleep(1000);
+            avr->cycle += (avr_cycle_count_t)((wall_now() - t0) * F_CPU);
             board_service();
             real0 = wall_now();
             cyc0 = avr->cycle;
