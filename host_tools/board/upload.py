@@ -17,7 +17,6 @@ import pathlib
 import re
 import stat
 import subprocess
-import tempfile
 
 from lnoc_codegen import board
 from lnoc_codegen.errors import ModelError, ToolError
