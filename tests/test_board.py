@@ -95,7 +95,9 @@ def test_board_flash_log_on_the_tank_adc_plant(tmp_path):
         blank = lnoc("log", "--port", str(link), "--out", str(tmp_path / "blank.csv"), "--seconds", "3", "--quiet")
         assert blank.returncode == 1 and "no valid frame received (0 bytes" in blank.stderr, blank.stderr
 
-        r = flash(TANK, link)
+        # the budget prices the tank's step and I/O at 96 % of 1 ms (15,313 cycles; its PIL's busiest
+        # period is 12,991, tests/plants/README.md), above the 95 % lnoc build holds: built anyway
+        r = flash(TANK, link, "--allow-overrun")
         assert r["build"]["example"] == "tank_sp" and r["hex"].endswith("lnoc_fw.hex")
         assert r["written"] == r["verified"] == r["bytes"] == r["build"]["flash_bytes"] > 1000, r
         assert r["span"][1] <= 32256 and r["command"][:7] == ["avrdude", "-p", "m328p", "-c", "arduino", "-P", str(link)]
