@@ -33,7 +33,7 @@ def plotter_lines(elf) -> list[str]:
 def sketch(request, tmp_path_factory):
     root = tmp_path_factory.mktemp(f"ard_{request.param}")
     model = load(request.param)
-    info = export(model, root / "libs")
+    info = export(model, root / "libs", test_signal=True)
     built = build_example(info["library"], root / "build", f"-DLNOC_EXAMPLE_STEPS={STEPS}")
     return model, info, built
 
@@ -96,7 +96,7 @@ def test_serial_plotter_lines_equal_the_host_float_build(sketch, tmp_path):
 
 
 def test_library_layout_and_metadata(tmp_path):
-    info = export(load("dc_motor"), tmp_path)
+    info = export(load("dc_motor"), tmp_path, test_signal=True)
     root = tmp_path / info["name"]
     props = dict(ln.split("=", 1) for ln in (root / "library.properties").read_text().splitlines())
     for key in ("name", "version", "author", "maintainer", "sentence", "paragraph", "category", "url",

@@ -27,7 +27,7 @@ from . import build, frames
 FINAL_WINDOW_SECONDS = 1.0
 
 
-# struct lnoc_stats of firmware/main.c (AVR: no alignment padding, little-endian): steps,
+# struct lnoc_stats of firmware/stats.h (AVR: no alignment padding, little-endian): steps,
 # cycles_sum (64-bit), cycles min/max/last, overruns, period_cycles_lo, busy_max,
 # latency_max, latency_sum (64-bit), encoder_errors, overrun_run_max, faults, wdt_resets,
 # frames_deferred, frame_cycles_max, fault_tick (u32), fault_first (u8).

@@ -6,7 +6,17 @@ Arduino library specification's layout (1.5 format), also a PlatformIO library:
                                     library whose library.properties says avr otherwise)
     DIR/<Lib>/src/<model>.h/.c      the generated controller (float)
     DIR/<Lib>/src/<Lib>.h/.cpp      a small C++ class around it (begin, compute, limits, modes)
-    DIR/<Lib>/examples/<Lib>Demo/<Lib>Demo.ino   the controller at h from Timer1, Serial Plotter lines
+    DIR/<Lib>/src/lnoc_io.h/.c, <model>_telemetry.h/.c   the firmware's generated adapter (the I/O
+                                    map's sensors and actuators) and telemetry packer, as lnoc build
+                                    writes them
+    DIR/<Lib>/src/lnoc_sketch.h/.c  the firmware's control loop for a sketch (runtime/): the tick
+                                    plan on Timer2, the safety, the frames and parameter writes
+    DIR/<Lib>/src/...               the firmware's drivers the adapter uses (firmware/: adc, encoder,
+                                    pwm, timing, wire), and lnoc_build.h for the -D flags of its Makefile
+    DIR/<Lib>/examples/<Lib>Demo/<Lib>Demo.ino   the controller on its I/O map, frames on Serial
+
+With test_signal (`--test-signal`), the sketch instead feeds the controller a triangle test
+signal from Timer1 and prints Serial Plotter lines (no adapter, no drivers): for a bare board.
 
 One template per emitted file (templates/), strict rendering.
 """
@@ -16,13 +26,23 @@ import json
 import pathlib
 import re
 import shutil
+import tempfile
 
 import jinja2
 
-from lnoc_codegen import __version__
+from host_tools.pil import build as firmware_build
+from host_tools.pil import telemetry_files
+from lnoc_codegen import __version__, tick
 from lnoc_codegen.errors import ModelError
 
 TEMPLATES = pathlib.Path(__file__).parent / "templates"
+RUNTIME = pathlib.Path(__file__).parent / "runtime"   # the sketch's control loop (C)
+# The firmware's files the adapter and the loop need, copied as they are; config.h and model.h
+# also include lnoc_build.h (what firmware/Makefile passes with -D).  Not main.c (the loop is
+# runtime/lnoc_sketch.c), uart.c or params.c (the core's Serial owns the UART).
+FIRMWARE_FILES = ("config.h", "model.h", "telemetry.h", "stats.h", "params.h", "pwm.h", "adc.h", "adc.c",
+                  "encoder.h", "encoder.c", "timing.h", "timing.c", "wire.h", "wire.c")
+WITH_BUILD_SETTINGS = {"config.h": "#define LNOC_CONFIG_H\n", "model.h": "#define LNOC_MODEL_GLUE_H\n"}
 F_CPU = 16_000_000
 PRESCALERS = ((1, "_BV(CS10)"), (8, "_BV(CS11)"), (64, "_BV(CS11) | _BV(CS10)"), (256, "_BV(CS12)"),
               (1024, "_BV(CS12) | _BV(CS10)"))
@@ -96,29 +116,79 @@ def operating_point(model, prog, names) -> list[float]:
     return [at0.get(n, 0.0) for n in names]
 
 
-def export(model, out_dir, name: str | None = None, version: str = "0.1.0", author: str = "lnoc user",
-           url: str = "https://example.invalid/lnoc", force: bool = False) -> dict:
-    """Write the library for `model` (an LnocModel) under out_dir/<name>; returns what was written."""
-    from lnoc_codegen.api import generate
+def _copy_firmware(src: pathlib.Path) -> None:
+    for fname in FIRMWARE_FILES:
+        text = (firmware_build.FIRMWARE_DIR / fname).read_text()
+        guard = WITH_BUILD_SETTINGS.get(fname)
+        if guard is not None:
+            if guard not in text:
+                raise AssertionError(f"firmware/{fname} has no {guard.strip()!r} to put lnoc_build.h after")
+            text = text.replace(guard, guard + '#include "lnoc_build.h"   /* the sketch\'s -D flags (lnoc export) */\n', 1)
+        (src / fname).write_text(text)
+    for f in sorted(RUNTIME.iterdir()):
+        shutil.copyfile(f, src / f.name)
 
+
+def _io_sketch(model, src: pathlib.Path, root: pathlib.Path, ctx: dict, telemetry_period_ms: int,
+               baud: int) -> dict:
+    """The adapter, the packer, the firmware's drivers and the loop into src; the sketch's context.
+    The I/O map is the firmware's (lnoc build's): the model's, or the default rig with a note."""
+    plan = tick.plan(float(model.h))   # an h the tick cannot make: refused before the sketch is written
+    schema, io, note = telemetry_files.emit(src, model.name, model)
+    firmware_build.check_uart(schema.wire_len, telemetry_period_ms, baud)   # the frames must fit the line
+    for tool_file in (src / "lnoc_io.json", src / f"{model.name}_telemetry.json"):
+        if tool_file.exists():
+            tool_file.rename(root / tool_file.name)
+    _copy_firmware(src)
+    faults = [k for k, on in (("a stalled encoder under drive", any(o.kind == "hbridge" for o in io.outputs.values())),
+                              ("encoder errors", any(i.kind == "encoder" for i in io.inputs.values()))) if on]
+    tunables = [t["path"] for t in schema.meta.get("tunables") or []]
+    ctx.update(io_line=io.describe(), tick_plan=plan.describe(), telemetry_period_ms=int(telemetry_period_ms),
+               baud=int(baud), tunables=tunables, faults_text=", ".join(faults + ["LNOC_OVERRUN_FAULT_N (config.h, 5) overruns in a row"]))
+    return {"io": io.describe(), "io_note": note, "tick": plan.describe(), "schema_id": schema.schema_id,
+            "frame_bytes": schema.wire_len, "tunables": tunables, "telemetry_period_ms": int(telemetry_period_ms), "baud": int(baud)}
+
+
+def export(model, out_dir, name: str | None = None, version: str = "0.1.0", author: str = "lnoc user",
+           url: str = "https://example.invalid/lnoc", force: bool = False, test_signal: bool = False,
+           telemetry_period_ms: int = 10, baud: int = 115200) -> dict:
+    """Write the library for `model` (an LnocModel) under out_dir/<name>; returns what was written.
+    The example sketch runs the controller on the model's I/O map (the firmware's adapter, tick
+    plan and frames); with test_signal, on a triangle test signal with Serial Plotter lines."""
     lib = name or f"Lnoc{camel(model.name)}"
     check_library_name(lib)
     if not re.fullmatch(r"\d+\.\d+\.\d+", str(version)):
         raise ModelError("--version", f"{version!r} is not semver MAJOR.MINOR.PATCH", "give e.g. 0.1.0")
-    root = pathlib.Path(out_dir) / lib
-    if root.exists() and not force:
-        if not (root / "library.properties").exists():
-            raise ModelError("--out", f"{root} exists and is not an lnoc library", "choose another --out")
+    final = pathlib.Path(out_dir) / lib
+    if final.exists() and not force:
+        if not (final / "library.properties").exists():
+            raise ModelError("--out", f"{final} exists and is not an lnoc library", "choose another --out")
+    # written into a staging folder beside it, which replaces the library only when all is written:
+    # bad input (a refused I/O map, baud or period) leaves what was there
+    final.parent.mkdir(parents=True, exist_ok=True)
+    root = pathlib.Path(tempfile.mkdtemp(prefix=f".{lib}-", dir=final.parent))
+    root.chmod(0o755)   # mkdtemp's is 0700
+    try:
+        r = _write(model, root, lib, version, author, url, test_signal, telemetry_period_ms, baud)
+    except BaseException:
+        shutil.rmtree(root, ignore_errors=True)
+        raise
+    if final.exists():
+        shutil.rmtree(final)
+    root.rename(final)
+    return {**r, "library": str(final), "example": str(final / pathlib.Path(r["example"]).relative_to(root))}
+
+
+def _write(model, root: pathlib.Path, lib: str, version: str, author: str, url: str, test_signal: bool,
+           telemetry_period_ms: int, baud: int) -> dict:
+    from lnoc_codegen.api import generate
+
     src, ex_name = root / "src", f"{lib}Demo"
     ex = root / "examples" / ex_name
-    if root.exists():
-        shutil.rmtree(root)
     src.mkdir(parents=True)
     ex.mkdir(parents=True)
     code = generate(model, src)
-    for extra in (code.json_file, code.interface_file):  # tools' files stay out of the library's sources
-        extra.rename(root / extra.name)
-    iface = json.loads((root / code.interface_file.name).read_text())
+    iface = json.loads(code.interface_file.read_text())
     prog = code.program
     ins = [{"name": f["name"], "unit": f.get("unit", "")} for f in iface["structs"]["inputs"]["fields"]]
     outs = [f["name"] for f in iface["structs"]["outputs"]["fields"]]
@@ -128,7 +198,7 @@ def export(model, out_dir, name: str | None = None, version: str = "0.1.0", auth
         raise ModelError("plant.input", f"{model.name} has {len(prog.u_names)} inputs",
                          "the Arduino class drives one actuator: export a single-input model")
     h = float(model.h)
-    pre, ocr, bits = timer1(h)
+    pre, ocr, bits = timer1(h) if test_signal else (None, None, None)
     u_max = float(model.saturation or 0.0)
     series = [(prog.ref0_names[0], f"controller.outputs().{prog.ref0_names[0]}")]
     series += [(i["name"], f"controller.inputs().{i['name']}") for i in ins]
@@ -154,15 +224,24 @@ def export(model, out_dir, name: str | None = None, version: str = "0.1.0", auth
     )
     env = _env()
     files = {root / "library.properties": "library.properties.j2", root / "library.json": "library.json.j2",
-             src / f"{lib}.h": "Controller.h.j2", src / f"{lib}.cpp": "Controller.cpp.j2",
-             ex / f"{ex_name}.ino": "example.ino.j2"}
+             src / f"{lib}.h": "Controller.h.j2", src / f"{lib}.cpp": "Controller.cpp.j2"}
+    if test_signal:
+        files[ex / f"{ex_name}.ino"] = "example.ino.j2"
+        sketch = {"sketch": "test-signal", "series": [label for label, _ in series],
+                  "print_every_steps": ctx["print_every"], "example_signal_scale": scale,
+                  "example_signal_offsets": offsets, "timer1": {"prescaler": pre, "ocr1a": ocr}}
+    else:
+        sketch = {"sketch": "io-map", **_io_sketch(model, src, root, ctx, telemetry_period_ms, baud)}
+        files[ex / f"{ex_name}.ino"] = "example_io.ino.j2"
+        files[src / "lnoc_build.h"] = "lnoc_build.h.j2"
+    for extra in (code.json_file, code.interface_file):  # tools' files stay out of the library's sources
+        extra.rename(root / extra.name)
     for path, tmpl in files.items():
         path.write_text(env.get_template(tmpl).render(**ctx))
     json.loads((root / "library.json").read_text())  # a template slip is an error here, not in PlatformIO
     return {"library": str(root), "name": lib, "class": ctx["cls"], "example": str(ex / f"{ex_name}.ino"),
-            "files": sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file()),
-            "series": [label for label, _ in series], "print_every_steps": ctx["print_every"],
-            "example_signal_scale": scale, "example_signal_offsets": offsets, "h_seconds": h, "timer1": {"prescaler": pre, "ocr1a": ocr}}
+            "files": sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file()), "h_seconds": h,
+            **sketch}
 
 
 def arduino_cli_command(lib_root: str) -> str:
