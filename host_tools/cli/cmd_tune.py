@@ -11,7 +11,9 @@ def register(sub) -> None:
         "tune", help="set tunable parameters on a running board (or PIL) and wait for the acknowledgement",
         description="Send FIELD=VALUE assignments (the model's tunables, e.g. law.T=0.02) as one parameter-write "
                     "frame to the device on --port; the firmware applies them between two steps, all or nothing, "
-                    "and acknowledges in telemetry with a new revision, which this prints.  The device's schema "
+                    "and acknowledges in telemetry with a new revision, which this prints.  While lnoc log runs "
+                    "on the same device, the frame goes through it (its local socket) and the device is not "
+                    "opened a second time; else the port is opened here.  The device's schema "
                     "(and so its tunables and their ranges) is found by its frames' id.  Exit 2 for an unknown "
                     "field or a bad value (nothing is sent), 3 when the port fails, no telemetry arrives, or no "
                     "acknowledgement comes within --timeout.")
@@ -31,6 +33,7 @@ def run(args) -> int:
         print(json.dumps(r, indent=2), file=stdout())
     else:
         values = ", ".join(f"{k}={v:g}" for k, v in r["values"].items())
+        via = " (through the running lnoc log)" if r["via"] == "logger" else ""
         print(f"revision {r['revision']} (request {r['request']}) at tick {r['tick']}: {values}; "
-              f"acknowledged after {r['ack_seconds'] * 1e3:.0f} ms")
+              f"acknowledged after {r['ack_seconds'] * 1e3:.0f} ms{via}")
     return 0

@@ -34,6 +34,7 @@ from lnoc_codegen.errors import ModelError, ToolError
 from lnoc_codegen.telemetry import Schema, StreamDecoder, dc_motor_schema
 from host_tools.logger import registry
 from host_tools.logger.csvlog import CsvSink, RawSink
+from host_tools.logger.share import Share
 
 STATUS_EVERY_S = 0.5
 READ_SIZE = 65536
@@ -62,6 +63,7 @@ class LogSummary:
     schema_source: str | None = None     # "--schema", a registry path, or "built-in"
     port_detail: str | None = None       # what the port said when it ended (pyserial's words)
     live: dict | None = None             # --live: the view's counters (redraws, skipped, draw times)
+    shared: dict | None = None           # the port's socket for other clients (host_tools.logger.share)
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -360,11 +362,13 @@ def _silence_warning(stats: dict, since_bytes: int, seconds: float, had_frames: 
 
 def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: float | None = None,
                max_frames: int | None = None, raw_path: str | Path | None = None, quiet: bool = True,
-               status_stream: IO[str] | None = None, clock=time.monotonic, live=None) -> LogSummary:
+               status_stream: IO[str] | None = None, clock=time.monotonic, live=None, share=None) -> LogSummary:
     """Log from an already open pyserial object until `seconds` (wall clock), `max_frames`, the
     device closing the link, SIGINT/SIGTERM/SIGHUP or Ctrl-C.  `schema` None: found by the frames'
     schema id (registry).  Rows reach the OS after every chunk and the disk once a second.
-    `live`: a host_tools.logger.live.LiveView, started here and closed after the files."""
+    `live`: a host_tools.logger.live.LiveView, started here and closed after the files.  `share`: a
+    host_tools.logger.share.Share listening: what its clients send is written to the port between
+    two reads, and every byte read is copied to them."""
     decoder, resolver = _decoder(schema)
     writer = _Writer(out_csv, decoder, clock, live)
     raw = RawSink(raw_path, clock=clock, sync_every_s=SYNC_EVERY_S)
@@ -395,6 +399,8 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
                     reason = "frames"
                     break
                 try:
+                    if share is not None:
+                        _write_for_clients(ser, share.poll())
                     data = reader.read(READ_WAIT_S)
                 except PortClosed as exc:
                     reason, detail = "device_gone", str(exc)
@@ -403,6 +409,8 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
                     reason, detail = "port_error", str(exc)
                     break
                 if data:
+                    if share is not None:
+                        share.broadcast(data)
                     raw.write(data)
                     if writer.feed(data, max_frames):
                         if warned:
@@ -462,9 +470,22 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
                          stats=decoder.stats.as_dict(),
                          messages=list(decoder.messages) + (resolver.notes if resolver else []) + notes
                          + (list(live.notes) if live is not None else []),
-                         schema_id=sid, schema_source=source, port_detail=detail, live=live_info)
+                         schema_id=sid, schema_source=source, port_detail=detail, live=live_info,
+                         shared=share.as_dict() if share is not None and share.server is not None else None)
     status.end(summary_text(summary))
     return summary
+
+
+def _write_for_clients(ser, data: bytes) -> None:
+    """A client's bytes (lnoc tune's parameter frame) to the device."""
+    if not data:
+        return
+    import serial  # pyserial
+
+    try:
+        ser.write(data)
+    except (serial.SerialException, OSError) as exc:
+        raise PortFailed(f"writing a client's {len(data)} bytes to the port: {exc}") from exc
 
 
 def open_keeping_input(port_url: str, baud: int = 115200, timeout: float = READ_WAIT_S, exclusive: bool = False):
@@ -531,11 +552,15 @@ def log_run(port_url: str, out_csv: str | Path, seconds: float | None = None, ra
     if raw_path:
         check_out_path(raw_path, "--raw")
     ser = open_port(port_url, baud)
+    shared = None
     try:
+        shared = Share(port_url).listen()   # lnoc tune from another terminal goes through this run
         view = live() if callable(live) and not hasattr(live, "add") else live
         return log_stream(ser, out_csv, schema, seconds=seconds, max_frames=max_frames, raw_path=raw_path,
-                          quiet=quiet, status_stream=status_stream, live=view)
+                          quiet=quiet, status_stream=status_stream, live=view, share=shared)
     finally:
+        if shared is not None:
+            shared.close()
         try:
             ser.close()
         except Exception:  # noqa: BLE001 - the device may already be gone
