@@ -17,6 +17,8 @@ import time
 import pytest
 
 from host_tools.logger import share
+from host_tools.sil.report import performance_params
+from lnoc_codegen.loader import load
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PLANTS = ROOT / "tests" / "plants"
@@ -107,7 +109,21 @@ def test_board_flash_log_tune_report(plant, value, flash_options, tmp_path):
     acked = next(r for r in rows if int(r["param_rev [1]"]) == 1)
     assert int(acked["tick [ticks]"]) == ack["tick"]              # the acknowledgement tune saw is in the log
 
-    rep = run("report", str(out), "--json", "--model", model)
-    assert rep.returncode == 0, rep.stderr
-    m = json.loads(rep.stdout)["runs"][0]["measures"]
-    assert [v["revision"] for v in m["revisions"]] == [0, 1], m["revisions"]
+    # the report follows the model: from the log's own schema (written beside the CSV), and the same
+    # from --model; never the DC motor's T = 1 ms, Q = 1000, u_max = 7
+    m_ = load(model)
+    T, Q = performance_params(m_)
+    sidecar = out.with_name("run.schema.json")
+    assert sidecar.exists()
+    for extra in ((), ("--model", model)):
+        rep = run("report", str(out), "--json", *extra)
+        assert rep.returncode == 0 and "warning" not in rep.stderr, rep.stderr
+        result = json.loads(rep.stdout)
+        st = result["settings"]
+        assert st["source"] == (f"--model {model}" if extra else f"schema {sidecar}"), st["source"]
+        assert (st["T"], st["Q"], st["u_max"], st["tick_period_s"]) == (T, Q, float(m_.saturation), float(m_.h)), st
+        assert st["placeholders"] == [] and st["model"] == m_.name
+        assert st["units"]["u"] == "V" and st["roles"]["actuators"] == ["u"], st
+        m = result["runs"][0]["measures"]
+        assert [v["revision"] for v in m["revisions"]] == [0, 1], m["revisions"]
+        assert m["T"] == T and m["Q"] == Q and m["u_max"] == float(m_.saturation)

@@ -32,7 +32,7 @@ from typing import IO
 
 from lnoc_codegen.errors import ModelError, ToolError
 from lnoc_codegen.telemetry import Schema, StreamDecoder, dc_motor_schema
-from host_tools.logger import registry
+from host_tools.logger import registry, sidecar
 from host_tools.logger.csvlog import CsvSink, RawSink
 from host_tools.logger.share import Share
 
@@ -457,6 +457,8 @@ def log_stream(ser, out_csv: str | Path, schema: Schema | None = None, seconds: 
                 if live is not None:
                     live_info = live.close()
     elapsed = clock() - start
+    if writer.rows and decoder.last_schema is not None:   # the report's settings beside the CSV
+        sidecar.write(out_csv, decoder.last_schema)
     status.show(decoder.stats.as_dict(), elapsed, force=True)
     if reason == "device_gone":
         notes.append(f"the serial port went away: the device closed it after {writer.rows} frames; every byte "
@@ -587,6 +589,8 @@ def replay(raw_path: str | Path, out_csv: str | Path, schema: Schema | str | Pat
     finally:
         writer.close()
     elapsed = time.monotonic() - start
+    if writer.rows and decoder.last_schema is not None:
+        sidecar.write(out_csv, decoder.last_schema)
     sid, source = _schema_source(decoder, resolver, schema is not None)
     summary = LogSummary(out_csv=str(out_csv), raw_path=str(raw_path), frames=writer.rows, elapsed_s=elapsed,
                          rate_hz=writer.rows / elapsed if elapsed > 0 else 0.0, stop_reason="end_of_input",

@@ -23,6 +23,24 @@ def model_hash(gen_dir: pathlib.Path, model: str) -> str:
     return str((d.get("meta") or {}).get("hash", d.get("model_hash", "")))
 
 
+def report_meta(model) -> dict:
+    """What lnoc report measures the frames against, from the model (the schema's meta carries it
+    into the log's sidecar, host_tools/report/settings.py): T and Q of J (3.3) -- the law's, or its
+    scenario's `performance` --, the estimates' true values where the scenario knows them, and the
+    units of the plant's input.  {} without a model (generated C alone)."""
+    if model is None:
+        return {}
+    # imported here: the SIL's modules take ~1.6 s (sympy, the C build), which the Makefile's run of
+    # this module for generated C alone (no model) does not need
+    from host_tools.scenario import scenario_of
+    from host_tools.sil.report import performance_params
+
+    sc = scenario_of(model)
+    T, Q = performance_params(model, sc)
+    return {"performance": {"T": float(T), "Q": float(Q)},
+            "true_values": {k: float(v) for k, v in dict(sc.true_values).items()}}
+
+
 def emit(gen_dir: pathlib.Path, name: str, model=None):
     """Writes the adapter and the packer into gen_dir; returns (schema, I/O map, note): the
     note says when the map is the default rig because the model has none."""
@@ -31,7 +49,7 @@ def emit(gen_dir: pathlib.Path, name: str, model=None):
     gen_dir = pathlib.Path(gen_dir)
     hdr = header.parse(gen_dir / f"{name}.h")
     io, note = uno.resolve_io(model, hdr.interface)
-    schema, _ = uno.emit(gen_dir, hdr.interface, io, model_hash(gen_dir, name))
+    schema, _ = uno.emit(gen_dir, hdr.interface, io, model_hash(gen_dir, name), report_meta(model))
     from host_tools.logger.registry import register
 
     register(schema)

@@ -77,7 +77,9 @@ def check_plot_path(plot) -> Path:
 
 
 def report(paths: list[str | Path], T: float = 0.001, Q: float = 1000.0, u_max: float = 7.0,
-           plot: str | Path | None = None, tick_period_s: float = 0.001) -> dict:
+           plot: str | Path | None = None, tick_period_s: float = 0.001, settings: dict | None = None) -> dict:
+    """settings: host_tools.report.settings.resolve's (under "settings" in the result; the plot's
+    true values and units)."""
     plot = check_plot_path(plot) if plot else None
     stems = [Path(p).stem for p in paths]
     names = [f"{n}#{k + 1}" if stems.count(n) > 1 else n for k, n in enumerate(stems)]   # unique column names
@@ -88,7 +90,10 @@ def report(paths: list[str | Path], T: float = 0.001, Q: float = 1000.0, u_max: 
         runs = [load_run(p, tick_period_s) for p in paths]
         for r, name in zip(runs, names):
             r.name = name
-        out["plot"] = str(plot_runs(runs, plot, T, Q))
+        out["plot"] = str(plot_runs(runs, plot, T, Q, (settings or {}).get("true_values"),
+                                    (settings or {}).get("units")))
+    if settings is not None:
+        out["settings"] = settings
     return out
 
 

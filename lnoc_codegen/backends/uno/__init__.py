@@ -51,12 +51,14 @@ def schema(interface: dict, io: iomap.IoMap, model_hash: str = ""):
     return rig_schema(interface, rate_names(io), model_hash=model_hash)
 
 
-def emit(gen_dir: str | Path, interface: dict, io: iomap.IoMap, model_hash: str = ""):
+def emit(gen_dir: str | Path, interface: dict, io: iomap.IoMap, model_hash: str = "", meta: dict | None = None):
     """Writes the adapter and the telemetry packer (<prefix>_telemetry.h/.c/.json) into gen_dir;
-    ModelError("h", ...) when the control tick cannot make the controller's period."""
+    ModelError("h", ...) when the control tick cannot make the controller's period.  `meta`: more
+    of the schema's meta (the caller's: what a report measures the frames against)."""
     prefix = interface["prefix"]
     plan = tick.plan(interface["h_seconds"])
     sch = schema(interface, io, model_hash)
+    sch.meta.update(meta or {})
     paths = adapter.write(gen_dir, prefix, io, rig_signals(interface, rate_names(io)),
                           len(interface.get("tunables") or []), plan)
     paths += emit_telemetry(sch, Path(gen_dir), prefix=prefix, period_s=None) or []
