@@ -32,6 +32,8 @@ def write(csv_path: str | Path, schema) -> Path:
 def read(csv_path: str | Path) -> tuple[dict, Path] | None:
     """(the schema's JSON, its path), or None when the CSV has none beside it; ModelError naming
     the file when it is there but not a schema."""
+    if not Path(csv_path).name:   # ".", "" or a directory's "x/": no log there (the report says so)
+        return None
     path = path_for(csv_path)
     if not path.is_file():
         return None
