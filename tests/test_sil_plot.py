@@ -34,17 +34,19 @@ def test_every_table_column_is_a_line_on_the_output_error_and_input_axes(dc_moto
     columns = ["LNOC", *VARIANTS]
     header = _table_header(r)
     assert all(c in header for c in columns), header
-    y_ax, e_ax, u_ax, _ = fig.axes
+    y_ax, e_ax, *u_axes, _ = fig.axes
     assert _labels(y_ax) == ["reference", *columns]
     assert _labels(e_ax) == columns
-    assert _labels(u_ax) == columns
+    # five columns: one u axis each (a saturating law's traces over each other are unreadable), one range
+    assert [_labels(a) for a in u_axes] == [[c] for c in columns]
+    assert len({a.get_ylim() for a in u_axes}) == 1
     assert [t.get_text() for t in y_ax.get_legend().get_texts()] == ["reference", *columns]
 
 
 def test_each_line_is_its_own_columns_run(dc_motor):
     # mutation: runs[label] = (traj, gen.program) in sil_report (every column the main run)
     r, _, fig = dc_motor
-    y_ax, e_ax, _, _ = fig.axes
+    y_ax, e_ax = fig.axes[:2]
     y_lines = dict(zip(_labels(y_ax), y_ax.lines))
     for line in e_ax.lines:
         label = line.get_label()
@@ -60,9 +62,12 @@ def test_each_line_is_its_own_columns_run(dc_motor):
 def test_axes_carry_the_plants_units(dc_motor):
     # mutation: _with_unit returning the bare name (the old labels "output", "|e|", "u")
     _, _, fig = dc_motor
-    assert [a.get_ylabel() for a in fig.axes] == ["theta [rad]", "|e| [rad]", "u [V]", "estimates (LNOC)"]
+    assert [a.get_ylabel() for a in fig.axes] == ["theta [rad]", "|e| [rad]", *(f"u [V]\n{c}" for c in ["LNOC", *VARIANTS]),
+                                                "estimates (LNOC)"]
     assert fig.axes[-1].get_xlabel() == "t [s]"
-    assert _labels(fig.axes[-1]) == ["W1_0_0", "W1_0_1", "W1_0_2", "W2_0_0", "Wd_0_0"]
+    # the estimates, and dashed the scenario's true values of them
+    assert _labels(fig.axes[-1]) == ["W1_0_0", "W1_0_0 true -5", "W1_0_1", "W1_0_1 true -17", "W1_0_2",
+                                     "W1_0_2 true 13", "W2_0_0", "W2_0_0 true 100", "Wd_0_0", "Wd_0_0 true 32.3529"]
 
 
 def test_a_model_without_units_gets_bare_names():
@@ -85,7 +90,8 @@ def test_cli_plot_and_json_together(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert list(out["variants"]) == list(VARIANTS)
     assert "runs" not in out
-    assert matplotlib.image.imread(png).shape[:2] == (900, 810)  # 9 x 10 in at 90 dpi
+    # 9 x (10 + 1.2 for each u axis past the first) in at 90 dpi: LNOC and the variants, one u axis each
+    assert matplotlib.image.imread(png).shape[:2] == (round(90 * (10 + 1.2 * len(VARIANTS))), 810)
 
 
 def test_a_model_free_controller_has_no_empty_estimates_panel():

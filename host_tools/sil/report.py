@@ -501,10 +501,15 @@ def _with_unit(name: str, unit: str) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
+U_OVERLAID_MAX = 2      # columns whose u share one axis; more get one axis each
+U_ROW_INCHES = 1.2      # the figure's extra height for each further u axis
+
+
 def sil_figure(traj, r: SilReport):
     """The closed loop of every column of the report's table (r.runs, the table's labels in its
     order, one colour each): the output against the reference, |e| on a log axis and the applied
-    input u overlaid, then the estimates of the main column (traj).  The axes carry the units
+    input u (overlaid for up to U_OVERLAID_MAX columns, else one axis each, on the same range),
+    then the estimates of the main column (traj).  The axes carry the units
     the plant declares (plant.units, through the program's signals); the estimates' axis has
     none, since a model declares no unit for its learnt parameters.  A controller that learns no
     named estimate (model-free: its network's weights) has no estimates panel: three axes."""
@@ -516,8 +521,14 @@ def sil_figure(traj, r: SilReport):
     units = program.meta.get("units", {})
     y_names = program.meta["y"]
     estimates = list(r["estimates"])
-    fig = Figure(figsize=(9, 10 if estimates else 7.5))
-    ax = fig.subplots(4 if estimates else 3, 1, sharex=True)
+    # u: one axis for one or two columns; with more, one axis each, stacked (a saturating law's
+    # bang-bang traces drawn over each other are unreadable), same y range
+    n_u = 1 if len(r.runs) <= U_OVERLAID_MAX else len(r.runs)
+    fig = Figure(figsize=(9, (10 if estimates else 7.5) + U_ROW_INCHES * (n_u - 1)))
+    ratios = [1, 1] + [1 / n_u ** 0.5] * n_u + ([1] if estimates else [])
+    ax = fig.subplots(2 + n_u + (1 if estimates else 0), 1, sharex=True, gridspec_kw={"height_ratios": ratios})
+    u_axes = list(ax[2:2 + n_u])
+    ax = [ax[0], ax[1], u_axes[0]] + ([ax[-1]] if estimates else [])
     for i, name in enumerate(traj.ref0_names):
         ax[0].plot(traj.t, traj.outputs[name], "k--", lw=1,
                    label=f"reference {y_names[i]}" if len(y_names) > 1 else "reference")
@@ -528,22 +539,34 @@ def sil_figure(traj, r: SilReport):
             ax[0].plot(run.t, ys[:, i], line_styles[i % 3],
                        label=label if len(y_names) == 1 else f"{label} {y_name}", **style)
         ax[1].semilogy(run.t, np.abs(run.error) + 1e-12, label=label, **style)
+        u_ax = u_axes[k] if n_u > 1 else u_axes[0]
         for i, name in enumerate(prog.u_names):
-            ax[2].plot(run.t, run.outputs[name], line_styles[i % 3],
-                       label=label if len(prog.u_names) == 1 else f"{label} {name}", **style)
+            u_ax.plot(run.t, run.outputs[name], line_styles[i % 3],
+                      label=label if len(prog.u_names) == 1 else f"{label} {name}", **style)
     y_units = {units.get(n, "") for n in y_names}
     ax[0].set_ylabel(", ".join(_with_unit(n, units.get(n, "")) for n in y_names))
     ax[1].set_ylabel(_with_unit("|e|", y_units.pop() if len(y_units) == 1 else ""))
-    ax[2].set_ylabel(", ".join(_with_unit(n, units.get(n, "")) for n in program.u_names))
+    u_label = ", ".join(_with_unit(n, units.get(n, "")) for n in program.u_names)
+    for u_ax, column in zip(u_axes, r.runs):
+        u_ax.set_ylabel(u_label if n_u == 1 else f"{u_label}\n{column}", fontsize=None if n_u == 1 else 8)
+    if n_u > 1:
+        lo = min(a.get_ylim()[0] for a in u_axes)
+        hi = max(a.get_ylim()[1] for a in u_axes)
+        for u_ax in u_axes:
+            u_ax.set_ylim(lo, hi)
     if estimates:
-        for name in estimates:
-            ax[3].plot(traj.t, traj.states[name], label=name)
+        true_values = r.get("true_values") or {}
+        for j, name in enumerate(estimates):
+            ax[3].plot(traj.t, traj.states[name], label=name, color=f"C{j % 10}")
+            if name in true_values:   # the scenario knows it: dashed, in the estimate's colour
+                ax[3].axhline(float(true_values[name]), color=f"C{j % 10}", ls="--", lw=1,
+                              label=f"{name} true {float(true_values[name]):g}")
         ax[3].set_ylabel(f"estimates ({next(iter(r.runs))})")
         ax[3].legend(fontsize=8, loc="best")
     ax[0].legend(fontsize=8, loc="best")
     if len(program.u_names) > 1:
         ax[2].legend(fontsize=8, loc="best")
-    ax[-1].set_xlabel("t [s]")
+    (ax[3] if estimates else u_axes[-1]).set_xlabel("t [s]")
     fig.suptitle(f"SIL {r['example']}")
     fig.tight_layout()
     return fig
