@@ -5,7 +5,7 @@ import json
 import signal
 import sys
 
-from host_tools.cli.common import add_example, add_json, positive_float
+from host_tools.cli.common import add_example, add_json, positive_float, stdout
 
 
 def register(subparsers) -> None:
@@ -49,7 +49,7 @@ def run(args) -> int:
         print(f"lnoc board: note: {b.bootloader_note}", file=sys.stderr)
     if args.json:
         print(json.dumps({"port": b.port, "pty": b.ready["pty"], "model": b.model, "plant": b.ready["plant"],
-                          "io": b.io, "bootloader_note": b.bootloader_note}), flush=True)
+                          "io": b.io, "bootloader_note": b.bootloader_note}), file=stdout(), flush=True)
     else:
         print(f"{b.port}", flush=True)
         print(f"lnoc board: {b.model} on a virtual UNO at {b.port}" + (f" (-> {b.ready['pty']})" if b.port != b.ready["pty"] else "")
@@ -60,7 +60,7 @@ def run(args) -> int:
     s = summary["board"]
     how = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM"}.get(received[0], "a signal") if received else "--seconds"
     if args.json:
-        print(json.dumps(summary), flush=True)
+        print(json.dumps(summary), file=stdout(), flush=True)
     print(f"lnoc board: stopped ({how}) after {summary['sim_seconds']:.1f} s simulated ({summary['wall_seconds']:.1f} s "
           f"wall): {s['uploads']} upload(s), {s['resets_by_port']} reset(s) by the port and {s['resets_other']} by the "
           f"watchdog, {s['bytes_to_host']:,} bytes to the port and {s['bytes_from_host']:,} from it", file=sys.stderr)

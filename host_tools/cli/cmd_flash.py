@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from host_tools.cli.common import add_example, model_help, positive
+from host_tools.cli.common import add_example, model_help, positive, stdout
 
 
 def register(subparsers) -> None:
@@ -40,7 +40,7 @@ def run(args) -> int:
     r = flash(args.example, args.port, seed=args.seed, sets=args.sets, telemetry_period_ms=args.telemetry_period_ms,
               baud=args.baud, attempts=args.attempts, allow_overrun=args.allow_overrun)
     if args.json:
-        print(json.dumps(r, indent=2))
+        print(json.dumps(r, indent=2), file=stdout())
         return 0
     b = r.get("build")
     what = f"{b['example']} ({r['hex']})" if b else r["hex"]
