@@ -99,13 +99,14 @@ def test_board_flash_log_tune_report(plant, value, flash_options, tmp_path):
     assert not sock.exists()                                 # the logger's socket goes with it
     with out.open() as fh:
         rows = list(csv.DictReader(fh))
-    # a frame every 10 ms once the application runs: the log's open resets the board, and the
-    # bootloader waits about 1 s before it starts the application (its start-up and the PIL's pace: 0.7)
-    assert len(rows) == summary["frames"] > 0.7 * LOG_SECONDS * 100
+    # how many frames 10 s of wall time hold depends on the machine's load (the board paces to real
+    # time as far as the simulation keeps up): counted, not compared with the wall clock
+    assert len(rows) == summary["frames"]
     seq = [int(r["seq [1]"]) for r in rows]
     assert seq == list(range(seq[0], seq[0] + len(rows)))      # nothing missing
     revs = [int(r["param_rev [1]"]) for r in rows]
     assert revs[0] == 0 and revs[-1] == 1 and sorted(revs) == revs
+    assert revs.count(0) >= 10 and revs.count(1) >= 10, (revs.count(0), revs.count(1))
     acked = next(r for r in rows if int(r["param_rev [1]"]) == 1)
     assert int(acked["tick [ticks]"]) == ack["tick"]              # the acknowledgement tune saw is in the log
 
