@@ -426,7 +426,7 @@ FLASH_OVER_BUDGET_FIX = ("a smaller model (`lnoc build MODEL` shows where the by
                          "compiled for size: STEP_OPT=-Os lnoc flash ...")
 
 
-def flash(target, port: str, seed: int = 0, sets=(), telemetry_period_ms: int = 10, baud: int = 115200,
+def flash(target, port: str, seed: int = 0, sets=(), telemetry_period_ms: int | None = None, baud: int = 115200,
           attempts: int = 3, allow_overrun: bool = False) -> dict:
     """A model's firmware (built when needed, as build_firmware builds it: refused over its budget)
     or a .hex/.elf, uploaded through the bootloader of the UNO on `port` (a real one, or the link of

@@ -56,6 +56,12 @@ def test_the_library_carries_the_firmwares_adapter_and_no_uart_of_its_own(tmp_pa
     assert "#define LNOC_TICK_CS 4" in (src / "lnoc_io.h").read_text()                 # Timer2 at /64, 250 counts
     assert r["sketch"] == "io-map" and r["io"].startswith("level <- ADC A0") and r["tunables"] == ["setpoint"]
     assert r["tick"] == "Timer2 CTC, prescaler 64, 250 counts (16,000 cycles)" and r["frame_bytes"] == 57
+    assert "LNOC_OUTPUT_FIRST" not in (src / "lnoc_build.h").read_text()
+    # the shipped dc_motor learns every 2nd step: its sketch writes the actuators after the output part,
+    # as the firmware does, and sends a frame every 20 ms, its I/O map's telemetry_ms, as lnoc build does
+    dc = export(load("dc_motor"), tmp_path / "dc")
+    assert "#define LNOC_OUTPUT_FIRST 1" in (pathlib.Path(dc["library"]) / "src" / "lnoc_build.h").read_text()
+    assert dc["telemetry_period_ms"] == 20
     # the test signal is an option
     t = export(model, tmp_path / "plain", test_signal=True)
     assert t["sketch"] == "test-signal" and "testSignal" in pathlib.Path(t["example"]).read_text()

@@ -30,8 +30,9 @@ def register(subparsers) -> None:
     p.add_argument("--test-signal", action="store_true",
                    help="the example sketch drives the controller with a triangle test signal and prints Serial "
                         "Plotter lines, instead of running it on the I/O map (default: the I/O map)")
-    p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
-                   help="the I/O sketch's telemetry: one frame every this many ms (default 10, as lnoc build)")
+    p.add_argument("--telemetry-period-ms", type=positive(int), default=None,
+                   help="the I/O sketch's telemetry: one frame every this many ms (default: the I/O map's "
+                        "telemetry_ms, else 10, as lnoc build)")
     p.add_argument("--baud", type=positive(int), default=115200,
                    help="the I/O sketch's Serial baud rate (default 115200, as lnoc build)")
     p.add_argument("--build", action="store_true", help="also compile the example sketch with arduino-builder")

@@ -23,8 +23,9 @@ def register(subparsers) -> None:
     p.add_argument("--attempts", type=positive(int), default=3,
                    help="times avrdude tries to reach the bootloader before giving up, 1 .. 99 (default 3: about "
                         "6 s each on a port nothing answers)")
-    p.add_argument("--telemetry-period-ms", type=positive(int), default=10,
-                   help="for a MODEL: one telemetry frame every this many ms (default 10, as lnoc build)")
+    p.add_argument("--telemetry-period-ms", type=positive(int), default=None,
+                   help="for a MODEL: one telemetry frame every this many ms (default: the I/O map's telemetry_ms, "
+                        "else 10, as lnoc build)")
     p.add_argument("--baud", type=positive(int), default=115200,
                    help="for a MODEL: the firmware's UART0 baud rate, 8N1 (default 115200; the upload itself runs "
                         "at the bootloader's 115200)")

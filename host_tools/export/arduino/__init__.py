@@ -129,13 +129,15 @@ def _copy_firmware(src: pathlib.Path) -> None:
         shutil.copyfile(f, src / f.name)
 
 
-def _io_sketch(model, src: pathlib.Path, root: pathlib.Path, ctx: dict, telemetry_period_ms: int,
+def _io_sketch(model, src: pathlib.Path, root: pathlib.Path, ctx: dict, telemetry_period_ms: int | None,
                baud: int) -> dict:
     """The adapter, the packer, the firmware's drivers and the loop into src; the sketch's context.
     The I/O map is the firmware's (lnoc build's): the model's, or the default rig with a note."""
     plan = tick.plan(float(model.h))   # an h the tick cannot make: refused before the sketch is written
+    telemetry_period_ms = firmware_build.telemetry_period(model, telemetry_period_ms)   # as lnoc build's
     schema, io, note = telemetry_files.emit(src, model.name, model)
-    firmware_build.check_uart(schema.wire_len, telemetry_period_ms, baud)   # the frames must fit the line
+    firmware_build.check_uart(schema.wire_len, firmware_build.frame_period_ms(telemetry_period_ms, float(model.h)),
+                              baud)   # the frames must fit the line, as lnoc build checks them
     for tool_file in (src / "lnoc_io.json", src / f"{model.name}_telemetry.json"):
         if tool_file.exists():
             tool_file.rename(root / tool_file.name)
@@ -143,7 +145,8 @@ def _io_sketch(model, src: pathlib.Path, root: pathlib.Path, ctx: dict, telemetr
     faults = [k for k, on in (("a stalled encoder under drive", any(o.kind == "hbridge" for o in io.outputs.values())),
                               ("encoder errors", any(i.kind == "encoder" for i in io.inputs.values()))) if on]
     tunables = [t["path"] for t in schema.meta.get("tunables") or []]
-    ctx.update(io_line=io.describe(), tick_plan=plan.describe(), telemetry_period_ms=int(telemetry_period_ms),
+    output_first = f"#define {model.name.upper()}_OUTPUT_FIRST 1" in (src / f"{model.name}.h").read_text()
+    ctx.update(output_first=output_first, io_line=io.describe(), tick_plan=plan.describe(), telemetry_period_ms=int(telemetry_period_ms),
                baud=int(baud), tunables=tunables, faults_text=", ".join(faults + ["LNOC_OVERRUN_FAULT_N (config.h, 5) overruns in a row"]))
     return {"io": io.describe(), "io_note": note, "tick": plan.describe(), "schema_id": schema.schema_id,
             "frame_bytes": schema.wire_len, "tunables": tunables, "telemetry_period_ms": int(telemetry_period_ms), "baud": int(baud)}
@@ -151,7 +154,7 @@ def _io_sketch(model, src: pathlib.Path, root: pathlib.Path, ctx: dict, telemetr
 
 def export(model, out_dir, name: str | None = None, version: str = "0.1.0", author: str = "lnoc user",
            url: str = "https://example.invalid/lnoc", force: bool = False, test_signal: bool = False,
-           telemetry_period_ms: int = 10, baud: int = 115200) -> dict:
+           telemetry_period_ms: int | None = None, baud: int = 115200) -> dict:
     """Write the library for `model` (an LnocModel) under out_dir/<name>; returns what was written.
     The example sketch runs the controller on the model's I/O map (the firmware's adapter, tick
     plan and frames); with test_signal, on a triangle test signal with Serial Plotter lines."""
@@ -180,7 +183,7 @@ def export(model, out_dir, name: str | None = None, version: str = "0.1.0", auth
 
 
 def _write(model, root: pathlib.Path, lib: str, version: str, author: str, url: str, test_signal: bool,
-           telemetry_period_ms: int, baud: int) -> dict:
+           telemetry_period_ms: int | None, baud: int) -> dict:
     from lnoc_codegen.api import generate
 
     src, ex_name = root / "src", f"{lib}Demo"

@@ -110,7 +110,12 @@ static void control_step(void)
     model_inputs_t in;
     uint16_t t0 = cycles_now();
     lnoc_io_read(&in);
+#ifdef LNOC_OUTPUT_FIRST   /* learning every N-th step: the actuators after the output part (main.c's rule) */
+    M_(_work_t) work;
+    unsigned status = M_(_output)(&lnoc_ctrl_state, &in, &out, &work);
+#else
     unsigned status = M_(_step)(&lnoc_ctrl_state, &in, &out);
+#endif
     if (!lnoc_io_finite(&out) || (status & MU_(_NONFINITE))) {
         if (!(flags & LNOC_FLAG_FAULT_NONFINITE)) latch_in_loop(step_tick, LNOC_FLAG_FAULT_NONFINITE);
         flags |= LNOC_FLAG_FAULT_NONFINITE;
@@ -133,6 +138,10 @@ static void control_step(void)
     uint16_t c = cycles_since(t0, cycle_overhead);
     if (c > lnoc_stats.latency_max) lnoc_stats.latency_max = c;
     lnoc_stats.latency_sum += c;
+#ifdef LNOC_OUTPUT_FIRST
+    M_(_update)(&lnoc_ctrl_state, &in, &out, &work);
+    c = cycles_since(t0, cycle_overhead);
+#endif
     lnoc_stats.cycles_last = c;
     if (c < lnoc_stats.cycles_min) lnoc_stats.cycles_min = c;
     if (c > lnoc_stats.cycles_max) lnoc_stats.cycles_max = c;
