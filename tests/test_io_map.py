@@ -4,6 +4,7 @@ the adapter generated from a good map is the firmware's I/O, for the thesis's ri
 operation."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -67,8 +68,11 @@ def test_a_bad_map_stops_generation_before_anything_is_written(tmp_path):
 
 
 def test_dc_motor_declares_the_thesis_rig():
+    # the thesis's rig; the designed dc_motor sends its frame every 20 ms (issue 25), the thesis's
+    # setting every 10 ms (telemetry_ms None)
+    assert load("dc_motor_thesis").io == iomap.dc_motor_rig()
     m = load("dc_motor")
-    assert m.io == iomap.dc_motor_rig()
+    assert m.io.telemetry_ms == 20 and dataclasses.replace(m.io, telemetry_ms=None) == iomap.dc_motor_rig()
     assert m.io.prescaler == 64 and math.isclose(m.io.inputs["theta"].scale, 2 * math.pi / 1040)
 
 

@@ -24,7 +24,8 @@ def test_learning_advice_under_implicit_gives_no_advice_it_follows():
 
 
 def test_sil_of_an_implicit_model_does_not_advise_implicit(capsys):
-    assert main(["sil", "dc_motor", "--seconds", "2", "--no-variants", "--set", "aux.scheme=implicit", "--json"]) == 0
+    assert main(["sil", "dc_motor_thesis", "--seconds", "2", "--no-variants", "--set", "aux.scheme=implicit",
+                 "--json"]) == 0
     findings = json.loads(capsys.readouterr().out)["design"]["findings"]
     learning = [f for f in findings if f["what"].startswith("learning loop")]
     assert learning, findings   # h K ||phi||^2 passes its Euler bound on this run (1.9 x)

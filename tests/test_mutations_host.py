@@ -12,6 +12,7 @@ import sympy as sp
 from host_tools.sil.build import CController, generate
 from lnoc_codegen import ir
 from lnoc_codegen.loader import load
+from lnoc_codegen.model import nu_of
 from lnoc_codegen.pyref import ReferenceStep
 from user_models import FRICTION, MOTOR
 
@@ -50,7 +51,7 @@ def test_the_floored_gain_keeps_the_sign_of_M(model_dir, tmp_path):
     opposite and 1e6 |n| each, in the Python reference and the C (double and float).
     Mutation caught: blocks/law.py `copysign(nu_, M)` -> `nu_` (the same u for both signs)."""
     model = _model(model_dir, "floor.py")
-    assert model.law.regularisation == "floor" and model.law.nu == 1e-6
+    assert model.law.regularisation == "floor" and nu_of(model.law) == 1e-6
     gen = generate(model, tmp_path / "gen")
     for kind, ctrl in _controllers(gen).items():
         neg = _first_step(ctrl, {"W2_0_0": -1e-9, "W1_0_0": 0.0, "W1_0_1": 0.0, "W1_0_2": 0.0})["u_raw"]

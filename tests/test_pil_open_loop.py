@@ -85,7 +85,9 @@ def open_loop(tmp_path_factory):
         "dc_motor", inputs=["theta"], outputs=["u", "u_raw", "ref0", "ref1", "ref2", "dy1", "s"],
         state=[("tick", "uint32_t"), ("phase0", "uint32_t"), "W1_0_0", "W2_0_0"],
         estimates=["W1_0_0", "W2_0_0"], blocks=["reference"], h_seconds=0.001, u_max=7.0)))
-    fw = build.build_firmware("dc_motor", gen_dir=gen, build_dir=gen / "build", targets=("all", "replay"))
+    # the stand-in's frame every 10 ms (the shipped dc_motor's I/O map sends one every 20 ms)
+    fw = build.build_firmware("dc_motor", gen_dir=gen, build_dir=gen / "build", targets=("all", "replay"),
+                              telemetry_period_ms=10)
     r = run.run_pil("dc_motor", 3.0, fw=fw)
     # the stand-in's own step, alone on the chip, to tell the firmware's share apart
     r.step_alone = replay_avr("dc_motor", [{"theta": 0.001 * k} for k in range(NAN_AT_TICK)], fw=fw)

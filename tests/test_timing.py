@@ -104,7 +104,7 @@ def test_a_pil_sweep_row_of_a_failing_board_carries_the_failure():
     import argparse
 
     args = argparse.Namespace(targets=[FAN], grid=[], sets=["h=0.001"], draws=0, seconds=0.2, target="pil",
-                              real="float", draw_seed=0)
+                              real="float", draw_seed=0, cell_timeout=None)
     (cell,) = _model_cells(args, [0])
     row = run_cell(cell)
     assert row["error"].startswith(BOARD_FAILED) and "fault_overrun latched at tick" in row["error"]
