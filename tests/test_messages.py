@@ -3,11 +3,13 @@ map's numbers with their signals' units."""
 from __future__ import annotations
 
 import json
+import pathlib
 
 from host_tools.cli import main
 from lnoc_codegen.design import learning_advice
 from lnoc_codegen.iomap import Analog, DigitalIn, Encoder, HBridge, IoMap, UnipolarPWM
 
+HEATER = str(pathlib.Path(__file__).resolve().parent / "plants" / "heater.py")   # xdist workers run elsewhere
 OVER = [{"loop": "s (3.10)", "max_ratio": 1.9, "fraction_over": 0.116, "damping": 0.1}]
 
 
@@ -46,6 +48,6 @@ def test_the_io_line_carries_the_signals_units():
 
 def test_build_prints_the_io_line_with_units(capsys, tmp_path):
     # the heater of tests/plants declares T in degC; mutation: api.build_firmware calling describe()
-    assert main(["build", "tests/plants/heater.py", "--build-dir", str(tmp_path), "--json"]) == 0
+    assert main(["build", HEATER, "--build-dir", str(tmp_path), "--json"]) == 0
     b = json.loads(capsys.readouterr().out)
     assert "T <- ADC A0 (20 degC per V + 0 degC, x4)" in b["io"], b["io"]
