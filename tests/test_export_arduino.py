@@ -2,6 +2,7 @@
 real Arduino core with arduino-builder, run in simavr, and checked against the host float
 build on the same inputs; the generated headers link from C++ (g++ and avr-g++)."""
 import json
+import pathlib
 import re
 import subprocess
 
@@ -13,6 +14,7 @@ from host_tools.export.arduino import check_library_name, export, example_signal
 from host_tools.export.arduino.build import build_example
 from host_tools.pil.build import FLASH_BUDGET, SRAM_BUDGET
 from host_tools.sil.build import CController, generate
+from lnoc_codegen import tick
 from lnoc_codegen.errors import ModelError
 from lnoc_codegen.examples import NAMES, load
 
@@ -93,6 +95,37 @@ def test_serial_plotter_lines_equal_the_host_float_build(sketch, tmp_path):
     # step; example1 on the first 600 (measured: 1,480)
     needed = STEPS if not (set(gen.flops["functions"]) - {"sqrt", "copysign"}) else 600
     assert min(first_bad.values()) >= needed, (sorted(first_bad.items(), key=lambda kv: kv[1])[:3], worst)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("h, plan", [(1e-3, (4, 249, 1)), (1e-2, (5, 249, 5))])
+def test_the_test_signal_sketch_ticks_on_the_firmwares_plan(h, plan, tmp_path):
+    """The test-signal sketch ticks as the firmware does (lnoc_codegen/tick.py): Timer2 in CTC mode at
+    the plan's clock select and OCR2A, every divider-th compare match a tick (10 ms: 5 matches of
+    2 ms at /128), not Timer1; and it still builds for the UNO with arduino-builder."""
+    model = load("dc_motor", h=h)
+    info = export(model, tmp_path / "libs", test_signal=True)
+    p = tick.plan(h)
+    assert (p.clock_select, p.top, p.divider) == plan
+    assert info["tick"] == p.describe() and info["tick_plan"] == {"prescaler": p.prescaler, "top": p.top,
+                                                                  "divider": p.divider}
+    ino = pathlib.Path(info["example"]).read_text()
+    assert f"#define LNOC_TICK_CS {p.clock_select} " in ino and f"#define LNOC_TICK_TOP {p.top}u " in ino
+    assert f"#define LNOC_TICK_DIVIDER {p.divider}u " in ino and "if (++matches < LNOC_TICK_DIVIDER) return;" in ino
+    assert "ISR(TIMER2_COMPA_vect)" in ino and "OCR2A = LNOC_TICK_TOP;" in ino and "TIMSK2 = _BV(OCIE2A);" in ino
+    assert "TCCR2B = LNOC_TICK_CS;" in ino and not re.search(r"TIMER1|TCCR1|OCR1A|TIMSK1", ino)
+    built = build_example(info["library"], tmp_path / "build")
+    assert 2000 < built["flash_bytes"] <= FLASH_BUDGET
+
+
+def test_an_h_the_tick_cannot_make_is_refused_in_one_line(capsys, tmp_path):
+    # 1.00003 ms is no whole prescaler x counts x divider: refused as lnoc build refuses it, nothing written
+    assert main(["export", "arduino", "dc_motor", "--set", "h=0.00100003", "--test-signal", "--out",
+                 str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("lnoc export: error: h: ") and "no timer makes it exactly" in err[0], err
+    assert "Fix: use h = 0.999 ms" in err[0], err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_library_layout_and_metadata(tmp_path):

@@ -16,7 +16,8 @@ def register(subparsers) -> None:
                     "I/O map as the firmware does: the same sensors, actuators and safe values, the same tick on "
                     "Timer2, telemetry frames on Serial that lnoc log reads and parameter writes from lnoc tune) "
                     "and a library.json for PlatformIO.  --test-signal: the sketch feeds the controller a "
-                    "triangle test signal from Timer1 and prints Serial Plotter lines instead (a bare board).  "
+                    "triangle test signal and prints Serial Plotter lines instead (a bare board), on the same tick "
+                    "(Timer2, the firmware's tick plan).  "
                     "With --build, the example is compiled for arduino:avr:uno against the Arduino core "
                     "(arduino-builder) and its flash and RAM checked against the UNO's budgets.")
     p.add_argument("target", choices=("arduino",), help="what to export to (arduino)")

@@ -16,7 +16,9 @@ Arduino library specification's layout (1.5 format), also a PlatformIO library:
     DIR/<Lib>/examples/<Lib>Demo/<Lib>Demo.ino   the controller on its I/O map, frames on Serial
 
 With test_signal (`--test-signal`), the sketch instead feeds the controller a triangle test
-signal from Timer1 and prints Serial Plotter lines (no adapter, no drivers): for a bare board.
+signal and prints Serial Plotter lines (no adapter, no drivers): for a bare board.  It ticks on
+the firmware's plan too (lnoc_codegen/tick.py: Timer2 in CTC mode and its software divider), so
+an h the firmware cannot make is refused here as lnoc build refuses it.
 
 One template per emitted file (templates/), strict rendering.
 """
@@ -43,9 +45,6 @@ RUNTIME = pathlib.Path(__file__).parent / "runtime"   # the sketch's control loo
 FIRMWARE_FILES = ("config.h", "model.h", "telemetry.h", "stats.h", "params.h", "pwm.h", "adc.h", "adc.c",
                   "encoder.h", "encoder.c", "timing.h", "timing.c", "wire.h", "wire.c")
 WITH_BUILD_SETTINGS = {"config.h": "#define LNOC_CONFIG_H\n", "model.h": "#define LNOC_MODEL_GLUE_H\n"}
-F_CPU = 16_000_000
-PRESCALERS = ((1, "_BV(CS10)"), (8, "_BV(CS11)"), (64, "_BV(CS11) | _BV(CS10)"), (256, "_BV(CS12)"),
-              (1024, "_BV(CS12) | _BV(CS10)"))
 MAX_SERIES = 8            # the Serial Plotter's limit
 PRINT_EVERY_MS = 20       # a plotter line every 20 ms: ~100 B at 115200 baud fits in 9 ms
 TEST_PERIOD = 2000        # steps of the example's triangle-wave test signal
@@ -75,15 +74,6 @@ def check_library_name(name: str) -> None:
 
 def camel(name: str) -> str:
     return "".join(p[:1].upper() + p[1:] for p in re.split(r"[_\W]+", name) if p)
-
-
-def timer1(h: float) -> tuple[int, int, str]:
-    """(prescaler, OCR1A, clock-select bits) for a CTC period of h at 16 MHz."""
-    for pre, bits in PRESCALERS:
-        ocr = round(F_CPU * h / pre) - 1
-        if 0 <= ocr <= 65535:
-            return pre, ocr, bits
-    raise ModelError("h", f"h = {h:g} s cannot be made by Timer1 at 16 MHz", "use 62.5 ns < h <= 4.19 s")
 
 
 def _env() -> jinja2.Environment:
@@ -201,7 +191,7 @@ def _write(model, root: pathlib.Path, lib: str, version: str, author: str, url: 
         raise ModelError("plant.input", f"{model.name} has {len(prog.u_names)} inputs",
                          "the Arduino class drives one actuator: export a single-input model")
     h = float(model.h)
-    pre, ocr, bits = timer1(h) if test_signal else (None, None, None)
+    plan = tick.plan(h)   # the firmware's tick plan, for either sketch; an h it cannot make is refused
     u_max = float(model.saturation or 0.0)
     series = [(prog.ref0_names[0], f"controller.outputs().{prog.ref0_names[0]}")]
     series += [(i["name"], f"controller.inputs().{i['name']}") for i in ins]
@@ -221,7 +211,8 @@ def _write(model, root: pathlib.Path, lib: str, version: str, author: str, url: 
         u_max_text=f"{u_max:g}" if u_max else "1e30", u_max_literal=f"{u_max!r}f" if u_max else "3.0e38f",
         status=[s for s in iface["status"] if s["value"]], guard=f"{lib.upper().replace('.', '_').replace('-', '_')}_H",
         has_differentiator="diff_z1" in [f["name"] for f in iface["structs"]["state"]["fields"]],
-        example=ex_name, rate_hz=f"{1.0 / h:g}", prescaler=pre, ocr=ocr, cs_bits=bits,
+        example=ex_name, rate_hz=f"{1.0 / h:g}", tick_plan=plan.describe(), tick_prescaler=plan.prescaler,
+        tick_top=plan.top, tick_cs=plan.clock_select, tick_divider=plan.divider,
         print_every=max(1, round(PRINT_EVERY_MS * 1e-3 / h)), series=series, test_period=TEST_PERIOD,
         test_scale_literal=f"{scale!r}f", test_offsets=[f"{float(o)!r}f" for o in offsets],
     )
@@ -232,7 +223,8 @@ def _write(model, root: pathlib.Path, lib: str, version: str, author: str, url: 
         files[ex / f"{ex_name}.ino"] = "example.ino.j2"
         sketch = {"sketch": "test-signal", "series": [label for label, _ in series],
                   "print_every_steps": ctx["print_every"], "example_signal_scale": scale,
-                  "example_signal_offsets": offsets, "timer1": {"prescaler": pre, "ocr1a": ocr}}
+                  "example_signal_offsets": offsets, "tick": plan.describe(),
+                  "tick_plan": {"prescaler": plan.prescaler, "top": plan.top, "divider": plan.divider}}
     else:
         sketch = {"sketch": "io-map", **_io_sketch(model, src, root, ctx, telemetry_period_ms, baud)}
         files[ex / f"{ex_name}.ino"] = "example_io.ino.j2"
