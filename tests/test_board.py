@@ -95,15 +95,14 @@ def test_board_flash_log_on_the_tank_adc_plant(tmp_path):
         blank = lnoc("log", "--port", str(link), "--out", str(tmp_path / "blank.csv"), "--seconds", "3", "--quiet")
         assert blank.returncode == 1 and "no valid frame received (0 bytes" in blank.stderr, blank.stderr
 
-        # the budget prices the tank's step and I/O at 96 % of 1 ms (15,313 cycles; its PIL's busiest
-        # period is 12,991, tests/plants/README.md), above the 95 % lnoc build holds: built anyway
-        r = flash(TANK, link, "--allow-overrun")
+        # at the tank's h = 2 ms the budget prices its step and I/O at 48 % of the period: built as is
+        r = flash(TANK, link)
         assert r["build"]["example"] == "tank_sp" and r["hex"].endswith("lnoc_fw.hex")
         assert r["written"] == r["verified"] == r["bytes"] == r["build"]["flash_bytes"] > 1000, r
         assert r["span"][1] <= 32256 and r["command"][:7] == ["avrdude", "-p", "m328p", "-c", "arduino", "-P", str(link)]
 
         summary, rows = log(link, tmp_path / "run.csv", 200)
-        check_clean(summary, rows, 200, 10)
+        check_clean(summary, rows, 200, 5)                         # a frame every 10 ms, 5 ticks of 2 ms
         assert any("(tank_sp)" in m for m in summary["messages"]), summary["messages"]
         level = [float(x["level [m]"]) for x in rows]
         assert all(0.0 <= v <= 1.0 for v in level) and max(level) - min(level) > 0.005, (min(level), max(level))
@@ -127,7 +126,7 @@ def test_board_flash_log_on_the_tank_adc_plant(tmp_path):
     assert len(image) == 32256 and image[:2] != b"\xff\xff"
     with virtual_uno(TANK, link, "--flash-file", str(flash_file)) as (proc, _):
         summary, rows = log(link, tmp_path / "again.csv", 50)
-        check_clean(summary, rows, 50, 10)
+        check_clean(summary, rows, 50, 5)
         rc, s, _ = stop(proc, signal.SIGTERM)
     assert rc == 0 and s["board"]["uploads"] == 0 and flash_file.read_bytes() == image
 

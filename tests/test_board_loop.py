@@ -56,18 +56,15 @@ def model_file(name: str, tmp_path: pathlib.Path) -> str:
 
 
 @pytest.mark.slow
-# the tank's step and I/O are priced at 96 % of its 1 ms (15,313 cycles; its PIL's busiest period is
-# 12,991), above the 95 % lnoc build holds: flashed with --allow-overrun
-@pytest.mark.parametrize("plant, value, flash_options", [("tank", "0.3", ("--allow-overrun",)),
-                                                         ("pendulum", "0.3", ())])
-def test_board_flash_log_tune_report(plant, value, flash_options, tmp_path):
+@pytest.mark.parametrize("plant, value", [("tank", "0.3"), ("pendulum", "0.3")])
+def test_board_flash_log_tune_report(plant, value, tmp_path):
     model = model_file(plant, tmp_path)
     link, out = tmp_path / "uno0", tmp_path / "run.csv"
     board = subprocess.Popen(lnoc_cmd("board", model, "--port", str(link), "--json"), stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         assert json.loads(board.stdout.readline())["port"] == str(link)
-        f = run("flash", model, "--port", str(link), *flash_options, "--json")
+        f = run("flash", model, "--port", str(link), "--json")
         assert f.returncode == 0, f.stderr
         flashed = json.loads(f.stdout)
         assert flashed["written"] == flashed["verified"] == flashed["build"]["flash_bytes"]

@@ -53,9 +53,9 @@ def test_the_library_carries_the_firmwares_adapter_and_no_uart_of_its_own(tmp_pa
     assert not names & {"main.c", "uart.c", "params.c"} and not any(n.endswith(".json") for n in names)
     ino = pathlib.Path(r["example"]).read_text()
     assert "lnoc_sketch_step" in ino and "TIMER1" not in ino and "testSignal" not in ino
-    assert "#define LNOC_TICK_CS 4" in (src / "lnoc_io.h").read_text()                 # Timer2 at /64, 250 counts
+    assert "#define LNOC_TICK_CS 5" in (src / "lnoc_io.h").read_text()                 # Timer2 at /128, 250 counts
     assert r["sketch"] == "io-map" and r["io"].startswith("level <- ADC A0") and r["tunables"] == ["setpoint"]
-    assert r["tick"] == "Timer2 CTC, prescaler 64, 250 counts (16,000 cycles)" and r["frame_bytes"] == 57
+    assert r["tick"] == "Timer2 CTC, prescaler 128, 250 counts (32,000 cycles)" and r["frame_bytes"] == 57
     assert "LNOC_OUTPUT_FIRST" not in (src / "lnoc_build.h").read_text()
     # the shipped dc_motor learns every 2nd step: its sketch writes the actuators after the output part,
     # as the firmware does, and sends a frame every 20 ms, its I/O map's telemetry_ms, as lnoc build does

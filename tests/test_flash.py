@@ -108,14 +108,14 @@ def test_a_port_where_no_bootloader_answers(capsys, tmp_path, silent_port):
 @pytest.mark.slow
 def test_a_build_over_budget_is_refused_and_nothing_is_sent(capsys, silent_port, monkeypatch):
     port, master = silent_port
-    # the tank's step and I/O are priced at 96 % of its 1 ms period, above the 95 % lnoc build holds:
-    # refused in lnoc build's line (exit 2), nothing sent
-    rc, err = run(capsys, "flash", TANK, "--port", port)
+    # the tank at 1 ms, not its 2 ms: its step and I/O are priced at 96 % of the period, above the
+    # 95 % lnoc build holds: refused in lnoc build's line (exit 2), nothing sent
+    rc, err = run(capsys, "flash", TANK, "--set", "h=0.001", "--port", port)
     line = one_line(err)
     assert rc == 2 and "15,313 cycles, but the period is 16,000 cycles" in line and "pass --allow-overrun" in line, line
     assert sent(master) == b""
     monkeypatch.setattr(build, "FLASH_BUDGET", 1000)
-    rc, err = run(capsys, "flash", TANK, "--port", port, "--allow-overrun")
+    rc, err = run(capsys, "flash", TANK, "--port", port)                     # at its own 2 ms: fits
     line = one_line(err)
     assert rc == 1 and "tank_sp is over budget, nothing flashed" in line and "> 1000 B" in line, line
     assert "STEP_OPT=-Os lnoc flash" in line and sent(master) == b""

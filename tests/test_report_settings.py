@@ -41,7 +41,7 @@ def logged(tmp_path_factory):
     data = b"\x00"
     for k in range(FRAMES):
         raw = {f.name: 0 for f in schema.fields}
-        raw.update(tick=10 * k, level=0.25 + 0.01 * math.sin(k / 20), level_d=0.25, u=3.0 + (k % 7),
+        raw.update(tick=5 * k, level=0.25 + 0.01 * math.sin(k / 20), level_d=0.25, u=3.0 + (k % 7),
                    W1_0_0=-0.05, W2_0_0=0.004, param_rev=int(k >= 150), param_req=int(k >= 150))
         data += encode_frame(schema, k, raw)
     (tmp / "run.bin").write_bytes(data)
@@ -69,7 +69,7 @@ def test_report_takes_its_settings_from_the_logs_schema_or_the_model(logged):
         r = json.loads(p.stdout)
         s = r["settings"]
         assert s["source"] == source and s["placeholders"] == [] and s["warnings"] == []
-        assert (s["T"], s["Q"], s["u_max"], s["tick_period_s"]) == (T, Q, 12.0, 0.001)
+        assert (s["T"], s["Q"], s["u_max"], s["tick_period_s"]) == (T, Q, 12.0, 0.002)   # the tank's 2 ms
         assert s["units"]["level"] == "m" and s["units"]["u"] == "V" and s["roles"]["estimates"] == ["W1_0_0", "W2_0_0"]
         assert s["true_values"] == dict(scenario_of(model).true_values)
         m = r["runs"][0]["measures"]
