@@ -24,7 +24,9 @@ def test_every_target_runs_clean_and_reaches_the_deep_checks(capsys):
     for t in out["targets"]:
         assert t["inputs"] == CI_RUNS and t["crashes"] == 0 and t["sanitizer_reports"] == 0, t
     reached = {t["target"]: t["reached"] for t in out["targets"]}
-    assert reached["params"].get("accepted", 0) > 0 and reached["params"].get("field", 0) > 0
+    # from its seed corpus (host_tools/fuzz/build.py _PARAM_SEEDS) the fuzzer works at the deep checks:
+    # 481 field-id refusals and 437 accepted frames in 5,000 inputs; from an empty corpus 0 to 5
+    assert reached["params"].get("accepted", 0) >= 100 and reached["params"].get("field", 0) >= 100, reached
     assert reached["net_small"]["encoded_and_taken"] > 0 and reached["cobs"]["decoded"] > 0
     assert out["inputs"] == CI_RUNS * len(build.TARGETS) and out["ok"]
 

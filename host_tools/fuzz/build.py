@@ -37,6 +37,7 @@ class Target:
     schema: str | None = None              # "mixed" or "big": the telemetry packer generated for it
     max_len: int = 512                     # libFuzzer's -max_len
     what: str = ""
+    seeds: tuple[bytes, ...] = ()          # the corpus it starts from (libFuzzer runs each first)
 
 
 def _mixed_schema() -> Schema:
@@ -52,10 +53,21 @@ def _big_schema() -> Schema:
 
 
 SCHEMAS = {"mixed": _mixed_schema, "big": _big_schema}
+
+# fuzz_params.c's input: [tunables - 1][mode][schema lo, hi] then, in mode 1 | 4 | 8 | 16 (payloads
+# given a correct CRC, version, kind, schema and count), payloads [len][len bytes] of one field
+# each: [version, schema lo, hi, kind, request, count, id, 4 value bytes].  Without a seed, 5,000
+# inputs reached the field-id check 0 to 5 times from the same -seed (libFuzzer's coverage feedback
+# is not bit-reproducible under ASan): one frame whose id is the number of tunables (refused, the
+# bound issue 21 found) and one that is accepted start every run at the deep checks.
+_PARAM_SEEDS = (
+    bytes([3, 29, 0x34, 0x12, 11, 0, 0, 0, 0, 0x42, 0, 4, 1, 2, 3, 4,
+           11, 0, 0, 0, 0, 0x43, 0, 0, 0x00, 0x00, 0x80, 0x3F]),
+)
 WIRE = ("wire.c",)
 TARGETS = (
     Target("cobs", "fuzz_cobs.c", WIRE, max_len=300, what="COBS decode/encode and the CRC"),
-    Target("params", "fuzz_params.c", WIRE, max_len=2048,
+    Target("params", "fuzz_params.c", WIRE, max_len=2048, seeds=_PARAM_SEEDS,
            what="the parameter frame: assembly, decode, checks, field writes"),
     Target("net_small", "fuzz_net.c", ("agent/net.c",) + WIRE, net=(2, 1), max_len=600,
            what="the boards' network frames, 2 + 1 floats"),

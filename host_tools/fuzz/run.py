@@ -55,6 +55,8 @@ def run_target(t: build.Target, binary: pathlib.Path, runs: int, seed: int, work
     corpus = work / t.name / "corpus"
     shutil.rmtree(corpus, ignore_errors=True)   # the same inputs from the same seed
     corpus.mkdir(parents=True)
+    for k, seed_input in enumerate(t.seeds):
+        (corpus / f"seed{k}").write_bytes(seed_input)
     artifacts = work / t.name / "artifacts"
     artifacts.mkdir(parents=True, exist_ok=True)
     cmd = [str(binary), f"-runs={runs}", f"-seed={seed}", f"-max_len={t.max_len}", "-print_final_stats=1",
