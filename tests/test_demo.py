@@ -47,6 +47,9 @@ def test_logged_pil_writes_csv_raw_and_report_png(fw, tmp_path):
 
     assert lp.raw.stat().st_size >= len(rows) * fw.schema.wire_len
     assert lp.png is not None and lp.png.exists() and lp.png.stat().st_size > 10_000
+    # the report's J and saturation follow the model (dc_motor: T = 40 ms, u_max 7 V), not the thesis's T = 1 ms
+    assert lp.report["T"] == fw.model.law.T == 0.04 and lp.report["Q"] == fw.model.law.Q
+    assert lp.report["settings"]["source"].startswith("--model")
     m = lp.report["runs"][0]["measures"]
     assert m["samples"] == len(rows) and m["log_dropped_frames"] == 0
 

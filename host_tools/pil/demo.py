@@ -139,8 +139,12 @@ def logged_pil(example: str = PIL_EXAMPLE, seconds: float = PIL_SECONDS, out_dir
     rep = None
     if log.frames:
         from host_tools.report import report
-        rep = report([csv], u_max=fw.header.u_max or 7.0, plot=png if plot else None,
-                     tick_period_s=fw.header.h_seconds)
+        from host_tools.report.settings import resolve
+
+        # the model's T, Q and u_max, as lnoc report --model takes them (not the thesis's T = 1 ms)
+        settings = resolve([csv], fw.model, fw.example, {"tick_period_s": fw.header.h_seconds})
+        rep = report([csv], T=settings["T"], Q=settings["Q"], u_max=settings["u_max"], plot=png if plot else None,
+                     tick_period_s=settings["tick_period_s"], settings=settings)
     return LoggedPil(r, log, csv, raw, png if rep is not None and plot else None, rep, len(expected), matches)
 
 
