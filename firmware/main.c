@@ -27,6 +27,7 @@
 #include "params.h"
 #include "stats.h"
 #include "telemetry.h"
+#include "tick_isr.h"  /* tick, busy, ticks, the fault latch and the tick interrupt */
 #include "timing.h"
 #include "uart.h"
 
@@ -76,7 +77,6 @@ struct lnoc_stats lnoc_stats = {.cycles_min = 0xFFFF, .cycles_sum = LNOC_TEST_SU
 #else
 struct lnoc_stats lnoc_stats = {.cycles_min = 0xFFFF, .fault_tick = LNOC_NO_FAULT_TICK};
 #endif
-#define NO_FAULT_TICK LNOC_NO_FAULT_TICK
 
 /* Survives a watchdog reset: .noinit is not cleared by the C start-up, and a watchdog
  * reset keeps SRAM.  Power-on (or brown-out, or garbage) starts the count at 0. */
@@ -86,65 +86,14 @@ static struct {
     uint8_t wdt_resets, check;   /* check = ~wdt_resets */
 } persist __attribute__((section(".noinit")));
 
-static volatile uint8_t tick, busy;
-static volatile uint32_t ticks;      /* periods since start: the time base of telemetry */
 static uint32_t step_tick;           /* `ticks` when the current step began */
 static uint8_t flags;                /* written by the main loop only */
-static volatile uint8_t isr_faults;  /* fault bits latched by the tick interrupt */
-static volatile uint8_t overrun_run; /* consecutive overruns up to the last tick; 0: on time */
 static uint8_t cycle_overhead;
 #if LNOC_N_TUNABLES
 static uint8_t ack_pending;          /* a parameter set was applied: a frame says so as soon as it fits */
 #endif
 #define TLM_MARGIN_CYCLES 600u       /* the tick interrupt and wake-up before t_busy, the loop's own work, a few ISRs */
 static uint16_t dropped;
-
-/* The tick and bits of the first fault to latch (interrupts off, or in an interrupt). */
-__attribute__((always_inline)) static inline void note_fault(uint32_t at, uint8_t fault)
-{
-    if (lnoc_stats.fault_tick == NO_FAULT_TICK) {
-        lnoc_stats.fault_tick = at;
-        lnoc_stats.fault_first = fault;
-    }
-}
-
-__attribute__((always_inline)) static inline void latch_in_isr(uint8_t fault)
-{
-    note_fault(ticks, fault);
-    isr_faults |= fault;
-    lnoc_io_lock();
-}
-
-/* A fault the main loop found in step `at`. */
-static void latch_in_loop(uint32_t at, uint8_t fault)
-{
-    cli();
-    note_fault(at, fault);
-    sei();
-}
-
-ISR(TIMER2_COMPA_vect)
-{
-#if LNOC_TICK_DIVIDER > 1
-    static uint16_t matches;   /* compare matches since the last tick */
-    if (++matches < LNOC_TICK_DIVIDER) return;
-    matches = 0;
-#endif
-    if (busy || tick) {
-        if (lnoc_stats.overruns != 0xFFFF) lnoc_stats.overruns++;
-        uint8_t run = overrun_run;
-        if (run != 0xFF) overrun_run = ++run;
-        if (run > lnoc_stats.overrun_run_max) lnoc_stats.overrun_run_max = run;
-        if (run >= LNOC_OVERRUN_FAULT_N) latch_in_isr(LNOC_FLAG_FAULT_OVERRUN);
-    } else {
-        overrun_run = 0;
-    }
-    uint8_t io_faults = lnoc_io_tick();   /* the adapter rates its sensors' errors */
-    lnoc_stats.encoder_errors = lnoc_io_encoder_errors();
-    if (io_faults) latch_in_isr(io_faults);
-    tick = 1;
-    ticks++;
-}
 
 static void wait_tick(void)
 {

@@ -43,7 +43,7 @@ RUNTIME = pathlib.Path(__file__).parent / "runtime"   # the sketch's control loo
 # also include lnoc_build.h (what firmware/Makefile passes with -D).  Not main.c (the loop is
 # runtime/lnoc_sketch.c), uart.c or params.c (the core's Serial owns the UART).
 FIRMWARE_FILES = ("config.h", "model.h", "telemetry.h", "stats.h", "params.h", "pwm.h", "adc.h", "adc.c",
-                  "encoder.h", "encoder.c", "timing.h", "timing.c", "wire.h", "wire.c")
+                  "encoder.h", "encoder.c", "tick_isr.h", "timing.h", "timing.c", "wire.h", "wire.c")
 WITH_BUILD_SETTINGS = {"config.h": "#define LNOC_CONFIG_H\n", "model.h": "#define LNOC_MODEL_GLUE_H\n"}
 MAX_SERIES = 8            # the Serial Plotter's limit
 PRINT_EVERY_MS = 20       # a plotter line every 20 ms: ~100 B at 115200 baud fits in 9 ms

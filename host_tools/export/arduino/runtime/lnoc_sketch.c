@@ -14,6 +14,7 @@
 #include "params.h"    /* params_stats_t: the same counters as the firmware's receiver */
 #include "stats.h"
 #include "telemetry.h"
+#include "tick_isr.h"  /* tick, busy, ticks, the fault latch and the tick interrupt: firmware/main.c's */
 #include "timing.h"
 #include "wire.h"
 
@@ -36,58 +37,11 @@ static wire_rx_t param_rx;
 static uint8_t ack_pending;
 #endif
 
-static volatile uint8_t tick, busy, isr_faults, overrun_run;
-static volatile uint32_t ticks;   /* periods since start: the time base of telemetry */
 static uint32_t step_tick, next_frame;
 static uint8_t flags, cycle_overhead;
 static uint16_t dropped, seq;   /* dropped: 0, a frame waits for the line instead */
 static model_outputs_t out;
 static uint8_t frame[TELEMETRY_FRAME_MAX];
-
-__attribute__((always_inline)) static inline void note_fault(uint32_t at, uint8_t fault)
-{
-    if (lnoc_stats.fault_tick == LNOC_NO_FAULT_TICK) {
-        lnoc_stats.fault_tick = at;
-        lnoc_stats.fault_first = fault;
-    }
-}
-
-__attribute__((always_inline)) static inline void latch_in_isr(uint8_t fault)
-{
-    note_fault(ticks, fault);
-    isr_faults |= fault;
-    lnoc_io_lock();
-}
-
-static void latch_in_loop(uint32_t at, uint8_t fault)
-{
-    cli();
-    note_fault(at, fault);
-    sei();
-}
-
-ISR(TIMER2_COMPA_vect)
-{
-#if LNOC_TICK_DIVIDER > 1
-    static uint16_t matches;   /* compare matches since the last tick */
-    if (++matches < LNOC_TICK_DIVIDER) return;
-    matches = 0;
-#endif
-    if (busy || tick) {
-        if (lnoc_stats.overruns != 0xFFFF) lnoc_stats.overruns++;
-        uint8_t run = overrun_run;
-        if (run != 0xFF) overrun_run = ++run;
-        if (run > lnoc_stats.overrun_run_max) lnoc_stats.overrun_run_max = run;
-        if (run >= LNOC_OVERRUN_FAULT_N) latch_in_isr(LNOC_FLAG_FAULT_OVERRUN);
-    } else {
-        overrun_run = 0;
-    }
-    uint8_t io_faults = lnoc_io_tick();   /* the adapter rates its sensors' errors */
-    lnoc_stats.encoder_errors = lnoc_io_encoder_errors();
-    if (io_faults) latch_in_isr(io_faults);
-    tick = 1;
-    ticks++;
-}
 
 void lnoc_sketch_begin(void)
 {
